@@ -1,0 +1,148 @@
+"""The Earth model: latitude, gravity magnitude and Earth rate at the site.
+
+The same :class:`Earth` feeds the simulator (MuJoCo ``opt.gravity`` and the analytic Earth
+rate added to each gyro) and the estimators (the invariant equations need the true g and L).
+Deliberately mismatching the two is a supported study (paper.md §6.5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ConfigurationError
+
+#: WGS-84 Earth rotation rate, rad/s.
+WGS84_RATE = 7.2921151467e-5
+#: WGS-84 semi-major axis, m.
+WGS84_A = 6378137.0
+#: WGS-84 flattening.
+WGS84_F = 1.0 / 298.257223563
+#: WGS-84 normal gravity at the equator, m/s^2.
+WGS84_GAMMA_E = 9.7803253359
+#: Somigliana constant k = (b gamma_p) / (a gamma_e) - 1.
+WGS84_K = 0.00193185265241
+#: First eccentricity squared.
+WGS84_E2 = 0.00669437999013
+#: m = omega^2 a^2 b / GM.
+WGS84_M = 0.00344978650684
+
+#: One degree per hour in rad/s.
+DEG_PER_HOUR = math.pi / 180.0 / 3600.0
+
+
+@dataclass(frozen=True)
+class Earth:
+    """Local Earth model in the East-North-Up navigation frame.
+
+    Parameters
+    ----------
+    latitude : float
+        Geodetic latitude L, rad, in [-pi/2, pi/2].
+    gravity : float
+        Local gravity magnitude g, m/s^2 (> 0).
+    rate : float
+        Earth rotation rate omega_ie, rad/s (>= 0).
+    name : str
+        A label for reports ("paper", "wgs84", "custom").
+
+    Notes
+    -----
+    ``f_n = [0, 0, g]`` is the specific force a stationary IMU senses (up);
+    ``omega_ie_n = [0, omega_ie cos L, omega_ie sin L]`` is the Earth rate in ENU.
+    """
+
+    latitude: float
+    gravity: float
+    rate: float
+    name: str = "custom"
+
+    def __post_init__(self):
+        for field, value in (("latitude", self.latitude), ("gravity", self.gravity),
+                             ("rate", self.rate)):
+            if not np.isfinite(value):
+                raise ConfigurationError(f"Earth.{field}={value!r} must be a finite number")
+        if abs(self.latitude) > math.pi / 2 + 1e-12:
+            raise ConfigurationError(
+                f"Earth.latitude={self.latitude!r} rad is outside [-pi/2, pi/2]; "
+                "give latitude in radians (Earth.from_degrees takes degrees)")
+        if self.gravity <= 0:
+            raise ConfigurationError(f"Earth.gravity={self.gravity!r} m/s^2 must be > 0")
+        if self.rate < 0:
+            raise ConfigurationError(f"Earth.rate={self.rate!r} rad/s must be >= 0")
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls) -> Earth:
+        """The paper's simulation: g = 9.8 m/s^2, omega_ie = 15.041 deg/h, L = 40 deg."""
+        return cls(latitude=math.radians(40.0), gravity=9.8, rate=15.041 * DEG_PER_HOUR,
+                   name="paper")
+
+    @classmethod
+    def wgs84(cls, latitude_deg: float, height_m: float = 0.0) -> Earth:
+        """WGS-84 normal gravity (Somigliana, with the second-order height correction).
+
+        Parameters
+        ----------
+        latitude_deg : float
+            Geodetic latitude, degrees.
+        height_m : float
+            Height above the ellipsoid, m.
+
+        Returns
+        -------
+        Earth
+            With ``rate = 7.2921151467e-5`` rad/s.
+        """
+        if not -90.0 <= latitude_deg <= 90.0:
+            raise ConfigurationError(
+                f"latitude_deg={latitude_deg!r} is outside [-90, 90] degrees")
+        phi = math.radians(latitude_deg)
+        s2 = math.sin(phi) ** 2
+        gamma = WGS84_GAMMA_E * (1.0 + WGS84_K * s2) / math.sqrt(1.0 - WGS84_E2 * s2)
+        h = float(height_m)
+        gamma_h = gamma * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + WGS84_M - 2.0 * WGS84_F * s2) * h
+                           + 3.0 * h * h / WGS84_A**2)
+        return cls(latitude=phi, gravity=gamma_h, rate=WGS84_RATE, name="wgs84")
+
+    @classmethod
+    def from_degrees(cls, latitude_deg: float, gravity: float = 9.8,
+                     rate_dph: float = 15.041, name: str = "custom") -> Earth:
+        """Build from latitude in degrees and Earth rate in deg/h."""
+        return cls(latitude=math.radians(latitude_deg), gravity=float(gravity),
+                   rate=float(rate_dph) * DEG_PER_HOUR, name=name)
+
+    # ------------------------------------------------------------------ vectors
+    @property
+    def latitude_deg(self) -> float:
+        """Latitude, degrees."""
+        return math.degrees(self.latitude)
+
+    @property
+    def f_n(self) -> np.ndarray:
+        """Specific force of a stationary IMU in ENU, shape (3,), m/s^2."""
+        return np.array([0.0, 0.0, self.gravity])
+
+    @property
+    def g_n(self) -> np.ndarray:
+        """Gravity vector in ENU, shape (3,), m/s^2 (points down)."""
+        return np.array([0.0, 0.0, -self.gravity])
+
+    @property
+    def omega_ie_n(self) -> np.ndarray:
+        """Earth rate in ENU, shape (3,), rad/s."""
+        return np.array([0.0, self.rate * math.cos(self.latitude),
+                         self.rate * math.sin(self.latitude)])
+
+    @property
+    def dot_f_omega(self) -> float:
+        """Invariant dot product f^n . omega_ie^n = g omega_ie sin L, m rad / s^3."""
+        return self.gravity * self.rate * math.sin(self.latitude)
+
+    def to_dict(self) -> dict:
+        """Plain-number description (SI) for JSON reports."""
+        return {"name": self.name, "latitude_rad": self.latitude, "latitude_deg": self.latitude_deg,
+                "gravity_mps2": self.gravity, "rate_radps": self.rate,
+                "rate_dph": self.rate / DEG_PER_HOUR}

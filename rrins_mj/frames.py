@@ -1,0 +1,142 @@
+"""Attitude conventions (paper.md §5) and small-angle attitude errors.
+
+``C_bn`` maps body to navigation (ENU): ``v_n = C_bn @ v_b``.
+``C_bn = Rz(-heading) @ Rx(pitch) @ Ry(roll)``: heading clockwise from north, pitch about body
+x, roll about body y; the gimbal joints (outer, middle, inner) = (-heading, pitch, roll).
+All functions broadcast over leading dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def rot_x(angle):
+    """Right-handed rotation matrix about x, shape (..., 3, 3)."""
+    return _rot(angle, 0)
+
+
+def rot_y(angle):
+    """Right-handed rotation matrix about y, shape (..., 3, 3)."""
+    return _rot(angle, 1)
+
+
+def rot_z(angle):
+    """Right-handed rotation matrix about z, shape (..., 3, 3)."""
+    return _rot(angle, 2)
+
+
+def _rot(angle, axis):
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros(a.shape + (3, 3))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = c
+    out[..., j, j] = c
+    out[..., i, j] = -s
+    out[..., j, i] = s
+    return out
+
+
+def attitude_to_dcm(roll, pitch, heading):
+    """Attitude angles to the body-to-ENU direction cosine matrix.
+
+    Parameters
+    ----------
+    roll, pitch, heading : float or ndarray, shape (...)
+        Roll (about body y), pitch (about body x), heading (clockwise from north), rad.
+
+    Returns
+    -------
+    C_bn : ndarray, shape (..., 3, 3)
+        ``Rz(-heading) Rx(pitch) Ry(roll)``.
+    """
+    return rot_z(-np.asarray(heading, dtype=float)) @ rot_x(pitch) @ rot_y(roll)
+
+
+def dcm_to_attitude(C_bn):
+    """Inverse of :func:`attitude_to_dcm`.
+
+    Parameters
+    ----------
+    C_bn : ndarray, shape (..., 3, 3)
+        Body-to-ENU DCM.
+
+    Returns
+    -------
+    roll, pitch, heading : ndarray, shape (...)
+        rad; pitch in [-pi/2, pi/2], roll in (-pi, pi], heading in [0, 2 pi).
+        At pitch = +-90 deg (gimbal lock) roll and heading are not separable; roll is set
+        to 0 there.
+    """
+    C = np.asarray(C_bn, dtype=float)
+    pitch = np.arcsin(np.clip(C[..., 2, 1], -1.0, 1.0))
+    roll = np.arctan2(-C[..., 2, 0], C[..., 2, 2])
+    heading = np.arctan2(C[..., 0, 1], C[..., 1, 1])
+    # gimbal lock: cos(pitch) ~ 0 -> the third row is [0, +-1, 0]; take roll = 0 and read the
+    # heading from the first two columns: C[:, 0] = Rz(-psi) [1, 0, 0]
+    lock = np.hypot(C[..., 2, 0], C[..., 2, 2]) < 1e-9
+    if np.any(lock):
+        roll = np.where(lock, 0.0, roll)
+        heading = np.where(lock, np.arctan2(-C[..., 1, 0], C[..., 0, 0]), heading)
+    heading = np.mod(heading, 2.0 * np.pi)
+    return roll, pitch, heading
+
+
+def gimbal_angles(roll, pitch, heading):
+    """Joint angles (outer, middle, inner) = (-heading, pitch, roll), rad, shape (..., 3).
+
+    The outer joint angle is wrapped to (-pi, pi] so that the gimbal takes the short way.
+    """
+    outer = -np.asarray(heading, dtype=float)
+    outer = np.mod(outer + np.pi, 2.0 * np.pi) - np.pi
+    return np.stack(np.broadcast_arrays(outer, np.asarray(pitch, float), np.asarray(roll, float)),
+                    axis=-1)
+
+
+def skew(v):
+    """Cross-product matrix ``[v x]``, shape (..., 3, 3), so that ``skew(a) @ b = a x b``."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1] = -v[..., 2]
+    out[..., 0, 2] = v[..., 1]
+    out[..., 1, 0] = v[..., 2]
+    out[..., 1, 2] = -v[..., 0]
+    out[..., 2, 0] = -v[..., 1]
+    out[..., 2, 1] = v[..., 0]
+    return out
+
+
+def orthonormalize(C):
+    """Nearest rotation matrix (polar decomposition by SVD), shape (..., 3, 3)."""
+    U, _, Vt = np.linalg.svd(np.asarray(C, dtype=float))
+    R = U @ Vt
+    det = np.linalg.det(R)
+    if np.any(det < 0):
+        U = U.copy()
+        U[..., :, 2] *= np.sign(det)[..., None]
+        R = U @ Vt
+    return R
+
+
+def attitude_error(dcm_est, dcm_true):
+    """Small-angle attitude error phi (E, N, U) in rad, defined by ``C_est = (I - [phi x]) C_true``.
+
+    Parameters
+    ----------
+    dcm_est, dcm_true : ndarray, shape (..., 3, 3)
+        Estimated and true ``C_bn``.
+
+    Returns
+    -------
+    phi_n : ndarray, shape (..., 3)
+        Rotation vector of ``(C_est C_true^T)^T``, rad, ENU; equals the small-angle phi to
+        first order and is exact for any size.
+    """
+    E = np.asarray(dcm_est, float) @ np.swapaxes(np.asarray(dcm_true, float), -1, -2)
+    Et = np.swapaxes(E, -1, -2)
+    shape = Et.shape[:-2]
+    rv = Rotation.from_matrix(orthonormalize(Et).reshape(-1, 3, 3)).as_rotvec()
+    return rv.reshape(shape + (3,))
