@@ -62,7 +62,7 @@ _LAZY = {
     "Scenario": "scenario",
     "load_scenario": "scenario",
     "ImuLog": "log",
-    "StopMeans": "log",
+    "StopMeans": "stopmeans",
     "Platform": "platform",
     "simulate": "simulate",
     "estimate_biases": "estimation",

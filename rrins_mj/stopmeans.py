@@ -1,0 +1,115 @@
+"""Per-stop means of the sensor outputs: what the estimators consume.
+
+Kept free of MuJoCo so that the estimators (and a user with a real RRINS) can build one from
+plain arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import ConfigurationError
+
+
+@dataclass(frozen=True, eq=False)
+class StopMeans:
+    """Means of the sensor outputs over the dwell of each of K stops.
+
+    Parameters
+    ----------
+    accel : ndarray, shape (K, n)
+        Mean accelerometer outputs, m/s^2.
+    gyro : ndarray, shape (K, n)
+        Mean gyro outputs, rad/s.
+    count : ndarray, shape (K,)
+        Number of samples averaged at each stop.
+    accel_std, gyro_std : ndarray, shape (K, n), optional
+        Sample standard deviation of the outputs over each dwell (m/s^2, rad/s): with
+        ``count`` this gives the standard error of each mean (white noise assumed).
+    dcm_true : ndarray, shape (K, 3, 3), optional
+        True ``C_bn`` at each stop (simulation only; NaN when unknown).
+    encoder : ndarray, shape (K, 3), optional
+        Gimbal encoder angles (outer, middle, inner) at each stop, rad.
+    duration : ndarray, shape (K,), optional
+        Dwell length, s.
+    axes : ndarray, shape (n, 3), optional
+        Nominal sensor axes the log was made with.
+    """
+
+    accel: np.ndarray
+    gyro: np.ndarray
+    count: np.ndarray
+    accel_std: np.ndarray | None = None
+    gyro_std: np.ndarray | None = None
+    dcm_true: np.ndarray | None = None
+    encoder: np.ndarray | None = None
+    duration: np.ndarray | None = None
+    axes: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        accel = np.atleast_2d(np.asarray(self.accel, dtype=float))
+        gyro = np.atleast_2d(np.asarray(self.gyro, dtype=float))
+        if accel.shape != gyro.shape:
+            raise ConfigurationError(
+                f"StopMeans.accel {accel.shape} and gyro {gyro.shape} must have the same (K, n)")
+        K = accel.shape[0]
+        count = np.broadcast_to(np.asarray(self.count, dtype=np.int64), (K,)).copy()
+        object.__setattr__(self, "accel", accel)
+        object.__setattr__(self, "gyro", gyro)
+        object.__setattr__(self, "count", count)
+        for name, shape in (("accel_std", accel.shape), ("gyro_std", accel.shape),
+                            ("dcm_true", (K, 3, 3)), ("encoder", (K, 3)), ("duration", (K,))):
+            v = getattr(self, name)
+            if v is not None:
+                v = np.asarray(v, dtype=float)
+                if v.shape != shape:
+                    raise ConfigurationError(f"StopMeans.{name} must have shape {shape}, "
+                                             f"got {v.shape}")
+                object.__setattr__(self, name, v)
+        if self.axes is not None:
+            object.__setattr__(self, "axes", np.asarray(self.axes, dtype=float))
+
+    @property
+    def n_stops(self) -> int:
+        """Number of stops K."""
+        return self.accel.shape[0]
+
+    @property
+    def n_sensors(self) -> int:
+        """Number of sensors n of each kind."""
+        return self.accel.shape[1]
+
+    @property
+    def accel_sem(self) -> np.ndarray | None:
+        """Standard error of each accelerometer mean, shape (K, n), m/s^2 (None if unknown)."""
+        if self.accel_std is None:
+            return None
+        return self.accel_std / np.sqrt(self.count)[:, None]
+
+    @property
+    def gyro_sem(self) -> np.ndarray | None:
+        """Standard error of each gyro mean, shape (K, n), rad/s (None if unknown)."""
+        if self.gyro_std is None:
+            return None
+        return self.gyro_std / np.sqrt(self.count)[:, None]
+
+    @property
+    def dcm_encoder(self) -> np.ndarray | None:
+        """``C_bn`` from the encoder angles, shape (K, 3, 3): Rz(q0) Rx(q1) Ry(q2)."""
+        if self.encoder is None:
+            return None
+        from .frames import rot_x, rot_y, rot_z
+
+        q = self.encoder
+        return rot_z(q[:, 0]) @ rot_x(q[:, 1]) @ rot_y(q[:, 2])
+
+    def select(self, stops) -> StopMeans:
+        """A StopMeans with only the given stop indices."""
+        idx = np.asarray(stops, dtype=int)
+        pick = (lambda a: None if a is None else a[idx])
+        return StopMeans(self.accel[idx], self.gyro[idx], self.count[idx],
+                         pick(self.accel_std), pick(self.gyro_std), pick(self.dcm_true),
+                         pick(self.encoder), pick(self.duration), self.axes, dict(self.meta))
