@@ -1,0 +1,483 @@
+"""Scenarios: the Earth, the sensor errors, the stop schedule and the seed, from Python or TOML.
+
+TOML schema (units at the edge, in the key names; every field optional except ``stops``)::
+
+    name = "paper-group-3"          # label for reports
+    seed = 0                        # campaign / run seed (numpy SeedSequence entropy)
+    imu_rate_hz = 100.0             # IMU output rate, Hz
+    dwell = "closed"                # "closed" (closed-form stationary samples) | "physics"
+    layout = "tetrahedron"          # "tetrahedron" | "cone" | "dodecahedron"
+    # axes = [[0,0,-1], ...]        # or explicit (n, 3) sensing axes instead of layout
+    start = [0.0, 0.0, 0.0]         # initial attitude [roll, pitch, heading], deg (default: stop 1)
+
+    [earth]
+    model = "paper"                 # "paper" | "wgs84" | "custom"
+    latitude_deg = 40.0             # wgs84 / custom (paper: 40)
+    height_m = 0.0                  # wgs84
+    gravity_mps2 = 9.8              # custom
+    rate_dph = 15.041               # custom, deg/h
+
+    [errors]
+    preset = "paper"                # "paper" | "ideal": the base the fields below override
+    g_unit_mps2 = 9.8               # what "1 g" means for the ug fields (default: earth gravity)
+    accel_bias_ug = [100, 200, 300, 400]     # constant bias, micro-g
+    gyro_bias_dph = [0.01, 0.02, 0.03, 0.04] # constant bias, deg/h
+    accel_noise_ug = 5.0            # white noise, per-sample std at imu_rate_hz, micro-g
+    gyro_noise_dph = 0.005          # white noise, per-sample std, deg/h
+    accel_bias_instability_ug = 0.0 # Gauss-Markov steady-state std, micro-g
+    accel_bias_tau_s = 3600.0       # Gauss-Markov correlation time, s
+    gyro_bias_instability_dph = 0.0
+    gyro_bias_tau_s = 3600.0
+    accel_rrw_ug_per_sqrt_s = 0.0   # acceleration random walk, micro-g / sqrt(s)
+    gyro_rrw_dph_per_sqrt_h = 0.0   # rate random walk, deg/h / sqrt(h)
+    accel_scale_ppm = 0.0           # scale-factor error, ppm
+    gyro_scale_ppm = 0.0
+    accel_misalignment_arcsec = [[0,0,0], ...]   # (n, 3) small rotation of each axis, arcsec
+    gyro_misalignment_arcsec = [[0,0,0], ...]
+    accel_quantum_mps = 0.0         # LSB of the velocity increment, m/s (0 = off)
+    gyro_quantum_arcsec = 0.0       # LSB of the angle increment, arcsec (0 = off)
+
+    [platform]
+    timestep_s = 0.001              # MuJoCo timestep, s (the IMU period must be a multiple)
+    max_slew_s = 60.0               # give up (SettlingError) if a slew has not settled by then
+
+    [[stops]]                       # one table per stop, in order
+    roll_deg = 0.0
+    pitch_deg = 0.0
+    heading_deg = 0.0
+    dwell_s = 60.0
+    label = "position 1"            # optional
+
+Scalars given for per-sensor fields apply to every sensor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import units
+from .earth import Earth
+from .exceptions import ScenarioError
+from .frames import attitude_to_dcm
+from .geometry import LAYOUTS, SensorLayout, get_layout
+
+#: Largest |pitch| a stop may command, deg (the gimbal locks at +-90 deg).
+MAX_PITCH_DEG = 85.0
+DWELL_MODES = ("closed", "physics")
+
+# TOML key -> (SensorErrors field, factor); factor is a number or "g" (times 1e-6 g_unit)
+_ERROR_KEYS = {
+    "accel_bias_ug": ("accel_bias", "ug"),
+    "gyro_bias_dph": ("gyro_bias", units.DPH),
+    "accel_noise_ug": ("accel_noise", "ug"),
+    "gyro_noise_dph": ("gyro_noise", units.DPH),
+    "accel_bias_instability_ug": ("accel_bias_instability", "ug"),
+    "accel_bias_tau_s": ("accel_bias_tau_s", 1.0),
+    "gyro_bias_instability_dph": ("gyro_bias_instability", units.DPH),
+    "gyro_bias_tau_s": ("gyro_bias_tau_s", 1.0),
+    "accel_rrw_ug_per_sqrt_s": ("accel_rrw", "ug"),
+    "gyro_rrw_dph_per_sqrt_h": ("gyro_rrw", units.DPH / units.SQRT_HOUR),
+    "accel_scale_ppm": ("accel_scale", units.PPM),
+    "gyro_scale_ppm": ("gyro_scale", units.PPM),
+    "accel_misalignment_arcsec": ("accel_misalignment", units.ARCSEC),
+    "gyro_misalignment_arcsec": ("gyro_misalignment", units.ARCSEC),
+    "accel_quantum_mps": ("accel_quantum", 1.0),
+    "gyro_quantum_arcsec": ("gyro_quantum", units.ARCSEC),
+}
+_TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",
+             "errors", "platform", "stops"}
+_EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
+_PLATFORM_KEYS = {"timestep_s", "max_slew_s"}
+_STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
+
+
+def _number(value, where, *, lo=-math.inf, hi=math.inf, lo_open=False, what="a number"):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(where, f"must be {what}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+        rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        raise ScenarioError(where, f"{value!r} is outside the allowed range {rng}")
+    return v
+
+
+@dataclass(frozen=True)
+class Stop:
+    """One stop of the gimbal.
+
+    Parameters
+    ----------
+    roll_deg, pitch_deg, heading_deg : float
+        Commanded IMU attitude, deg (paper.md §5 convention); |pitch| <= 85 deg.
+    dwell_s : float
+        Time spent collecting data once the gimbal has settled, s (> 0).
+    label : str
+        Optional name for reports.
+    """
+
+    roll_deg: float
+    pitch_deg: float
+    heading_deg: float
+    dwell_s: float = 60.0
+    label: str = ""
+
+    def __post_init__(self):
+        for f in ("roll_deg", "heading_deg"):
+            object.__setattr__(self, f, _number(getattr(self, f), f"Stop.{f}",
+                                                lo=-720.0, hi=720.0))
+        object.__setattr__(self, "pitch_deg", _number(
+            self.pitch_deg, "Stop.pitch_deg", lo=-MAX_PITCH_DEG, hi=MAX_PITCH_DEG))
+        object.__setattr__(self, "dwell_s", _number(self.dwell_s, "Stop.dwell_s", lo=0.0,
+                                                    hi=1e6, lo_open=True))
+
+    @property
+    def attitude(self) -> tuple[float, float, float]:
+        """(roll, pitch, heading), rad."""
+        return (math.radians(self.roll_deg), math.radians(self.pitch_deg),
+                math.radians(self.heading_deg))
+
+    @property
+    def dcm(self) -> np.ndarray:
+        """Commanded C_bn, shape (3, 3)."""
+        return attitude_to_dcm(*self.attitude)
+
+    def to_dict(self) -> dict:
+        d = {"roll_deg": self.roll_deg, "pitch_deg": self.pitch_deg,
+             "heading_deg": self.heading_deg, "dwell_s": self.dwell_s}
+        if self.label:
+            d["label"] = self.label
+        return d
+
+
+#: The paper's Tab. 2 position pairs, [roll, pitch, heading] deg (paper.md §4).
+PAPER_GROUPS = {
+    1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
+    2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
+    3: ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0)),
+}
+#: The paper's Tab. 4 alignment positions, [roll, pitch, heading] deg.
+PAPER_ALIGN_POSITIONS = (
+    (30.0, 75.0, 90.0), (20.0, -65.0, 80.0), (0.0, 0.0, 0.0), (160.0, 20.0, 80.0),
+    (0.0, 5.0, 90.0), (90.0, 0.0, 90.0), (20.0, 80.0, 80.0), (0.0, 0.0, 90.0),
+)
+
+
+def _default_errors():
+    from .errors import SensorErrors
+
+    return SensorErrors.paper()
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything one simulation run needs.
+
+    Parameters
+    ----------
+    earth : Earth
+        Site model (gravity, Earth rate, latitude); feeds MuJoCo's gravity and the gyros.
+    errors : SensorErrors
+        Sensor error parameters (SI).
+    stops : sequence of Stop
+        The schedule, at least one stop.
+    imu_rate_hz : float
+        IMU output rate, Hz (default 100 Hz: the paper does not state one).
+    seed : int
+        Seed of every random draw of the run.
+    layout : SensorLayout
+        Sensor axes (default tetrahedron).
+    dwell_mode : {"closed", "physics"}
+        Closed-form stationary dwell samples, or MuJoCo stepped through the dwell.
+    start : tuple of 3 float or None
+        Initial attitude [roll, pitch, heading], deg; None = the first stop's.
+    timestep_s : float
+        MuJoCo timestep, s.
+    max_slew_s : float
+        Time after which a slew that has not settled raises SettlingError, s.
+    name : str
+        Label.
+    """
+
+    earth: Earth = field(default_factory=Earth.paper)
+    errors: object = field(default_factory=_default_errors)
+    stops: tuple = ()
+    imu_rate_hz: float = 100.0
+    seed: int = 0
+    layout: SensorLayout = field(default_factory=get_layout)
+    dwell_mode: str = "closed"
+    start: tuple | None = None
+    timestep_s: float = 0.001
+    max_slew_s: float = 60.0
+    name: str = "scenario"
+
+    def __post_init__(self):
+        stops = tuple(self.stops)
+        if not stops:
+            raise ScenarioError("stops", "the schedule needs at least one stop")
+        for i, s in enumerate(stops):
+            if not isinstance(s, Stop):
+                raise ScenarioError(f"stops[{i}]", f"must be a Stop, got {type(s).__name__}")
+        object.__setattr__(self, "stops", stops)
+        if not isinstance(self.earth, Earth):
+            raise ScenarioError("earth", "must be an rrins_mj.Earth")
+        rate = _number(self.imu_rate_hz, "imu_rate_hz", lo=0.0, hi=1e5, lo_open=True)
+        object.__setattr__(self, "imu_rate_hz", rate)
+        ts = _number(self.timestep_s, "timestep_s", lo=1e-5, hi=0.01)
+        ratio = 1.0 / (rate * ts)
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ScenarioError("imu_rate_hz", f"the IMU period 1/{rate:g} s must be a whole "
+                                f"multiple of the MuJoCo timestep {ts:g} s")
+        object.__setattr__(self, "timestep_s", ts)
+        object.__setattr__(self, "max_slew_s", _number(self.max_slew_s, "max_slew_s", lo=0.0,
+                                                       hi=3600.0, lo_open=True))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or self.seed < 0:
+            raise ScenarioError("seed", f"must be a non-negative integer, got {self.seed!r}")
+        if self.dwell_mode not in DWELL_MODES:
+            raise ScenarioError("dwell", f"{self.dwell_mode!r} is not one of {DWELL_MODES}")
+        layout = get_layout(self.layout)
+        object.__setattr__(self, "layout", layout)
+        n_err = getattr(self.errors, "n_sensors", layout.n)
+        if n_err != layout.n:
+            raise ScenarioError("errors", f"has {n_err} sensors but the layout has {layout.n}; "
+                                "give per-sensor arrays of the layout's length")
+        if self.start is not None:
+            if len(self.start) != 3:
+                raise ScenarioError("start", "must be [roll_deg, pitch_deg, heading_deg]")
+            Stop(*self.start, dwell_s=1.0)  # validates the ranges
+            object.__setattr__(self, "start", tuple(float(x) for x in self.start))
+
+    # ------------------------------------------------------------------ presets
+    @classmethod
+    def paper(cls, group: int = 3, *, dwell_s: float = 60.0, **kw) -> Scenario:
+        """The paper's simulation (paper.md §4) for Tab. 2 group 1, 2 or 3."""
+        if group not in PAPER_GROUPS:
+            raise ScenarioError("group", f"{group!r} is not one of {sorted(PAPER_GROUPS)}")
+        stops = tuple(Stop(*att, dwell_s=dwell_s, label=f"group {group} position {i + 1}")
+                      for i, att in enumerate(PAPER_GROUPS[group]))
+        kw.setdefault("name", f"paper-group-{group}")
+        return cls(earth=kw.pop("earth", Earth.paper()), stops=stops, **kw)
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def start_attitude(self) -> tuple[float, float, float]:
+        """Initial (roll, pitch, heading), rad."""
+        if self.start is None:
+            return self.stops[0].attitude
+        return tuple(math.radians(x) for x in self.start)
+
+    @property
+    def total_dwell_s(self) -> float:
+        return float(sum(s.dwell_s for s in self.stops))
+
+    # ------------------------------------------------------------------ (de)serialise
+    def to_dict(self) -> dict:
+        """The TOML-schema dictionary (edge units) that :func:`scenario_from_dict` reads back."""
+        g_unit = self.earth.gravity
+        err = {"preset": "ideal", "g_unit_mps2": g_unit}
+        for key, (fname, factor) in _ERROR_KEYS.items():
+            value = np.asarray(getattr(self.errors, fname), dtype=float)
+            scale = 1e-6 * g_unit if factor == "ug" else factor
+            err[key] = (value / scale).tolist()
+        d = {"name": self.name, "seed": int(self.seed), "imu_rate_hz": self.imu_rate_hz,
+             "dwell": self.dwell_mode}
+        if self.layout.name in LAYOUTS and get_layout(self.layout.name) == self.layout:
+            d["layout"] = self.layout.name
+        else:
+            d["axes"] = self.layout.H.tolist()
+        if self.start is not None:
+            d["start"] = list(self.start)
+        e = self.earth
+        if e.name == "paper" and e == Earth.paper():
+            d["earth"] = {"model": "paper"}
+        else:
+            d["earth"] = {"model": "custom", "latitude_deg": e.latitude_deg,
+                          "gravity_mps2": e.gravity, "rate_dph": e.rate / units.DPH}
+        d["errors"] = err
+        d["platform"] = {"timestep_s": self.timestep_s, "max_slew_s": self.max_slew_s}
+        d["stops"] = [s.to_dict() for s in self.stops]
+        return d
+
+    def to_toml(self) -> str:
+        """TOML text of :meth:`to_dict`."""
+        import tomli_w
+
+        return "# rrins-mj scenario (schema: rrins_mj.scenario module docstring)\n" + \
+            tomli_w.dumps(self.to_dict())
+
+    def save_toml(self, path) -> Path:
+        path = Path(path)
+        path.write_text(self.to_toml())
+        return path
+
+
+def _check_keys(table: dict, allowed: set, where: str):
+    if not isinstance(table, dict):
+        raise ScenarioError(where, f"must be a table, got {type(table).__name__}")
+    extra = sorted(set(table) - allowed)
+    if extra:
+        prefix = f"{where}." if where else ""
+        raise ScenarioError(f"{prefix}{extra[0]}",
+                            f"unknown field; allowed: {', '.join(sorted(allowed))}")
+
+
+def _earth_from(d: dict) -> Earth:
+    _check_keys(d, _EARTH_KEYS, "earth")
+    model = d.get("model", "paper")
+    if model == "paper":
+        base = Earth.paper()
+        if "latitude_deg" in d:
+            lat = _number(d["latitude_deg"], "earth.latitude_deg", lo=-90, hi=90)
+            return Earth(math.radians(lat), base.gravity, base.rate, name="paper-modified")
+        return base
+    if model == "wgs84":
+        lat = _number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
+        h = _number(d.get("height_m", 0.0), "earth.height_m", lo=-1e4, hi=1e5)
+        return Earth.wgs84(lat, h)
+    if model == "custom":
+        lat = _number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
+        g = _number(d.get("gravity_mps2", 9.8), "earth.gravity_mps2", lo=0, hi=100,
+                    lo_open=True)
+        r = _number(d.get("rate_dph", 15.041), "earth.rate_dph", lo=0, hi=1e6)
+        return Earth.from_degrees(lat, g, r)
+    raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
+
+
+def _errors_from(d: dict, n: int, earth: Earth):
+    from .errors import SensorErrors
+
+    _check_keys(d, set(_ERROR_KEYS) | {"preset", "g_unit_mps2"}, "errors")
+    preset = d.get("preset", "paper")
+    if preset == "paper":
+        base = SensorErrors.paper(g=earth.gravity)
+        if n != 4:
+            raise ScenarioError("errors.preset", f"'paper' is defined for 4 sensors; the layout "
+                                f"has {n}: use preset = \"ideal\" and give the fields")
+    elif preset == "ideal":
+        base = SensorErrors.ideal(n=n)
+    else:
+        raise ScenarioError("errors.preset", f"{preset!r} is not one of 'paper', 'ideal'")
+    g_unit = _number(d.get("g_unit_mps2", earth.gravity), "errors.g_unit_mps2", lo=0, hi=100,
+                     lo_open=True)
+    changes = {}
+    for key, (fname, factor) in _ERROR_KEYS.items():
+        if key not in d:
+            continue
+        scale = 1e-6 * g_unit if factor == "ug" else factor
+        want = (n, 3) if fname.endswith("misalignment") else (n,)
+        try:
+            arr = np.asarray(d[key], dtype=float)
+            arr = np.broadcast_to(arr, want).copy()
+        except (ValueError, TypeError):
+            raise ScenarioError(f"errors.{key}", f"must be a number or an array of shape "
+                                f"{list(want)} (one per sensor), got {d[key]!r}") from None
+        if not np.all(np.isfinite(arr)):
+            raise ScenarioError(f"errors.{key}", "must be finite")
+        changes[fname] = arr * scale
+    try:
+        return dataclasses.replace(base, **changes)
+    except ScenarioError:
+        raise
+    except Exception as exc:  # the SensorErrors validation names its field
+        raise ScenarioError("errors", str(exc)) from None
+
+
+def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
+    """Build a validated :class:`Scenario` from a TOML-schema dictionary.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the field (e.g. ``stops[1].pitch_deg``) and what is allowed.
+    """
+    _check_keys(d, _TOP_KEYS, "")
+    if "layout" in d and "axes" in d:
+        raise ScenarioError("axes", "give either layout or axes, not both")
+    if "axes" in d:
+        try:
+            layout = SensorLayout(np.asarray(d["axes"], dtype=float), name="custom")
+        except Exception as exc:
+            raise ScenarioError("axes", f"{exc}; give an (n, 3) list of axes") from None
+    else:
+        lname = d.get("layout", "tetrahedron")
+        if lname not in LAYOUTS:
+            raise ScenarioError("layout", f"{lname!r} is not one of {sorted(LAYOUTS)}")
+        layout = get_layout(lname)
+    earth = _earth_from(d.get("earth", {}))
+    errors = _errors_from(d.get("errors", {}), layout.n, earth)
+    raw_stops = d.get("stops")
+    if not raw_stops:
+        raise ScenarioError("stops", "the schedule needs at least one [[stops]] table")
+    if not isinstance(raw_stops, list):
+        raise ScenarioError("stops", "must be an array of tables ([[stops]])")
+    stops = []
+    for i, s in enumerate(raw_stops):
+        where = f"stops[{i}]"
+        _check_keys(s, _STOP_KEYS, where)
+        for req in ("roll_deg", "pitch_deg", "heading_deg"):
+            if req not in s:
+                raise ScenarioError(f"{where}.{req}", "is required (deg)")
+        try:
+            stops.append(Stop(s["roll_deg"], s["pitch_deg"], s["heading_deg"],
+                              s.get("dwell_s", 60.0), str(s.get("label", ""))))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}.{exc.field.split('.')[-1]}",
+                                str(exc).split(": ", 1)[1]) from None
+    platform = d.get("platform", {})
+    _check_keys(platform, _PLATFORM_KEYS, "platform")
+    kw = {}
+    if "timestep_s" in platform:
+        kw["timestep_s"] = _number(platform["timestep_s"], "platform.timestep_s", lo=1e-5,
+                                   hi=0.01)
+    if "max_slew_s" in platform:
+        kw["max_slew_s"] = _number(platform["max_slew_s"], "platform.max_slew_s", lo=0,
+                                   hi=3600, lo_open=True)
+    seed = d.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError("seed", f"must be a non-negative integer, got {seed!r}")
+    dwell = d.get("dwell", "closed")
+    if dwell not in DWELL_MODES:
+        raise ScenarioError("dwell", f"{dwell!r} is not one of {list(DWELL_MODES)}")
+    start = d.get("start")
+    if start is not None:
+        if not isinstance(start, list) or len(start) != 3:
+            raise ScenarioError("start", "must be [roll_deg, pitch_deg, heading_deg]")
+        try:
+            Stop(*start, dwell_s=1.0)
+        except ScenarioError as exc:
+            raise ScenarioError("start", str(exc).split(": ", 1)[1]) from None
+    return Scenario(earth=earth, errors=errors, stops=tuple(stops),
+                    imu_rate_hz=_number(d.get("imu_rate_hz", 100.0), "imu_rate_hz", lo=0,
+                                        hi=1e5, lo_open=True),
+                    seed=seed, layout=layout, dwell_mode=dwell, start=start,
+                    name=str(d.get("name", name or "scenario")), **kw)
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario TOML file (schema in this module's docstring).
+
+    Raises
+    ------
+    ScenarioError
+        For a missing file, invalid TOML, or an invalid field (named in the message).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(str(path), f"cannot read the scenario file ({exc.strerror})") \
+            from None
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), f"is not valid TOML: {exc}") from None
+    return scenario_from_dict(d, name=path.stem)
