@@ -109,7 +109,10 @@ class StopMeans:
     def select(self, stops) -> StopMeans:
         """A StopMeans with only the given stop indices."""
         idx = np.asarray(stops, dtype=int)
-        pick = (lambda a: None if a is None else a[idx])
+
+        def pick(a):
+            return None if a is None else a[idx]
+
         return StopMeans(self.accel[idx], self.gyro[idx], self.count[idx],
                          pick(self.accel_std), pick(self.gyro_std), pick(self.dcm_true),
                          pick(self.encoder), pick(self.duration), self.axes, dict(self.meta))

@@ -1,0 +1,215 @@
+"""The ``rrins-mj`` command line.
+
+Every sub-command has ``--help``. A user error (bad scenario file, unreadable log, bad
+option) prints one line ``rrins-mj: error: ...`` naming what is wrong and exits with status 2;
+never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import __version__
+from .exceptions import ConfigurationError, RrinsError
+
+G_UG = 1e-6  # micro-g, times the g unit
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    pass
+
+
+def _fail(message: str, status: int = 2):
+    print(f"rrins-mj: error: {message}", file=sys.stderr)
+    raise SystemExit(status)
+
+
+# ---------------------------------------------------------------------- simulate
+def cmd_simulate(args) -> int:
+    from .scenario import load_scenario
+    from .simulate import simulate
+
+    scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario = scenario.replace(seed=args.seed)
+    if args.dwell is not None:
+        scenario = scenario.replace(dwell_mode=args.dwell)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = simulate(scenario, progress=not args.quiet)
+    log_path = log.save(out / "log.npz")
+    summary = log.summary()
+    summary["scenario"] = scenario.to_dict()
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    scenario.save_toml(out / "scenario.toml")
+    g = scenario.earth.gravity
+    print(f"{scenario.name}: {summary['samples']} samples at {summary['rate_hz']:g} Hz, "
+          f"{summary['duration_s']:.2f} s, {log.n_sensors} gyros + {log.n_sensors} accels")
+    print(f"{'stop':>4} {'roll':>8} {'pitch':>8} {'heading':>8} {'slew s':>7} {'settle s':>8} "
+          f"{'dwell s':>8}  mean accel (g)")
+    for s in summary["stops"]:
+        acc = " ".join(f"{a / g:+.6f}" for a in s["accel_mean_mps2"])
+        print(f"{s['stop']:>4} {s['roll_deg']:8.3f} {s['pitch_deg']:8.3f} "
+              f"{s['heading_deg']:8.3f} {s['slew_time_s']:7.3f} {s['settle_time_s']:8.3f} "
+              f"{s['dwell_s']:8.2f}  {acc}")
+    print(f"wrote {log_path}, {out / 'summary.json'}, {out / 'scenario.toml'}")
+    return 0
+
+
+# ---------------------------------------------------------------------- render
+def cmd_render(args) -> int:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from .render import render_schedule
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    path = render_schedule([s.attitude for s in scenario.stops], args.out,
+                           earth=scenario.earth, layout=scenario.layout,
+                           width=args.width, height=args.height)
+    print(f"wrote {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------- estimate
+def _estimate_table(est, *, truth_accel=None, truth_gyro=None, g_unit=9.8):
+    """Rows (sensor, kind, truth, estimate, error, error %, 1 sigma) in ug and deg/h."""
+    import numpy as np
+
+    from .units import DPH
+
+    rows = []
+    std = None if est.covariance is None else np.sqrt(np.diag(est.covariance))
+    n = len(est.accel)
+    for kind, values, truth, scale, unit in (
+            ("accel", est.accel, truth_accel, G_UG * g_unit, "ug"),
+            ("gyro", est.gyro, truth_gyro, DPH, "deg/h")):
+        for i in range(n):
+            t = None if truth is None else float(truth[i])
+            e = float(values[i])
+            s = None if std is None else float(std[i if kind == "accel" else n + i])
+            rows.append({
+                "sensor": f"{kind}{i + 1}", "unit": unit,
+                "truth": None if t is None else t / scale, "estimate": e / scale,
+                "error": None if t is None else (e - t) / scale,
+                "error_pct": None if t is None or t == 0 else 100.0 * (e - t) / t,
+                "sigma": None if s is None else s / scale,
+            })
+    return rows
+
+
+def _print_rows(rows, title):
+    def fmt(v, spec):
+        return f"{v:{spec}}" if v is not None else "-"
+
+    print(title)
+    print(f"  {'sensor':<7} {'unit':<6} {'truth':>11} {'estimate':>11} {'error':>11} "
+          f"{'error %':>8} {'1-sigma':>10}")
+    for r in rows:
+        print(f"  {r['sensor']:<7} {r['unit']:<6} {fmt(r['truth'], '11.5f')} "
+              f"{fmt(r['estimate'], '11.5f')} {fmt(r['error'], '+11.5f')} "
+              f"{fmt(r['error_pct'], '+8.3f')} {fmt(r['sigma'], '10.5f')}")
+
+
+def cmd_estimate(args) -> int:
+    import numpy as np
+
+    from .earth import Earth
+    from .estimation import METHODS, estimate_biases
+    from .log import ImuLog
+
+    log = ImuLog.load(args.log)
+    sm = log.stop_means()
+    earth_d = log.meta.get("earth")
+    earth = Earth(earth_d["latitude_rad"], earth_d["gravity_mps2"], earth_d["rate_radps"],
+                  name=earth_d.get("name", "log")) if earth_d else Earth.paper()
+    methods = list(METHODS) if args.method == "all" else [args.method]
+    truth_a = truth_g = None
+    if "accel_bias_true" in sm.meta:
+        truth_a = np.asarray(sm.meta["accel_bias_true"]).mean(axis=0)
+        truth_g = np.asarray(sm.meta["gyro_bias_true"]).mean(axis=0)
+    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
+    result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {}}
+    for m in methods:
+        est = estimate_biases(sm, earth=earth, method=m)
+        rows = _estimate_table(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
+        _print_rows(rows, f"method {m}  (accel in ug, 1 g = {g_unit:g} m/s^2; gyro in deg/h)")
+        result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2, default=float))
+        print(f"wrote {args.json}")
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rrins-mj", formatter_class=_Formatter,
+        description="Redundant rotating INS on a MuJoCo gimbal: simulate the sensors through a "
+                    "schedule of stops, estimate the zero biases, align.",
+        epilog="Scenario files are TOML; their schema is in `python -m pydoc "
+               "rrins_mj.scenario` and in the README.")
+    p.add_argument("--version", action="version", version=f"rrins-mj {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    s = sub.add_parser("simulate", formatter_class=_Formatter,
+                       help="simulate a scenario through the MuJoCo gimbal; write the log",
+                       description="Slew the MuJoCo gimbal through the scenario's stops, apply "
+                                   "the sensor errors, write DIR/log.npz (arrays + JSON "
+                                   "metadata), DIR/summary.json and DIR/scenario.toml.")
+    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    s.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    s.add_argument("--dwell", choices=["closed", "physics"], default=None,
+                   help="override the dwell mode (closed-form samples or MuJoCo-stepped)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_simulate)
+
+    r = sub.add_parser("render", formatter_class=_Formatter,
+                       help="render the gimbal through the schedule (PNG sheet or GIF)",
+                       description="Headless rendering (MUJOCO_GL=egl) of the gimbal at each "
+                                   "stop: a PNG contact sheet, or an animated GIF of the slews.")
+    r.add_argument("scenario", help="scenario TOML file")
+    r.add_argument("--out", required=True, metavar="FILE", help="output .png or .gif")
+    r.add_argument("--width", type=int, default=480, help="frame width, pixels")
+    r.add_argument("--height", type=int, default=360, help="frame height, pixels")
+    r.set_defaults(func=cmd_render)
+
+    e = sub.add_parser("estimate", formatter_class=_Formatter,
+                       help="estimate the sensor biases from a log",
+                       description="Per-stop means of a log -> bias estimates with the chosen "
+                                   "method; prints a table (truth when the log has it, estimate, "
+                                   "error, error %, 1-sigma bound) and writes JSON.")
+    e.add_argument("log", help="log.npz written by `rrins-mj simulate`")
+    e.add_argument("--method", default="joint",
+                   choices=["paper", "exact", "joint", "encoder", "all"],
+                   help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")
+    e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    e.set_defaults(func=cmd_estimate)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ConfigurationError as exc:
+        _fail(str(exc), 2)
+    except RrinsError as exc:
+        _fail(str(exc), 1)
+    except KeyboardInterrupt:
+        _fail("interrupted", 130)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
