@@ -327,15 +327,25 @@ def test_fine_align_beats_analytic_on_same_data():
 
 
 def test_fine_align_exact_without_errors():
+    from rrins_mj.stopmeans import StopMeans
+
     q = np.radians(TAB4_DEG[:3])
     C_base = attitude_to_dcm(0.01, -0.02, 1.0)
     C = C_base @ attitude_to_dcm(*q.T)
     f, w = means(C)
-    for noise in (None, (SIG_F, SIG_W)):
-        fa = fine_align(f, w, gimbal_angles(*q.T), earth=EARTH, bias=(ACC_BIAS, GYRO_BIAS),
-                        noise=noise)
-        assert np.abs(attitude_error(fa.dcm, C)).max() < 0.01 * ARCSEC
-        assert fa.method == "fine" and fa.n_stops == 3
+    enc = gimbal_angles(*q.T)
+    for sensors in (None, (0, 1, 3)):
+        for noise in (None, (SIG_F, SIG_W)):
+            fa = fine_align(f, w, enc, earth=EARTH, bias=(ACC_BIAS, GYRO_BIAS), noise=noise,
+                            sensors=sensors)
+            assert np.abs(attitude_error(fa.dcm, C)).max() < 0.01 * ARCSEC
+            assert fa.method == "fine" and fa.n_stops == 3
+            assert (fa.predicted_error is None) == (noise is None)
+    sm = StopMeans(f, w, count=6000, accel_std=np.full(f.shape, SIG_F * math.sqrt(6000)),
+                   gyro_std=np.full(f.shape, SIG_W * math.sqrt(6000)), encoder=enc)
+    fa = fine_align(sm, earth=EARTH, bias=(ACC_BIAS, GYRO_BIAS))
+    assert np.abs(attitude_error(fa.dcm_base, C_base)).max() < 0.01 * ARCSEC
+    assert fa.predicted_std.shape == (3, 3)
 
 
 # ------------------------------------------------------------------------------ API

@@ -28,7 +28,8 @@ orthonormal changes the error, not only its size:
     decomposition). It averages the row errors: ``phi_N`` and ``phi_U`` are as above but
     ``phi_E = (-grad_N / g - grad_U tan L / g + eps_U / (omega_ie cos L)) / 2``, so half the
     much larger gyro error leaks into the level (3x worse tilt, RMS over the Tab. 4
-    positions, with the paper's uncompensated biases). Kept as an option because it is what "orthonormalise" usually means.
+    positions, with the paper's uncompensated biases). Kept as an option because it is what
+    "orthonormalise" usually means.
 
 Conventions: ``C_bn`` maps body to ENU; errors are ``phi = (phi_E, phi_N, phi_U)`` with
 ``C_est = (I - [phi x]) C_true`` (:func:`rrins_mj.frames.attitude_error`); a residual bias is
@@ -184,15 +185,53 @@ class Alignment:
 
 
 # ---------------------------------------------------------------------------------- helpers
+_DEFAULT_LAYOUT: list = []
+_P_CACHE: dict = {}
+
+
 def _layout(axes) -> SensorLayout:
+    if axes is None:  # SensorLayout is immutable: build the default once
+        if not _DEFAULT_LAYOUT:
+            _DEFAULT_LAYOUT.append(get_layout(None))
+        return _DEFAULT_LAYOUT[0]
     return get_layout(axes)
+
+
+def _cross(a, b):
+    """Cross product along the last axis (faster than np.cross for small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _selection_matrix(layout: SensorLayout, sensors) -> tuple[np.ndarray, tuple]:
     """Reconstruction matrix P (3, n) with zero columns for unused sensors, and the sensors."""
+    key = (layout, None if sensors is None else _hashable(sensors))
+    hit = _P_CACHE.get(key) if key[1] is not False else None
+    if hit is not None:
+        return hit
+    out = _selection_matrix_uncached(layout, sensors)
+    if key[1] is not False:
+        if len(_P_CACHE) > 256:
+            _P_CACHE.clear()
+        out[0].setflags(write=False)
+        _P_CACHE[key] = out
+    return out
+
+
+def _hashable(sensors):
+    try:
+        t = tuple(sensors)
+        hash(t)
+        return t if all(type(s) is int for s in t) else False
+    except TypeError:
+        return False
+
+
+def _selection_matrix_uncached(layout, sensors):
     n = layout.n
     if sensors is None:
-        return layout.pinv, tuple(range(n))
+        return np.array(layout.pinv), tuple(range(n))
     if isinstance(sensors, (str, bytes)) or not hasattr(sensors, "__len__"):
         raise ConfigurationError(
             f"sensors={sensors!r} must be None (all {n} sensors, least squares) or a sequence "
@@ -324,16 +363,18 @@ def _check_magnitudes(f_b, w_b, earth):
 
 
 def _m_n_inverse(earth) -> np.ndarray:
-    g_n = earth.g_n
-    w_n = earth.omega_ie_n
-    M_n = np.stack([g_n, w_n, np.cross(g_n, w_n)])
-    return np.linalg.inv(M_n)
+    """Inverse of [g_n; omega_ie_n; g_n x omega_ie_n] in closed form (§3)."""
+    g, W, L = earth.gravity, earth.rate, earth.latitude
+    cl, tl = math.cos(L), math.tan(L)
+    return np.array([[0.0, 0.0, 1.0 / (g * W * cl)],
+                     [tl / g, 1.0 / (W * cl), 0.0],
+                     [-1.0 / g, 0.0, 0.0]])
 
 
 def _dcm_from_body(f_b, w_b, earth, orthonormalization):
     """Eq. 25 and its orthonormalisation, vectorised over leading dims."""
     g_b = -f_b
-    M_b = np.stack([g_b, w_b, np.cross(g_b, w_b)], axis=-2)
+    M_b = np.stack([g_b, w_b, _cross(g_b, w_b)], axis=-2)
     raw = _m_n_inverse(earth) @ M_b
     if orthonormalization == "svd":
         dcm = orthonormalize(raw)
@@ -341,8 +382,8 @@ def _dcm_from_body(f_b, w_b, earth, orthonormalization):
         up = raw[..., 2, :] / np.linalg.norm(raw[..., 2, :], axis=-1, keepdims=True)
         east = raw[..., 0, :] - np.sum(raw[..., 0, :] * up, axis=-1, keepdims=True) * up
         east = east / np.linalg.norm(east, axis=-1, keepdims=True)
-        north = np.cross(up, east)
-        dcm = orthonormalize(np.stack([east, north, up], axis=-2))  # cleans rounding only
+        north = _cross(up, east)
+        dcm = np.stack([east, north, up], axis=-2)  # orthonormal to rounding by construction
     return raw, dcm
 
 
