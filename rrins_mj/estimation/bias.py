@@ -1,0 +1,746 @@
+"""Zero-bias estimation of a redundant IMU from a few stationary stops.
+
+Four estimators behind one entry point, :func:`estimate_biases`:
+
+``"paper"``
+    The paper's method exactly (paper.md §2): per 3-sensor combination, the invariant
+    equations linearised by dropping the terms quadratic in the biases, 3 equations per stop
+    in the 6 unknowns ``[a_c; eps_c]``; columns scaled by g (accelerometer unknowns) and
+    omega_ie (gyro unknowns) before solving; a 6x6 solve for two stops, least squares for
+    more; then each sensor's bias is the mean of its estimates over the combinations that
+    contain it. Its linear system is one Newton step from zero biases on the exact
+    equations, so it keeps a deterministic linearisation error (§6.6). With more than two
+    stops the rows are also scaled (by g^2, omega_ie^2 and g omega_ie): the paper does not say
+    how it weights its least squares; for two stops the scaling changes nothing.
+``"exact"``
+    The same per-combination scheme, with Gauss-Newton (Newton for two stops) on the exact
+    quadratic equations started from the paper's solution, then the same averaging.
+``"joint"``
+    Maximum likelihood for all 2n biases together with every stop's attitude, for the model
+    ``m_k = [H C_nb_k f_n; H C_nb_k omega_ie_n] + b + e_k`` with ``e_k ~ N(0, R_k)`` (the
+    model of the Cramér-Rao bound, :func:`~rrins_mj.estimation.observability.bias_crlb`).
+    Gauss-Newton with each stop's attitude eliminated by a Schur complement (so the solve is
+    2n x 2n whatever K), started from zero biases and a TRIAD coarse alignment of each stop's
+    raw means. Eliminating the attitude of a stop leaves exactly the three invariant
+    equations of paper.md §6.3 on the least-squares body vectors plus the parity equations
+    (8 means - 3 attitude angles = 3 invariants + 2 parity), noise-weighted: this *is* the
+    §6.3 estimator, solved to convergence. Covariance: the inverse reduced Fisher matrix at
+    the solution. ``max_iter=1`` (or ``linearised=True``) gives the one-step linearised
+    variant.
+``"encoder"``
+    Like "joint" but the stops' attitudes are ``C_bn_k = C_base E(q_k)`` with the gimbal
+    encoder angles ``q_k`` (outer, middle, inner) known up to Gaussian errors of std
+    ``encoder_sigma`` (default 1 arcsec, per axis, independent) and one unknown base attitude
+    ``C_base``. The encoder errors are marginalised into the noise of each stop (first order,
+    exact for the linearised model), so the unknowns are the 2n biases and 3 angles.
+
+Noise: ``noise = (sigma_f, sigma_w)`` are the standard deviations of one stop's *mean*.
+Without it (and without a :class:`~rrins_mj.stopmeans.StopMeans` that carries sample stds)
+the weights are equal over stops and over the sensors of a kind, and the accelerometer/gyro
+ratio (which matters for "joint" and "encoder") and the reported covariance are those of the
+paper's noise (5e-6 g and 5e-3 deg/h per sample, 6000 samples); ``BiasEstimate.noise_source``
+says which was used.
+
+Observability: with ``check=True`` the estimators first run
+:func:`~rrins_mj.estimation.observability.check_observability` on the attitudes of a coarse
+alignment of each stop's raw means (for "encoder": ``C_base E(q_k)``), because the true
+attitudes are unknown in real use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..earth import DEG_PER_HOUR, Earth
+from ..exceptions import ConfigurationError, UnobservableScheduleError
+from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
+from ..geometry import SensorLayout, get_layout
+from .observability import (
+    DEFAULT_ENCODER_SIGMA,
+    EncoderModel,
+    ObservabilityReport,
+    _sym_inv,
+    attitude_jacobian,
+    check_observability,
+    gimbal_axes_n,
+    noise_std,
+    paper_noise,
+)
+
+__all__ = [
+    "METHODS", "PAPER_GROUPS_DEG", "BiasEstimate", "coarse_dcm", "estimate_biases",
+    "estimate_biases_batch", "paper_biases", "stationary_means",
+]
+
+#: The estimators of :func:`estimate_biases`.
+METHODS = ("paper", "exact", "joint", "encoder")
+
+#: Paper Tab. 2 position pairs, (roll, pitch, heading) in degrees (paper.md §4).
+PAPER_GROUPS_DEG = {
+    1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
+    2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
+    3: ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0)),
+}
+
+_DEFAULT_MAX_ITER = {"paper": 1, "exact": 30, "joint": 30, "encoder": 30}
+
+
+# --------------------------------------------------------------------------- test data
+def paper_biases(earth: Earth) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's simulated biases (paper.md §4).
+
+    Returns
+    -------
+    accel_bias : ndarray, shape (4,)
+        [1, 2, 3, 4] x 1e-4 g in m/s^2 (g = ``earth.gravity``).
+    gyro_bias : ndarray, shape (4,)
+        [0.01, 0.02, 0.03, 0.04] deg/h in rad/s.
+    """
+    k = np.arange(1.0, 5.0)
+    return k * 1e-4 * earth.gravity, k * 0.01 * DEG_PER_HOUR
+
+
+def paper_group_dcm(group: int) -> np.ndarray:
+    """``C_bn`` of the two stops of a paper Tab. 2 group (1, 2 or 3), shape (2, 3, 3)."""
+    try:
+        deg = np.array(PAPER_GROUPS_DEG[int(group)])
+    except (KeyError, ValueError, TypeError):
+        raise ConfigurationError(f"group={group!r}: the paper has groups 1, 2 and 3") from None
+    return attitude_to_dcm(*np.radians(deg).T)
+
+
+def stationary_means(dcm_bn, earth: Earth, axes=None, accel_bias=0.0, gyro_bias=0.0, *,
+                     noise=None, rng: np.random.Generator | None = None,
+                     n_runs: int | None = None):
+    """Closed-form per-stop means ``m_k = H C_nb_k v_n + b (+ noise of the mean)``.
+
+    Exact for a stationary IMU with white noise: the mean of N samples of white noise of
+    std sigma is Gaussian with std sigma / sqrt(N), so ``noise`` is that std.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (K, 3, 3)
+        True ``C_bn`` of each stop.
+    earth : Earth
+    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
+    accel_bias, gyro_bias : float or ndarray, shape (n,)
+        m/s^2 and rad/s.
+    noise : (sigma_f, sigma_w), optional
+        Std of one stop's mean (m/s^2, rad/s), scalars, (n,) or (K, n). None: noise-free.
+    rng : numpy.random.Generator, optional
+        Required when ``noise`` is given.
+    n_runs : int, optional
+        Draw this many independent realisations (leading dimension M) at once.
+
+    Returns
+    -------
+    f : ndarray, shape ([M,] K, n)
+        Accelerometer means, m/s^2.
+    w : ndarray, shape ([M,] K, n)
+        Gyro means, rad/s.
+    """
+    C = np.asarray(dcm_bn, dtype=float)
+    layout = get_layout(axes)
+    H, n = layout.H, layout.n
+    C_nb = np.swapaxes(C, -1, -2)
+    f = (H @ (C_nb @ earth.f_n)[..., None])[..., 0] + np.broadcast_to(accel_bias, (n,))
+    w = (H @ (C_nb @ earth.omega_ie_n)[..., None])[..., 0] + np.broadcast_to(gyro_bias, (n,))
+    if n_runs is not None:
+        f = np.broadcast_to(f, (int(n_runs),) + f.shape).copy()
+        w = np.broadcast_to(w, (int(n_runs),) + w.shape).copy()
+    if noise is not None:
+        if rng is None:
+            raise ConfigurationError("stationary_means: noise given but no rng; pass "
+                                     "rng=numpy.random.default_rng(seed)")
+        std = noise_std(noise, C.shape[-3], n, earth)
+        f = f + rng.standard_normal(f.shape) * std[..., :n]
+        w = w + rng.standard_normal(w.shape) * std[..., n:]
+    return f, w
+
+
+# --------------------------------------------------------------------------- result
+@dataclass(frozen=True, eq=False)
+class BiasEstimate:
+    """Zero-bias estimate of the n accelerometers and n gyros.
+
+    Attributes
+    ----------
+    accel : ndarray, shape (n,)
+        Accelerometer biases, m/s^2.
+    gyro : ndarray, shape (n,)
+        Gyro biases, rad/s.
+    covariance : ndarray, shape (2n, 2n) or None
+        Covariance of ``[accel; gyro]`` (m/s^2, rad/s). "joint"/"encoder": inverse Fisher
+        matrix at the solution (the CRLB at the estimated attitudes). "paper"/"exact": first-
+        order propagation of the noise through the estimator (numerical Jacobian), i.e. the
+        method's own covariance, not the bound.
+    method : str
+    per_combination : ndarray, shape (n_comb, 6) or None
+        "paper"/"exact": ``[a_c (3), eps_c (3)]`` of each combination, in the order of the
+        combination's sensors (m/s^2, rad/s).
+    combinations : tuple of tuple of int
+        The combinations (sensor indices) of ``per_combination``.
+    residuals : ndarray
+        "joint"/"encoder": measurement residuals ``m - model``, shape (K, 2n) [accel |
+        gyro]. "paper"/"exact": residuals of the exact invariant equations at the estimate,
+        shape (n_comb, K, 3), divided by (g^2, omega_ie^2, g omega_ie) (dimensionless).
+    iterations : int
+    converged : bool
+    observability : ObservabilityReport or None
+        Figures of the schedule (index, pair D/cos^3 L, condition number, CRLB std).
+    dcm_bn : ndarray, shape (K, 3, 3) or None
+        Estimated attitude of every stop ("joint", "encoder"), or the coarse attitudes.
+    noise_source : str
+        Where the weights/covariance noise came from.
+    chi2 : float or None
+        Sum of squared normalised residuals ("joint"/"encoder").
+    dof : int or None
+        Degrees of freedom of ``chi2``.
+    """
+
+    accel: np.ndarray
+    gyro: np.ndarray
+    covariance: np.ndarray | None = None
+    method: str = "joint"
+    per_combination: np.ndarray | None = None
+    combinations: tuple = ()
+    residuals: np.ndarray | None = field(default=None, repr=False)
+    iterations: int = 0
+    converged: bool = True
+    observability: ObservabilityReport | None = field(default=None, repr=False)
+    dcm_bn: np.ndarray | None = field(default=None, repr=False)
+    noise_source: str = ""
+    chi2: float | None = None
+    dof: int | None = None
+
+    def __post_init__(self):
+        a = np.asarray(self.accel, dtype=float).reshape(-1)
+        g = np.asarray(self.gyro, dtype=float).reshape(-1)
+        if a.shape != g.shape:
+            raise ConfigurationError(f"BiasEstimate.accel {a.shape} and gyro {g.shape} must "
+                                     "have the same shape (n,)")
+        object.__setattr__(self, "accel", a)
+        object.__setattr__(self, "gyro", g)
+        if self.method not in METHODS:
+            raise ConfigurationError(f"BiasEstimate.method={self.method!r}; allowed: {METHODS}")
+        if self.covariance is not None:
+            P = np.asarray(self.covariance, dtype=float)
+            if P.shape != (2 * a.size, 2 * a.size):
+                raise ConfigurationError(f"BiasEstimate.covariance must have shape "
+                                         f"({2 * a.size}, {2 * a.size}), got {P.shape}")
+            object.__setattr__(self, "covariance", P)
+
+    @property
+    def n(self) -> int:
+        """Number of sensors of each kind."""
+        return self.accel.size
+
+    @property
+    def stds(self) -> np.ndarray | None:
+        """sqrt of the covariance diagonal, shape (2n,), [m/s^2; rad/s] (None without one)."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.diag(self.covariance))
+
+    def as_vector(self) -> np.ndarray:
+        """``[accel; gyro]``, shape (2n,), m/s^2 and rad/s."""
+        return np.concatenate([self.accel, self.gyro])
+
+    def to_dict(self, earth: Earth | None = None) -> dict:
+        """JSON-able result; SI values plus 1e-4 g and deg/h (g from ``earth``, default 9.8)."""
+        g = earth.gravity if earth is not None else 9.8
+        out = {
+            "method": self.method,
+            "accel_mps2": self.accel.tolist(), "gyro_radps": self.gyro.tolist(),
+            "accel_1e-4g": (self.accel / (1e-4 * g)).tolist(),
+            "gyro_dph": (self.gyro / DEG_PER_HOUR).tolist(),
+            "iterations": int(self.iterations), "converged": bool(self.converged),
+            "noise_source": self.noise_source,
+            "chi2": None if self.chi2 is None else float(self.chi2),
+            "dof": None if self.dof is None else int(self.dof),
+        }
+        if self.covariance is not None:
+            s = self.stds
+            out["covariance_si"] = self.covariance.tolist()
+            out["std_accel_mps2"] = s[:self.n].tolist()
+            out["std_gyro_radps"] = s[self.n:].tolist()
+            out["std_accel_1e-4g"] = (s[:self.n] / (1e-4 * g)).tolist()
+            out["std_gyro_dph"] = (s[self.n:] / DEG_PER_HOUR).tolist()
+        if self.per_combination is not None:
+            out["combinations"] = [list(c) for c in self.combinations]
+            out["per_combination_accel_mps2"] = self.per_combination[:, :3].tolist()
+            out["per_combination_gyro_radps"] = self.per_combination[:, 3:].tolist()
+        if self.observability is not None:
+            out["observability"] = self.observability.to_dict()
+        return out
+
+
+# --------------------------------------------------------------------------- helpers
+def coarse_dcm(f, w, earth: Earth, axes=None) -> np.ndarray:
+    """TRIAD coarse alignment of each stop from raw means (gravity first), ``C_bn``.
+
+    Up = f_b / |f_b|, East = (f_b x omega_b) normalised with the sign of ``g_b x omega_b``
+    (paper eq. 25's East row), North = Up x East; body vectors by least squares ``H^+``.
+
+    Parameters
+    ----------
+    f, w : ndarray, shape (..., n)
+        Accelerometer (m/s^2) and gyro (rad/s) means.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    P = get_layout(axes).pinv
+    f_b = np.asarray(f, float) @ P.T
+    w_b = np.asarray(w, float) @ P.T
+    up = f_b / np.linalg.norm(f_b, axis=-1, keepdims=True)
+    east = np.cross(w_b, f_b)       # = g_b x w_b with g_b = -f_b
+    east = east / np.linalg.norm(east, axis=-1, keepdims=True)
+    north = np.cross(up, east)
+    return np.stack([east, north, up], axis=-2)
+
+
+def _rotvec_to_dcm(v):
+    """exp([v x]) for v (..., 3), Rodrigues."""
+    v = np.asarray(v, float)
+    t = np.linalg.norm(v, axis=-1)[..., None, None]
+    K = skew(v)
+    small = t < 1e-8
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 1.0 - t**2 / 6.0, np.sin(ts) / ts)
+    b = np.where(small, 0.5 - t**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
+    return np.eye(3) + a * K + b * (K @ K)
+
+
+def _model(C, earth, H):
+    C_nb = np.swapaxes(C, -1, -2)
+    f = (H @ (C_nb @ earth.f_n)[..., None])[..., 0]
+    w = (H @ (C_nb @ earth.omega_ie_n)[..., None])[..., 0]
+    return np.concatenate([f, w], axis=-1)
+
+
+def _jacobi_solve(S, g):
+    d = np.sqrt(np.abs(np.diagonal(S, axis1=-2, axis2=-1)))
+    d = np.where(d > 0, d, 1.0)
+    Ss = S / d[..., :, None] / d[..., None, :]
+    return np.linalg.solve(Ss, (g / d)[..., None])[..., 0] / d
+
+
+# --------------------------------------------------------------------------- per combination
+def _combo_setup(layout: SensorLayout):
+    combos = np.array(layout.combinations, dtype=int)          # (nc, 3)
+    if combos.size == 0:
+        raise ConfigurationError(f"layout {layout.name!r} has no well-conditioned 3-sensor "
+                                 "combination; methods 'paper'/'exact' need one")
+    Hc = layout.H[combos]                                      # (nc, 3, 3)
+    Hci = np.linalg.inv(Hc)
+    Kc = np.swapaxes(Hci, -1, -2) @ Hci                        # symmetric
+    n = layout.n
+    count = np.zeros(n)
+    avg = np.zeros((n, combos.size))
+    for c, combo in enumerate(combos):
+        for j, s in enumerate(combo):
+            avg[s, 3 * c + j] = 1.0
+            count[s] += 1
+    if np.any(count == 0):
+        raise ConfigurationError(f"sensors {np.flatnonzero(count == 0).tolist()} are in no "
+                                 "combination; methods 'paper'/'exact' cannot estimate them")
+    return combos, Kc, avg / count[:, None]
+
+
+def _invariant_eqs(x, fc, wc, Kc, earth):
+    """Residuals (.., nc, K, 3) and Jacobian (.., nc, K, 3, 6) of the exact equations.
+
+    x (..., nc, 6); fc, wc (..., nc, K, 3); Kc (nc, 3, 3).
+    """
+    g2, w2, gw = earth.gravity**2, earth.rate**2, earth.dot_f_omega
+    fa = fc - x[..., None, :3]
+    we = wc - x[..., None, 3:]
+    Kk = Kc[:, None]                                           # (nc, 1, 3, 3)
+    Kfa = (Kk @ fa[..., None])[..., 0]
+    Kwe = (Kk @ we[..., None])[..., 0]
+    r = np.stack([np.sum(fa * Kfa, -1) - g2, np.sum(we * Kwe, -1) - w2,
+                  np.sum(fa * Kwe, -1) - gw], axis=-1)
+    z = np.zeros_like(Kfa)
+    J = np.stack([np.concatenate([-2 * Kfa, z], -1), np.concatenate([z, -2 * Kwe], -1),
+                  np.concatenate([-Kwe, -Kfa], -1)], axis=-2)
+    return r, J
+
+
+def _per_combination(f, w, layout, earth, *, exact, max_iter, tol):
+    """Per-combination estimates, batch over leading dims. Returns dict."""
+    combos, Kc, avg = _combo_setup(layout)
+    fc = np.swapaxes(f[..., combos], -3, -2)                   # (..., nc, K, 3)
+    wc = np.swapaxes(w[..., combos], -3, -2)
+    K = f.shape[-2]
+    nc = combos.shape[0]
+    col = np.r_[np.full(3, earth.gravity), np.full(3, earth.rate)]
+    row = np.array([earth.gravity**2, earth.rate**2, earth.gravity * earth.rate])
+    x = np.zeros(f.shape[:-2] + (nc, 6))
+    iterations, converged = 0, False
+    n_iter = 1 + (max_iter if exact else 0)
+    for it in range(n_iter):
+        r, J = _invariant_eqs(x, fc, wc, Kc, earth)
+        # paper: A = -J(0), B = -r(0) ... A x = B  <=>  J dx = -r ; scaled rows and columns
+        Js = (J / row[:, None]) * col                          # (..., nc, K, 3, 6)
+        rs = r / row
+        Js = Js.reshape(Js.shape[:-3] + (3 * K, 6))
+        rs = rs.reshape(rs.shape[:-2] + (3 * K,))
+        if K == 2:
+            dy = np.linalg.solve(Js, -rs[..., None])[..., 0]
+        else:
+            dy = (np.linalg.pinv(Js) @ -rs[..., None])[..., 0]
+        x = x + dy * col
+        iterations = it + 1
+        step = np.max(np.abs(dy)) if dy.size else 0.0
+        if it >= 1 and step < tol:
+            converged = True
+            break
+    if not exact:
+        converged = True
+    r, _ = _invariant_eqs(x, fc, wc, Kc, earth)
+    est = x.reshape(x.shape[:-2] + (nc, 2, 3))
+    acc = est[..., 0, :].reshape(x.shape[:-2] + (3 * nc,)) @ avg.T
+    gyr = est[..., 1, :].reshape(x.shape[:-2] + (3 * nc,)) @ avg.T
+    return {"accel": acc, "gyro": gyr, "per_combination": x, "combinations": combos,
+            "residuals": r / row, "iterations": iterations, "converged": converged}
+
+
+# --------------------------------------------------------------------------- joint ML
+def _joint(f, w, std, layout, earth, *, max_iter, tol, C0=None):
+    """ML over [biases, per-stop attitude], batch over leading dims."""
+    H, n = layout.H, layout.n
+    m = np.concatenate([f, w], axis=-1)                         # (..., K, 2n)
+    C = coarse_dcm(f, w, earth, layout) if C0 is None else np.array(C0, float)
+    b = np.zeros(m.shape[:-2] + (2 * n,))
+    W = 1.0 / np.broadcast_to(std, m.shape) ** 2
+    idx = np.arange(2 * n)
+    scale = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
+    converged = np.zeros(m.shape[:-2], bool)
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007 (it is returned)
+        r = m - _model(C, earth, H) - b[..., None, :]
+        A = attitude_jacobian(C, earth, H)                      # (..., K, 2n, 3)
+        WA = W[..., None] * A
+        N = np.swapaxes(A, -1, -2) @ WA                         # (..., K, 3, 3)
+        X = np.linalg.solve(N, np.swapaxes(WA, -1, -2))         # (..., K, 3, 2n) = N^-1 (WA)^T
+        Wr = W * r
+        Sk = -WA @ X
+        Sk[..., idx, idx] += W
+        S = Sk.sum(-3)
+        g = (Wr - (WA @ (X @ r[..., None]))[..., 0]).sum(-2)
+        db = _jacobi_solve(S, g)
+        dphi = (X @ (r - db[..., None, :])[..., None])[..., 0]  # (..., K, 3)
+        b = b + db
+        C = _rotvec_to_dcm(-dphi) @ C
+        step = np.maximum(np.max(np.abs(db / scale), axis=-1),
+                          np.max(np.abs(dphi), axis=(-2, -1)))
+        converged = step < tol
+        if np.all(converged):
+            break
+    r = m - _model(C, earth, H) - b[..., None, :]
+    A = attitude_jacobian(C, earth, H)
+    WA = W[..., None] * A
+    N = np.swapaxes(A, -1, -2) @ WA
+    Sk = -WA @ np.linalg.solve(N, np.swapaxes(WA, -1, -2))
+    Sk[..., idx, idx] += W
+    S = Sk.sum(-3)
+    return {"accel": b[..., :n], "gyro": b[..., n:], "dcm": C, "residuals": r, "fisher": S,
+            "chi2": np.sum(W * r**2, axis=(-2, -1)), "iterations": it, "converged": converged}
+
+
+# --------------------------------------------------------------------------- encoder-aided
+def _encoder_dcm(encoder=None, dcm_encoder=None, K=None):
+    if encoder is not None:
+        q = np.asarray(encoder, dtype=float)
+        if q.shape[-1:] != (3,) or (K is not None and q.shape[-2] != K):
+            raise ConfigurationError(f"encoder angles must have shape ({K}, 3) (outer, middle, "
+                                     f"inner per stop, rad), got {q.shape}")
+        return rot_z(q[..., 0]) @ rot_x(q[..., 1]) @ rot_y(q[..., 2])
+    E = np.asarray(dcm_encoder, dtype=float)
+    if E.shape[-2:] != (3, 3) or (K is not None and E.shape[-3] != K):
+        raise ConfigurationError(f"dcm_encoder must have shape ({K}, 3, 3), got {E.shape}")
+    return E
+
+
+def _encoder_ml(f, w, std, layout, earth, E, enc: EncoderModel, *, max_iter, tol):
+    """ML over [biases, base attitude] with encoder errors marginalised; batch over leading."""
+    H, n = layout.H, layout.n
+    m = np.concatenate([f, w], axis=-1)                         # (..., K, 2n)
+    Cc = coarse_dcm(f, w, earth, layout)
+    C_base = orthonormalize(np.sum(Cc @ np.swapaxes(E, -1, -2), axis=-3))
+    var = np.broadcast_to(std, m.shape) ** 2
+    U_b = gimbal_axes_n(E) if enc.per_axis else None            # in the base frame
+    b = np.zeros(m.shape[:-2] + (2 * n,))
+    idx = np.arange(2 * n)
+    scale = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
+    it = 0
+    converged = np.zeros(m.shape[:-2], bool)
+
+    def normal(C_base, b):
+        C = C_base[..., None, :, :] @ E
+        r = m - _model(C, earth, H) - b[..., None, :]
+        A = attitude_jacobian(C, earth, H)
+        AU = A @ (C_base[..., None, :, :] @ U_b) if enc.per_axis else A
+        Sig = enc.sigma**2 * AU @ np.swapaxes(AU, -1, -2)
+        Sig[..., idx, idx] += var
+        Wk = np.linalg.inv(Sig)
+        G = np.concatenate([np.broadcast_to(np.eye(2 * n), A.shape[:-1] + (2 * n,)), A], -1)
+        WG = Wk @ G
+        Jm = (np.swapaxes(G, -1, -2) @ WG).sum(-3)              # (..., 2n+3, 2n+3)
+        gv = (np.swapaxes(WG, -1, -2) @ r[..., None])[..., 0].sum(-2)
+        chi2 = np.sum(r * (Wk @ r[..., None])[..., 0], axis=(-2, -1))
+        return r, Jm, gv, C, chi2
+
+    for it in range(1, max_iter + 1):  # noqa: B007 (it is returned)
+        r, Jm, gv, C, _ = normal(C_base, b)
+        dx = _jacobi_solve(Jm, gv)
+        db, dphi = dx[..., :2 * n], dx[..., 2 * n:]
+        b = b + db
+        C_base = _rotvec_to_dcm(-dphi) @ C_base
+        step = np.maximum(np.max(np.abs(db / scale), axis=-1), np.max(np.abs(dphi), axis=-1))
+        converged = step < tol
+        if np.all(converged):
+            break
+    r, Jm, gv, C, chi2 = normal(C_base, b)
+    cov = _sym_inv(Jm)[..., :2 * n, :2 * n]
+    return {"accel": b[..., :n], "gyro": b[..., n:], "dcm": C, "dcm_base": C_base,
+            "residuals": r, "covariance": cov, "chi2": chi2, "iterations": it,
+            "converged": converged}
+
+
+# --------------------------------------------------------------------------- entry points
+def _unpack(f, w, axes, noise, encoder, dcm_encoder):
+    from ..stopmeans import StopMeans
+
+    noise_source = "given"
+    if isinstance(f, StopMeans):
+        sm = f
+        if w is not None:
+            raise ConfigurationError("estimate_biases: give either a StopMeans or (f, w) "
+                                     "arrays, not both (w must be None with a StopMeans)")
+        f, w = sm.accel, sm.gyro
+        if axes is None and sm.axes is not None:
+            axes = sm.axes
+        if encoder is None and dcm_encoder is None and sm.encoder is not None:
+            encoder = sm.encoder
+        if noise is None and sm.accel_sem is not None and sm.gyro_sem is not None:
+            sf, sw = sm.accel_sem, sm.gyro_sem
+            if np.all(np.isfinite(sf)) and np.all(sf > 0) and np.all(np.isfinite(sw)) \
+                    and np.all(sw > 0):
+                noise = (sf, sw)
+                noise_source = "StopMeans: sample std / sqrt(count)"
+    elif w is None:
+        raise ConfigurationError("estimate_biases: w (gyro means, (K, n) rad/s) is missing; "
+                                 "pass f, w arrays or a StopMeans")
+    return f, w, axes, noise, encoder, dcm_encoder, noise_source
+
+
+def _validate(f, w, layout, batch=False):
+    f = np.asarray(f, dtype=float)
+    w = np.asarray(w, dtype=float)
+    nd = 3 if batch else 2
+    what = "(M, K, n)" if batch else "(K, n)"
+    if f.ndim != nd or w.shape != f.shape:
+        raise ConfigurationError(
+            f"f and w must be {what} per-stop means (m/s^2, rad/s) of the same shape; got "
+            f"f {f.shape}, w {w.shape}")
+    if f.shape[-1] != layout.n:
+        raise ConfigurationError(
+            f"f and w have {f.shape[-1]} sensors per stop but the layout {layout.name!r} has "
+            f"{layout.n}; pass axes= matching the data")
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(w))):
+        raise ConfigurationError("f or w contains non-finite values (NaN/inf)")
+    if f.shape[-2] < 1:
+        raise ConfigurationError("f and w have no stops (K = 0)")
+    return f, w
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise ConfigurationError(f"unknown method {method!r}; choose one of {METHODS}")
+
+
+def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint", noise=None,
+                    encoder=None, dcm_encoder=None, encoder_sigma=DEFAULT_ENCODER_SIGMA,
+                    check: bool = True, max_iter: int | None = None, tol: float = 1e-13,
+                    linearised: bool = False, covariance: bool = True,
+                    fail_below: float = 0.01, warn_below: float = 0.2) -> BiasEstimate:
+    """Estimate the zero biases of n accelerometers and n gyros from K stationary stops.
+
+    Parameters
+    ----------
+    f : ndarray, shape (K, n), or StopMeans
+        Accelerometer means per stop, m/s^2; or a :class:`~rrins_mj.stopmeans.StopMeans`
+        (then ``w`` is None and noise, axes and encoder angles default from it).
+    w : ndarray, shape (K, n)
+        Gyro means per stop, rad/s.
+    earth : Earth
+        The site's g, L and Earth rate (the invariant equations need the true ones, §6.5).
+    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
+    method : {"paper", "exact", "joint", "encoder"}
+        See the module docstring.
+    noise : (sigma_f, sigma_w), optional
+        Std of one stop's mean (m/s^2, rad/s), each a scalar, (n,) or (K, n). None: from the
+        StopMeans, else equal weights with the paper's noise (see the module docstring).
+    encoder : ndarray, shape (K, 3), optional
+        Gimbal encoder angles (outer, middle, inner), rad, for method "encoder".
+    dcm_encoder : ndarray, shape (K, 3, 3), optional
+        Or the encoders' ``Rz(q0) Rx(q1) Ry(q2)`` directly.
+    encoder_sigma : float or EncoderModel
+        Encoder angle error std, rad (default 1 arcsec), per axis, independent.
+    check : bool
+        Run :func:`~rrins_mj.estimation.observability.check_observability` first (raises
+        :class:`~rrins_mj.exceptions.UnobservableScheduleError`, warns on near-singular).
+    max_iter : int, optional
+        Iteration cap ("exact", "joint", "encoder": default 30). ``max_iter=1`` with
+        "joint"/"encoder" is the one-step linearised estimator.
+    tol : float
+        Convergence: largest step of (accel bias / g, gyro bias / omega_ie, attitude rad).
+    linearised : bool
+        Same as ``max_iter=1`` (one Gauss-Newton step from zero biases, coarse attitudes).
+    covariance : bool
+        Compute the covariance (for "paper"/"exact" by a numerical Jacobian).
+    fail_below, warn_below : float
+        Thresholds of the observability index (see ``check_observability``).
+
+    Returns
+    -------
+    BiasEstimate
+
+    Raises
+    ------
+    ConfigurationError
+        Bad shapes, unknown method, missing encoder data.
+    UnobservableScheduleError
+        The schedule cannot determine the biases (the message says which stops, why, and a
+        stop to add).
+    """
+    _check_method(method)
+    if not isinstance(earth, Earth):
+        raise ConfigurationError("earth must be an rrins_mj.Earth (e.g. Earth.paper())")
+    f, w, axes, noise, encoder, dcm_encoder, noise_source = _unpack(
+        f, w, axes, noise, encoder, dcm_encoder)
+    layout = get_layout(axes)
+    f, w = _validate(f, w, layout)
+    K, n = f.shape
+    if noise is None:
+        noise_source = ("assumed: equal weights, the paper's noise (5e-6 g, 5e-3 deg/h per "
+                        "sample, 6000 samples); pass noise= for a real covariance")
+        noise = paper_noise(earth)
+    std = noise_std(noise, K, n, earth)
+    if max_iter is None:
+        max_iter = 1 if linearised else _DEFAULT_MAX_ITER[method]
+    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+        raise ConfigurationError(f"max_iter={max_iter!r} must be an integer >= 1")
+    E = enc = None
+    if method == "encoder":
+        if encoder is None and dcm_encoder is None:
+            raise ConfigurationError("method 'encoder' needs the gimbal encoder angles "
+                                     "(encoder=(K, 3) rad) or dcm_encoder=(K, 3, 3)")
+        E = _encoder_dcm(encoder, dcm_encoder, K)
+        enc = EncoderModel.coerce(encoder_sigma)
+        if enc is None:
+            raise ConfigurationError("encoder_sigma must be a std in rad or an EncoderModel")
+        if encoder is None and enc.per_axis:
+            pass  # angles recovered from the DCMs (gimbal_axes_n)
+    # observability on measured data: coarse attitudes (or base x encoders)
+    C_chk = coarse_dcm(f, w, earth, layout)
+    if method == "encoder":
+        C_base = orthonormalize(np.sum(C_chk @ np.swapaxes(E, -1, -2), axis=0))
+        C_chk = C_base @ E
+    report = check_observability(C_chk, earth=earth, axes=layout, noise=noise,
+                                 encoder=enc, method=method, fail_below=fail_below,
+                                 warn_below=warn_below, raise_error=check, warn=check,
+                                 stacklevel=3)
+    try:
+        if method in ("paper", "exact"):
+            out = _per_combination(f, w, layout, earth, exact=method == "exact",
+                                   max_iter=max_iter, tol=tol)
+            cov = None
+            if covariance:
+                cov = _numeric_cov(lambda ff, ww: _per_combination(
+                    ff, ww, layout, earth, exact=method == "exact", max_iter=max_iter,
+                    tol=tol), f, w, std)
+            return BiasEstimate(out["accel"], out["gyro"], cov, method,
+                                out["per_combination"], tuple(map(tuple, out["combinations"])),
+                                out["residuals"], out["iterations"], bool(out["converged"]),
+                                report, C_chk, noise_source)
+        if method == "joint":
+            out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+            cov = _sym_inv(out["fisher"]) if covariance else None
+            dof = 2 * n * K - 2 * n - 3 * K
+        else:
+            out = _encoder_ml(f, w, std, layout, earth, E, enc, max_iter=max_iter, tol=tol)
+            cov = out["covariance"] if covariance else None
+            dof = 2 * n * K - 2 * n - 3
+    except np.linalg.LinAlgError as exc:
+        raise UnobservableScheduleError(
+            f"the {method!r} estimator hit a singular system ({exc}); the schedule does not "
+            f"determine the biases: run check_observability() for the reason and a stop to add",
+            stops=tuple(range(K)), reason="singular system") from None
+    return BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
+                        out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
+                        noise_source, float(out["chi2"]), dof)
+
+
+def _numeric_cov(fun, f, w, std):
+    """First-order covariance of fun's [accel; gyro] under independent noise std (K, 2n)."""
+    K, n = f.shape
+    m = np.concatenate([f, w], axis=-1).reshape(-1)
+    h = 0.1 * std.reshape(-1)
+    P = m.size
+    pert = np.concatenate([np.diag(h), -np.diag(h)])            # (2P, P)
+    mm = (m + pert).reshape(2 * P, K, 2 * n)
+    out = fun(mm[..., :n], mm[..., n:])
+    x = np.concatenate([out["accel"], out["gyro"]], axis=-1)    # (2P, 2n)
+    Jac = (x[:P] - x[P:]).T / (2 * h)                           # (2n, P)
+    return (Jac * std.reshape(-1) ** 2) @ Jac.T
+
+
+def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint", noise=None,
+                          encoder=None, dcm_encoder=None,
+                          encoder_sigma=DEFAULT_ENCODER_SIGMA, max_iter: int | None = None,
+                          tol: float = 1e-13) -> dict:
+    """Vectorised estimates for M independent data sets (Monte Carlo); no checks.
+
+    Parameters
+    ----------
+    f, w : ndarray, shape (M, K, n)
+        Per-stop means of M runs, m/s^2 and rad/s.
+    earth, axes, method, noise, encoder, dcm_encoder, encoder_sigma, max_iter, tol
+        As in :func:`estimate_biases` (``noise`` None: the paper's; encoder arrays are shared
+        by every run).
+
+    Returns
+    -------
+    dict
+        ``accel`` (M, n) m/s^2, ``gyro`` (M, n) rad/s, ``converged`` (M,) bool,
+        ``iterations`` int.
+    """
+    _check_method(method)
+    layout = get_layout(axes)
+    f, w = _validate(f, w, layout, batch=True)
+    M, K, n = f.shape
+    std = noise_std(paper_noise(earth) if noise is None else noise, K, n, earth)
+    if max_iter is None:
+        max_iter = _DEFAULT_MAX_ITER[method]
+    if method in ("paper", "exact"):
+        out = _per_combination(f, w, layout, earth, exact=method == "exact",
+                               max_iter=max_iter, tol=tol)
+        conv = np.full(M, bool(out["converged"]))
+    elif method == "joint":
+        out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+        conv = out["converged"]
+    else:
+        if encoder is None and dcm_encoder is None:
+            raise ConfigurationError("method 'encoder' needs encoder= or dcm_encoder=")
+        E = _encoder_dcm(encoder, dcm_encoder, K)
+        out = _encoder_ml(f, w, std, layout, earth, E, EncoderModel.coerce(encoder_sigma),
+                          max_iter=max_iter, tol=tol)
+        conv = out["converged"]
+    return {"accel": out["accel"], "gyro": out["gyro"], "converged": np.asarray(conv),
+            "iterations": int(out["iterations"])}

@@ -1,0 +1,697 @@
+"""Observability of the zero biases from a stop schedule: Cramér-Rao bound, D, checks.
+
+Model (paper.md §6.4): at stop k the mean of the 2n sensor outputs is
+
+    m_k = [H C_nb_k f_n; H C_nb_k omega_ie_n] + [b_a; b_g] + e_k,   e_k ~ N(0, R_k),
+
+with ``R_k = diag(sigma_f,k^2, sigma_w,k^2)`` the variance of one stop's *mean* (per-sample
+variance / N_k for white noise). The unknowns are the 2n biases and the attitude of every
+stop (three small angles phi_k with ``C_est = (I - [phi x]) C``), so
+
+    dm/dphi_k = -[H C_nb_k [f_n x]; H C_nb_k [omega_ie_n x]]          (2n, 3)
+
+and the bound on the biases is the bias block of the inverse Fisher matrix
+``J = sum_k G_k^T R_k^-1 G_k``, ``G_k = [I_2n | dm/dphi_k]``. Eliminating each phi_k (Schur
+complement) gives the *reduced* bias information ``S = sum_k W_k - W_k A_k (A_k^T W_k A_k)^-1
+A_k^T W_k`` (``W_k = R_k^-1``), whose inverse is the bound; it is additive over stops.
+
+With gimbal encoders (``encoder=`` an :class:`EncoderModel` or its sigma in rad) the stop
+attitudes are ``C_bn_k = C_base E(q_k + d_k)``: one common unknown attitude (three angles) plus
+encoder angle errors ``d_k ~ N(0, sigma^2 I_3)`` per stop, independent between stops and axes.
+The errors enter as extra measurement noise ``A_k U_k sigma^2 U_k^T A_k^T`` where ``U_k``
+holds the three gimbal axes in n (outer about n z, middle about ``Rz(q0) x``, inner about
+``Rz(q0) Rx(q1) y``); the bound then keeps the common attitude as the only nuisance.
+The gimbal angles are taken from ``dcm_bn`` with ``C_base = I`` (:func:`rrins_mj.frames.
+gimbal_angles`).
+
+Observability index (our definition, used by :func:`check_observability`). Let
+``S_norm = T S T`` be the reduced information computed with *unit relative noise*
+(``sigma_f = g``, ``sigma_w = omega_ie``, so it depends on the geometry only) and
+``T = diag(g I_n, omega_ie I_n)``. The geometric index is
+
+    eta = sqrt(lambda_min(S_norm) / lambda_min(S_norm of the best pair)),
+
+the best pair being the paper's Group 3 ([0, 0, 0] and [90, 0, 90] deg, D/cos^3 L = -1). For
+two stops eta tracks |D/cos^3 L| (eta ~ 1.2 |D| for small D; Group 1: D = -0.39, eta = 0.52;
+Group 2: D = 0.087 in magnitude, eta = 0.106), and it generalises D to any number of stops
+(three level stops at 0/120/240 deg: every pair has D = 0, eta = 2.05). With encoders the
+geometric index is meaningless (the encoders add attitude information in rad, not in relative
+units), so the *statistical* index is used: the same ratio computed on
+``Sigma^1/2 S Sigma^1/2`` with the actual noise and encoder model (``Sigma`` the per-stop mean
+noise variances), against the best pair without encoders.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..earth import DEG_PER_HOUR, Earth
+from ..exceptions import ConfigurationError, UnobservableScheduleError, UnobservableScheduleWarning
+from ..frames import attitude_to_dcm, dcm_to_attitude, gimbal_angles, rot_x, rot_z, skew
+from ..geometry import SensorLayout, get_layout
+
+__all__ = [
+    "ARCSEC", "BEST_PAIR_DEG", "DEFAULT_ENCODER_SIGMA", "EncoderModel", "ObservabilityReport",
+    "bias_crlb", "bias_fisher", "check_observability", "observability_index",
+    "pair_observability", "pair_rotation", "paper_noise",
+]
+
+#: One arcsecond in rad.
+ARCSEC = math.pi / 180.0 / 3600.0
+#: Default standard deviation of one gimbal encoder angle error, rad (1 arcsec).
+DEFAULT_ENCODER_SIGMA = ARCSEC
+#: The reference pair of the observability index: paper Tab. 2 Group 3, (roll, pitch, heading)
+#: in deg; D/cos^3 L = -1, the best possible pair (paper.md §6.2).
+BEST_PAIR_DEG = ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0))
+#: Candidate extra stops searched for a suggestion, (roll, pitch, heading) deg.
+CANDIDATES_DEG = np.array(list(itertools.product(
+    (0.0, 30.0, 60.0, 90.0, 180.0, -30.0, -60.0, -90.0),
+    (0.0, 30.0, 60.0, -30.0, -60.0),
+    (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0))))
+
+
+# --------------------------------------------------------------------------- inputs
+@dataclass(frozen=True)
+class EncoderModel:
+    """Error model of the gimbal encoders.
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of each encoder angle error, rad (>= 0). Errors are Gaussian,
+        independent between stops and between the three gimbal axes. Default 1 arcsec.
+    per_axis : bool
+        True: the error acts about the three gimbal axes (outer, middle, inner) of each stop.
+        False: an isotropic attitude error of std ``sigma`` about each nav axis (use this when
+        only the encoder DCMs, not the angles, are known).
+    """
+
+    sigma: float = DEFAULT_ENCODER_SIGMA
+    per_axis: bool = True
+
+    def __post_init__(self):
+        if not (np.isfinite(self.sigma) and self.sigma >= 0):
+            raise ConfigurationError(
+                f"EncoderModel.sigma={self.sigma!r} must be a finite angle >= 0 in rad "
+                f"(1 arcsec = {ARCSEC:.3e} rad)")
+
+    @classmethod
+    def coerce(cls, spec) -> EncoderModel | None:
+        """None -> None, a number -> EncoderModel(sigma), an EncoderModel -> itself."""
+        if spec is None or isinstance(spec, EncoderModel):
+            return spec
+        if isinstance(spec, bool):
+            return cls() if spec else None
+        if np.ndim(spec) == 0:
+            return cls(sigma=float(spec))
+        raise ConfigurationError(
+            f"encoder={spec!r} must be None, an encoder error std in rad or an EncoderModel")
+
+
+def paper_noise(earth: Earth, n_samples: int = 6000, sigma_f_g: float = 5e-6,
+                sigma_w_dph: float = 5e-3) -> tuple[float, float]:
+    """Standard deviation of one stop's mean for the paper's white noise (paper.md §4).
+
+    Parameters
+    ----------
+    earth : Earth
+        Supplies g for the 'g' unit.
+    n_samples : int
+        Samples per stop (default 6000 = 60 s at 100 Hz).
+    sigma_f_g, sigma_w_dph : float
+        Per-sample std: accelerometer in g, gyro in deg/h.
+
+    Returns
+    -------
+    sigma_f : float
+        m/s^2.
+    sigma_w : float
+        rad/s.
+    """
+    r = 1.0 / math.sqrt(n_samples)
+    return sigma_f_g * earth.gravity * r, sigma_w_dph * DEG_PER_HOUR * r
+
+
+def _as_dcm(dcm_bn, name="dcm_bn") -> np.ndarray:
+    C = np.asarray(dcm_bn, dtype=float)
+    if C.ndim < 3 or C.shape[-2:] != (3, 3):
+        raise ConfigurationError(f"{name} must have shape (K, 3, 3) (one C_bn per stop), "
+                                 f"got {C.shape}")
+    if not np.all(np.isfinite(C)):
+        raise ConfigurationError(f"{name} contains non-finite values")
+    err = np.abs(C @ np.swapaxes(C, -1, -2) - np.eye(3)).max()
+    if err > 1e-6:
+        raise ConfigurationError(f"{name} is not a set of rotation matrices "
+                                 f"(max |C C^T - I| = {err:.2e})")
+    return C
+
+
+def _earth(earth) -> Earth:
+    if not isinstance(earth, Earth):
+        raise ConfigurationError(f"earth must be an rrins_mj.Earth (e.g. Earth.paper()), "
+                                 f"got {type(earth).__name__}")
+    return earth
+
+
+def _layout(axes) -> SensorLayout:
+    return get_layout(axes)
+
+
+def noise_std(noise, K: int, n: int, earth: Earth) -> np.ndarray:
+    """Per-stop, per-sensor std of one stop's mean as a (K, 2n) array [accel | gyro].
+
+    Parameters
+    ----------
+    noise : tuple (sigma_f, sigma_w) or None
+        Each a scalar, an (n,) or a (K, n) array (m/s^2, rad/s). None: the paper's noise
+        (:func:`paper_noise`).
+    """
+    if noise is None:
+        noise = paper_noise(earth)
+    if not isinstance(noise, (tuple, list)) or len(noise) != 2:
+        raise ConfigurationError(
+            f"noise must be a pair (sigma_f, sigma_w) of stds of one stop's mean "
+            f"(m/s^2, rad/s), each a scalar, (n,) or (K, n) array; got {noise!r}")
+    out = []
+    for label, s in zip(("sigma_f", "sigma_w"), noise, strict=True):
+        a = np.asarray(s, dtype=float)
+        try:
+            a = np.broadcast_to(a, (K, n))
+        except ValueError:
+            raise ConfigurationError(
+                f"noise {label} has shape {a.shape}; allowed: scalar, ({n},) or ({K}, {n})"
+            ) from None
+        if not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise ConfigurationError(f"noise {label} must be finite and > 0, got {s!r}")
+        out.append(a)
+    return np.concatenate(out, axis=-1)
+
+
+# --------------------------------------------------------------------------- model pieces
+def attitude_jacobian(dcm_bn, earth: Earth, H) -> np.ndarray:
+    """Derivative of the stationary means with respect to each stop's attitude error.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (..., 3, 3)
+        ``C_bn`` of each stop.
+    earth : Earth
+    H : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    A : ndarray, shape (..., 2n, 3)
+        ``[-H C_nb [f_n x]; -H C_nb [omega_ie_n x]]`` (m/s^2 per rad; rad/s per rad).
+    """
+    C_nb = np.swapaxes(np.asarray(dcm_bn, float), -1, -2)
+    HC = np.asarray(H, float) @ C_nb
+    return -np.concatenate([HC @ skew(earth.f_n), HC @ skew(earth.omega_ie_n)], axis=-2)
+
+
+def gimbal_axes_n(dcm_bn) -> np.ndarray:
+    """The three gimbal axes in n for attitudes ``dcm_bn`` (base frame = n), shape (..., 3, 3).
+
+    Columns: outer (n z), middle (``Rz(q0) x``), inner (``Rz(q0) Rx(q1) y``), with
+    (q0, q1, q2) = :func:`rrins_mj.frames.gimbal_angles` of the attitude.
+    """
+    q = gimbal_angles(*dcm_to_attitude(dcm_bn))
+    Rz = rot_z(q[..., 0])
+    u0 = np.broadcast_to(np.array([0.0, 0.0, 1.0]), q.shape)
+    u1 = Rz[..., :, 0]
+    u2 = (Rz @ rot_x(q[..., 1]))[..., :, 1]
+    return np.stack([u0, u1, u2], axis=-1)
+
+
+def _sym_inv(S):
+    """Inverse of symmetric positive (semi)definite matrices with Jacobi scaling, (..., m, m).
+
+    Singular input gives inf on the diagonal of the unobservable directions' entries.
+    """
+    d = np.sqrt(np.abs(np.diagonal(S, axis1=-2, axis2=-1)))
+    d = np.where(d > 0, d, 1.0)
+    Ss = S / d[..., :, None] / d[..., None, :]
+    w, V = np.linalg.eigh(Ss)
+    tol = 1e-14 * np.max(np.abs(w), axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        winv = np.where(w > tol, 1.0 / w, np.inf)
+        # singular directions -> inf variance on every bias that has a component in them
+        bad = ~np.isfinite(winv)
+        winv_f = np.where(bad, 0.0, winv)
+        inv = (V * winv_f[..., None, :]) @ np.swapaxes(V, -1, -2)
+        inf_diag = np.any(bad[..., None, :] & (np.abs(V) > 1e-8), axis=-1)
+        inv = inv / d[..., :, None] / d[..., None, :]
+        idx = np.arange(S.shape[-1])
+        diag = inv[..., idx, idx]
+        inv[..., idx, idx] = np.where(inf_diag, np.inf, diag)
+    return inv
+
+
+def _fisher_core(C, H, earth, std, enc: EncoderModel | None):
+    """Reduced bias information (..., 2n, 2n) from C (..., K, 3, 3), std (..., K, 2n)."""
+    A = attitude_jacobian(C, earth, H)                      # (..., K, 2n, 3)
+    var = std**2
+    m = var.shape[-1]
+    if enc is None:
+        W = 1.0 / var                                       # (..., K, 2n)
+        WA = W[..., :, None] * A                            # (..., K, 2n, 3)
+        N = np.swapaxes(A, -1, -2) @ WA                     # (..., K, 3, 3)
+        X = np.linalg.solve(N, np.swapaxes(WA, -1, -2))     # (..., K, 3, 2n)
+        Sk = -WA @ X
+        idx = np.arange(m)
+        Sk[..., idx, idx] += W
+        return Sk.sum(axis=-3)
+    if enc.per_axis:
+        U = gimbal_axes_n(C)                                # (..., K, 3, 3)
+        AU = A @ U
+    else:
+        AU = A
+    Sig = enc.sigma**2 * AU @ np.swapaxes(AU, -1, -2)
+    idx = np.arange(m)
+    Sig[..., idx, idx] += var
+    Wk = np.linalg.inv(Sig)                                 # (..., K, 2n, 2n)
+    Jbb = Wk.sum(axis=-3)
+    WA = Wk @ A
+    Jbp = WA.sum(axis=-3)                                   # (..., 2n, 3)
+    Jpp = (np.swapaxes(A, -1, -2) @ WA).sum(axis=-3)        # (..., 3, 3)
+    return Jbb - Jbp @ np.linalg.solve(Jpp, np.swapaxes(Jbp, -1, -2))
+
+
+def bias_fisher(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
+    """Reduced Fisher information of the 2n biases (attitudes eliminated), paper.md §6.4.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (..., K, 3, 3)
+        True ``C_bn`` of the K stops (leading dims batch).
+    earth : Earth
+    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
+    noise : (sigma_f, sigma_w) or None
+        Std of one stop's mean (m/s^2, rad/s), each scalar, (n,) or (K, n); None = paper.
+    encoder : None, float (rad) or EncoderModel
+        None: an independent unknown attitude per stop. Otherwise one common unknown attitude
+        plus encoder errors of that std.
+
+    Returns
+    -------
+    S : ndarray, shape (..., 2n, 2n)
+        Units 1/(m/s^2)^2 (accel block), 1/(rad/s)^2 (gyro block). Order [accel; gyro].
+    """
+    earth = _earth(earth)
+    C = _as_dcm(dcm_bn)
+    layout = _layout(axes)
+    K, n = C.shape[-3], layout.n
+    std = noise_std(noise, K, n, earth)
+    return _fisher_core(C, layout.H, earth, std, EncoderModel.coerce(encoder))
+
+
+def bias_crlb(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
+    """Cramér-Rao lower bound on the covariance of the 2n zero biases (paper.md §6.4).
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (..., K, 3, 3)
+        True ``C_bn`` at the K stops.
+    earth : Earth
+    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
+    noise : (sigma_f, sigma_w) or None
+        Standard deviation of one stop's *mean* (m/s^2, rad/s), each a scalar, (n,) or (K, n)
+        array. None: the paper's noise, 5e-6 g and 5e-3 deg/h per sample over 6000 samples.
+    encoder : None, float or EncoderModel
+        None: attitude of every stop unknown. A std (rad) or an :class:`EncoderModel`: one
+        common unknown attitude, relative rotations from encoders with that error.
+
+    Returns
+    -------
+    P : ndarray, shape (..., 2n, 2n)
+        Bound, ordered [accel (m/s^2); gyro (rad/s)]. Unobservable directions give inf on the
+        diagonal (see :func:`check_observability`).
+    """
+    return _sym_inv(bias_fisher(dcm_bn, earth=earth, axes=axes, noise=noise, encoder=encoder))
+
+
+# --------------------------------------------------------------------------- pairs
+def pair_rotation(dcm1, dcm2):
+    """Axis (n frame) and angle of the rotation between two stops, as used in §6.2.
+
+    The rotation is ``R = C_bn1 C_nb2`` (the nav-frame reference vectors of stop 2 seen from
+    the body of stop 1: ``C_nb2 v = C_nb1 R v``). It is this orientation that gives the
+    signs of paper.md (Group 3: D/cos^3 L = -1, Group 2: -0.09).
+
+    Returns
+    -------
+    k_n : ndarray, shape (..., 3)
+        Unit axis (arbitrary [1, 0, 0] when theta = 0).
+    theta : ndarray, shape (...)
+        Angle in [0, pi], rad.
+    """
+    C1 = np.asarray(dcm1, float)
+    C2 = np.asarray(dcm2, float)
+    R = C1 @ np.swapaxes(C2, -1, -2)
+    shape = R.shape[:-2]
+    rv = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(shape + (3,))
+    theta = np.linalg.norm(rv, axis=-1)
+    safe = np.where(theta > 1e-15, theta, 1.0)
+    k = np.where((theta > 1e-15)[..., None], rv / safe[..., None], np.array([1.0, 0.0, 0.0]))
+    return k, theta
+
+
+def pair_observability(dcm1, dcm2, earth: Earth | None = None):
+    """``D / cos^3 L`` of paper.md §6.2 for two stops: ``2 k_E (1 - k_E^2) sin t (1 - cos t)``.
+
+    Parameters
+    ----------
+    dcm1, dcm2 : ndarray, shape (..., 3, 3)
+        ``C_bn`` of the two stops (broadcast).
+    earth : Earth, optional
+        Not needed (the ratio does not depend on latitude); accepted for symmetry.
+
+    Returns
+    -------
+    float or ndarray, shape (...)
+        In [-1, 1]; 0 for singular pairs (no rotation, 180 deg flips, axis in the meridian
+        plane, axis east-west), -1 for the best pair (Group 3).
+    """
+    if earth is not None:
+        _earth(earth)
+    k, t = pair_rotation(dcm1, dcm2)
+    kE = k[..., 0]
+    d = 2.0 * kE * (1.0 - kE**2) * np.sin(t) * (1.0 - np.cos(t))
+    return float(d) if np.ndim(d) == 0 else d
+
+
+def _deg(C):
+    r, p, h = dcm_to_attitude(C)
+    return np.degrees([r, p, h])
+
+
+def pair_reason(dcm1, dcm2) -> str:
+    """Plain-words reason why a pair is (near-)singular, from its rotation (§6.2)."""
+    k, t = pair_rotation(dcm1, dcm2)
+    kE = float(k[0])
+    t = float(t)
+    f_theta = abs(math.sin(t) * (1.0 - math.cos(t))) / (1.5 * math.sin(2 * math.pi / 3))
+    f_axis = abs(kE * (1.0 - kE**2)) / (2.0 / (3.0 * math.sqrt(3.0)))
+    tdeg = math.degrees(t)
+    if f_theta <= f_axis:
+        if tdeg < 90.0:
+            return f"no rotation between the stops ({tdeg:.3g} deg apart)"
+        return f"180° flip (rotation of {tdeg:.1f} deg)"
+    if abs(kE) < 1.0 / math.sqrt(3.0):
+        if abs(k[2]) > 0.99:
+            return ("pure heading rotation: axis in the meridian plane (vertical axis, "
+                    f"{tdeg:.1f} deg)")
+        return (f"rotation axis in the meridian plane (k_E = {kE:.3f}: about north, up or the "
+                "Earth's axis)")
+    return f"rotation axis east-west (k_E = {kE:.3f})"
+
+
+# --------------------------------------------------------------------------- index and check
+def _unit_std(K, n, earth):
+    return np.concatenate([np.full((K, n), earth.gravity), np.full((K, n), earth.rate)], axis=-1)
+
+
+def _best_pair(earth):
+    return attitude_to_dcm(*np.radians(np.array(BEST_PAIR_DEG)).T)
+
+
+def _lam_min(S):
+    return np.linalg.eigvalsh(S)[..., 0]
+
+
+def _index_geometric(C, H, earth, S_extra=None):
+    n = H.shape[0]
+    T = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
+    Tm = T[:, None] * T[None, :]
+    S = _fisher_core(C, H, earth, _unit_std(C.shape[-3], n, earth), None) * Tm
+    ref = _fisher_core(_best_pair(earth), H, earth, _unit_std(2, n, earth), None) * Tm
+    lam = np.clip(_lam_min(S), 0.0, None)
+    return np.sqrt(lam / _lam_min(ref))
+
+
+def _index_statistical(C, H, earth, std, enc):
+    var = np.mean(std**2, axis=-2)                           # (..., 2n)
+    s = np.sqrt(var)
+    Sm = s[..., :, None] * s[..., None, :]
+    S = _fisher_core(C, H, earth, std, enc) * Sm
+    ref_std = np.broadcast_to(s[..., None, :], s.shape[:-1] + (2, s.shape[-1]))
+    ref = _fisher_core(_best_pair(earth), H, earth, ref_std, None) * Sm
+    return np.sqrt(np.clip(_lam_min(S), 0.0, None) / _lam_min(ref))
+
+
+def observability_index(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None):
+    """Observability index eta of a schedule (module docstring); 1 = the best pair.
+
+    Geometric (noise-free, relative units) without encoders; statistical (actual ``noise``,
+    default the paper's) with encoders.
+
+    Returns
+    -------
+    float or ndarray, shape (...)
+    """
+    earth = _earth(earth)
+    C = _as_dcm(dcm_bn)
+    layout = _layout(axes)
+    enc = EncoderModel.coerce(encoder)
+    if enc is None:
+        out = _index_geometric(C, layout.H, earth)
+    else:
+        std = noise_std(noise, C.shape[-3], layout.n, earth)
+        out = _index_statistical(C, layout.H, earth, std, enc)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+@dataclass(frozen=True, eq=False)
+class ObservabilityReport:
+    """What :func:`check_observability` found.
+
+    Attributes
+    ----------
+    n_stops : int
+    pair_d : ndarray, shape (K, K)
+        D/cos^3 L for every ordered pair (i, j) (antisymmetric).
+    best_pair_d : float
+        The pair value of largest magnitude (nan for one stop).
+    index : float
+        Observability index eta (1 = as good as the best pair).
+    index_kind : str
+        "geometric" or "statistical".
+    condition : float
+        Condition number of the Jacobi-scaled bias information with the actual noise.
+    crlb_std : ndarray, shape (2n,)
+        sqrt of the CRLB diagonal with the actual (or the paper's) noise, [m/s^2; rad/s].
+    reference_std : ndarray, shape (2n,)
+        The same for the best pair (Group 3 attitudes, no encoders, same mean noise).
+    status : str
+        "ok", "warn" or "fail".
+    reason, suggestion, message : str
+    stops : tuple of int
+        Stops involved in the problem (empty when ok).
+    """
+
+    n_stops: int
+    pair_d: np.ndarray
+    best_pair_d: float
+    index: float
+    index_kind: str
+    condition: float
+    crlb_std: np.ndarray
+    reference_std: np.ndarray
+    status: str
+    reason: str = ""
+    suggestion: str = ""
+    message: str = ""
+    stops: tuple = field(default=())
+    suggested_stop_deg: np.ndarray | None = None
+
+    @property
+    def loss(self) -> np.ndarray:
+        """crlb_std / reference_std per bias, shape (2n,)."""
+        return self.crlb_std / self.reference_std
+
+    def to_dict(self) -> dict:
+        """JSON-able summary (stds in m/s^2 and rad/s)."""
+        return {"n_stops": self.n_stops, "pair_d": np.asarray(self.pair_d).tolist(),
+                "best_pair_d": self.best_pair_d, "index": self.index,
+                "index_kind": self.index_kind, "condition": self.condition,
+                "crlb_std": self.crlb_std.tolist(), "reference_std": self.reference_std.tolist(),
+                "status": self.status, "reason": self.reason, "suggestion": self.suggestion,
+                "message": self.message, "stops": list(self.stops),
+                "suggested_stop_deg": None if self.suggested_stop_deg is None
+                else self.suggested_stop_deg.tolist()}
+
+
+def _fmt_att(deg):
+    return "[" + ", ".join(f"{v:g}" for v in np.round(deg, 1)) + "]"
+
+
+def _suggest(C, H, earth, std, enc, warn_below):
+    """Best extra stop from CANDIDATES_DEG; returns (text, index_after, candidate_deg)."""
+    cand_deg = CANDIDATES_DEG
+    Cc = attitude_to_dcm(*np.radians(cand_deg).T)                  # (M, 3, 3)
+    M = Cc.shape[0]
+    Ca = np.concatenate([np.broadcast_to(C, (M,) + C.shape), Cc[:, None]], axis=1)
+    if enc is None:
+        eta = _index_geometric(Ca, H, earth)
+    else:
+        s_new = np.sqrt(np.mean(std**2, axis=0))
+        std_a = np.concatenate([np.broadcast_to(std, (M,) + std.shape),
+                                np.broadcast_to(s_new, (M, 1, std.shape[1]))], axis=1)
+        eta = _index_statistical(Ca, H, earth, std_a, enc)
+    eta = np.nan_to_num(eta)
+    # prefer simple attitudes among near-best ones (fewest non-zero angles, then smallest)
+    simplicity = np.count_nonzero(cand_deg, axis=1) + np.abs(cand_deg).sum(axis=1) / 1e3
+    good = eta >= 0.9 * eta.max()
+    j = int(np.flatnonzero(good)[np.argmin(simplicity[good])])
+    # verify on the augmented schedule
+    eta_after = float(eta[j])
+    text = (f"add a stop at [roll, pitch, heading] = {_fmt_att(cand_deg[j])} deg "
+            f"(observability index -> {eta_after:.3g})")
+    if eta_after < warn_below:
+        text += "; one extra stop is not enough here: add several stops"
+    return text, eta_after, cand_deg[j]
+
+
+def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None,
+                        method: str = "joint", fail_below: float = 0.01,
+                        warn_below: float = 0.2, cond_max: float = 1e12,
+                        raise_error: bool = True, warn: bool = True,
+                        stacklevel: int = 2) -> ObservabilityReport:
+    """Check that a stop schedule determines all 2n biases; explain and fix it if not.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (K, 3, 3)
+        ``C_bn`` of the stops. Estimators pass attitudes from a coarse alignment of each stop's
+        raw (uncompensated) means, or from the encoders for method "encoder", since the true
+        attitudes are unknown in real use; the bias-induced attitude error (~1e-3 rad) leaves
+        an exactly singular pair at index ~1e-3, far below ``fail_below``.
+    earth : Earth
+    axes : (n, 3) array, SensorLayout, layout name or None
+    noise : (sigma_f, sigma_w) or None
+        Std of one stop's mean; None: the paper's. Used for the CRLB figures (and for the
+        index with encoders).
+    encoder : None, float or EncoderModel
+        Encoder error model for method "encoder".
+    method : str
+        The estimator the check is for ("paper", "exact", "joint": geometric index;
+        "encoder": statistical index with the encoder model).
+    fail_below : float
+        Raise :class:`UnobservableScheduleError` when the index is below this (default 0.01:
+        two stops with |D/cos^3 L| < ~0.008).
+    warn_below : float
+        Emit :class:`UnobservableScheduleWarning` when the index is below this (default 0.2:
+        Group 2, index 0.106, warns; Group 1, 0.52, does not).
+    cond_max : float
+        Also fail when the condition number of the Jacobi-scaled information exceeds this.
+    raise_error, warn : bool
+        Set False to get the report without raising / warning.
+
+    Notes
+    -----
+    The raised error's ``stops`` are code indices (0-based); its message numbers stops from 1.
+    It also carries ``suggested_stop_deg`` ((3,) roll, pitch, heading of the suggested extra
+    stop, chosen from a catalogue of 320 attitudes as the simplest one within 10 % of the
+    best index; the index after adding it is computed, i.e. verified, and quoted) and
+    ``report`` (the :class:`ObservabilityReport`).
+
+    Returns
+    -------
+    ObservabilityReport
+    """
+    earth = _earth(earth)
+    C = _as_dcm(dcm_bn)
+    if C.ndim != 3:
+        raise ConfigurationError(f"dcm_bn must have shape (K, 3, 3), got {C.shape}")
+    layout = _layout(axes)
+    H, n, K = layout.H, layout.n, C.shape[0]
+    enc = EncoderModel.coerce(encoder) if method == "encoder" else None
+    if method == "encoder" and enc is None:
+        enc = EncoderModel()
+    std = noise_std(noise, K, n, earth)
+    pair_d = np.zeros((K, K))
+    for i, j in itertools.combinations(range(K), 2):
+        pair_d[i, j] = pair_observability(C[i], C[j])
+        pair_d[j, i] = -pair_d[i, j]
+    if K >= 2:
+        iu = np.triu_indices(K, 1)
+        vals = pair_d[iu]
+        best_pair_d = float(vals[np.argmax(np.abs(vals))])
+    else:
+        best_pair_d = float("nan")
+    s_mean = np.sqrt(np.mean(std**2, axis=0))
+    ref_std = np.sqrt(np.diag(_sym_inv(_fisher_core(
+        _best_pair(earth), H, earth, np.broadcast_to(s_mean, (2, 2 * n)), None))))
+    if K >= 2 or enc is not None:
+        S = _fisher_core(C, H, earth, std, enc)
+        d = np.sqrt(np.abs(np.diag(S)))
+        cond = float(np.linalg.cond(S / d[:, None] / d[None, :]))
+        crlb_std = np.sqrt(np.diag(_sym_inv(S)))
+        if enc is None:
+            index = float(_index_geometric(C, H, earth))
+        else:
+            index = float(_index_statistical(C, H, earth, std, enc))
+    else:
+        cond, crlb_std, index = float("inf"), np.full(2 * n, np.inf), 0.0
+    kind = "geometric" if enc is None else "statistical"
+    names = [f"acc{i + 1}" for i in range(n)] + [f"gyro{i + 1}" for i in range(n)]
+
+    def report(status, reason="", suggestion="", message="", stops=(), cand=None):
+        return ObservabilityReport(K, pair_d, best_pair_d, index, kind, cond, crlb_std,
+                                   ref_std, status, reason, suggestion, message, tuple(stops),
+                                   None if cand is None else np.asarray(cand, float))
+
+    def fail(rep):
+        exc = UnobservableScheduleError(rep.message, stops=rep.stops, reason=rep.reason,
+                                        suggestion=rep.suggestion)
+        exc.suggested_stop_deg = rep.suggested_stop_deg
+        exc.report = rep
+        return exc
+
+    if K < 2 and enc is None:
+        sugg, _, cand = _suggest(C, H, earth, std, enc, warn_below)
+        msg = (f"only one stop (K = {K}): the biases cannot be separated from the attitude; "
+               f"at least two stops related by a rotation are needed; {sugg}")
+        rep = report("fail", "only one stop", sugg, msg, tuple(range(K)), cand)
+        if raise_error:
+            raise fail(rep)
+        return rep
+    if not np.isfinite(index) or index < fail_below or cond > cond_max:
+        bad = []
+        for i, j in itertools.combinations(range(K), 2):
+            if enc is not None or abs(pair_d[i, j]) < 0.05 or K == 2:
+                bad.append((i, j))
+        reasons = "; ".join(f"stops {i + 1} {_fmt_att(_deg(C[i]))} and {j + 1} "
+                            f"{_fmt_att(_deg(C[j]))}: {pair_reason(C[i], C[j])} "
+                            f"(D/cos^3 L = {pair_d[i, j]:.2g})" for i, j in bad)
+        reason = reasons if K == 2 else (
+            "every pair is (near-)singular and the stack does not recover: " + reasons)
+        sugg, eta_after, cand = _suggest(C, H, earth, std, enc, warn_below)
+        stops = sorted({s for p in bad for s in p})
+        msg = (f"unobservable stop schedule for method {method!r} ({kind} observability index "
+               f"{index:.2g} < fail_below {fail_below:g}, condition {cond:.2g}): {reason}. "
+               f"To fix it: {sugg}.")
+        rep = report("fail", reason, sugg, msg, stops, cand)
+        if raise_error:
+            raise fail(rep)
+        return rep
+    if index < warn_below:
+        loss = crlb_std / ref_std
+        w = int(np.argmax(loss))
+        sugg, _, cand = _suggest(C, H, earth, std, enc, warn_below)
+        msg = (f"near-singular stop schedule for method {method!r}: {kind} observability index "
+               f"{index:.3g} < warn_below {warn_below:g} (best pair D/cos^3 L = "
+               f"{best_pair_d:.3g}); the weakest combination of biases is {1 / index:.3g}x "
+               f"less precise than with the best pair (Group 3) at equal relative noise; with "
+               f"the stated noise the CRLB std of {names[w]} is {loss[w]:.3g}x the best "
+               f"pair's (median over biases {np.median(loss):.3g}x). To improve: {sugg}.")
+        rep = report("warn", "near-singular", sugg, msg, tuple(range(K)), cand)
+        if warn:
+            warnings.warn(msg, UnobservableScheduleWarning, stacklevel=stacklevel)
+        return rep
+    return report("ok")
