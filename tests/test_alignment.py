@@ -348,6 +348,60 @@ def test_fine_align_exact_without_errors():
     assert fa.predicted_std.shape == (3, 3)
 
 
+def test_encoder_sensitivity_equals_finite_differences():
+    mod = sys.modules[fine_align.__module__]
+    q = np.radians(TAB4_DEG[[0, 3, 6]])
+    enc = gimbal_angles(*q.T)
+    C_base = attitude_to_dcm(0.01, -0.02, 1.0)
+    E = attitude_to_dcm(*q.T)
+    J = mod._encoder_sensitivity(C_base, E, enc, LAYOUT.H, EARTH)  # (K, 8, 3)
+    h = 1e-6
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = h
+
+        def m(e):
+            f, w = means(C_base @ mod._encoder_dcm(e), 0 * ACC_BIAS, 0 * GYRO_BIAS)
+            return np.concatenate([f, w], axis=1)
+
+        num = (m(enc + d) - m(enc - d)) / (2 * h)
+        assert np.allclose(num, J[..., j], rtol=1e-6, atol=1e-9 * np.abs(J).max())
+
+
+def test_fine_align_encoder_error_model():
+    """1 arcsec encoder noise per angle and stop: with encoder_std the predicted error matches
+    the scatter (200 trials, +-20 %); without it the level prediction is far too optimistic."""
+    rng = np.random.default_rng(5)
+    q = np.radians(TAB4_DEG)
+    enc = gimbal_angles(*q.T)
+    C_base = attitude_to_dcm(0.002, 0.001, 0.5)
+    C = C_base @ attitude_to_dcm(*q.T)
+    f0, w0 = means(C)
+    cov = np.diag(np.r_[np.full(4, (0.01e-4 * G0) ** 2), np.full(4, (2e-4 * DEG_PER_HOUR) ** 2)])
+    Lc = np.linalg.cholesky(cov)
+    s_q = 1.0 * ARCSEC
+    e_with, e_without = [], []
+    for _ in range(200):
+        r = Lc @ rng.standard_normal(8)
+        est = (ACC_BIAS - r[:4], GYRO_BIAS - r[4:], cov)
+        f = f0 + SIG_F * rng.standard_normal(f0.shape)
+        w = w0 + SIG_W * rng.standard_normal(w0.shape)
+        enc_meas = enc + s_q * rng.standard_normal(enc.shape)
+        a1 = fine_align(f, w, enc_meas, earth=EARTH, bias=est, noise=(SIG_F, SIG_W),
+                        encoder_std=s_q)
+        a0 = fine_align(f, w, enc_meas, earth=EARTH, bias=est, noise=(SIG_F, SIG_W))
+        e_with.append(attitude_error(a1.dcm_base, C_base))
+        e_without.append(attitude_error(a0.dcm_base, C_base))
+    rms_with = np.sqrt(np.mean(np.square(e_with), axis=0))
+    rms_without = np.sqrt(np.mean(np.square(e_without), axis=0))
+    rnd = lambda x: np.round(x / ARCSEC, 3)  # noqa: E731
+    print(f"\nencoder 1\": RMS with model {rnd(rms_with)} (pred {rnd(a1.predicted_std[0])}),"
+          f" without {rnd(rms_without)} (pred {rnd(a0.predicted_std[0])})")
+    assert np.allclose(rms_with, a1.predicted_std[0], rtol=0.2)
+    assert np.all(a0.predicted_std[0][:2] < 0.1 * rms_without[:2])  # level: 100x optimistic
+    assert np.all(rms_with <= 1.05 * rms_without)
+
+
 # ------------------------------------------------------------------------------ API
 def test_vectorised_equals_loop():
     rng = np.random.default_rng(3)
