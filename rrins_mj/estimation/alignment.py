@@ -42,7 +42,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from ..earth import DEG_PER_HOUR, Earth
 from ..exceptions import ConfigurationError
@@ -739,7 +738,7 @@ def _fine_gls(C, E, encoder, fc, wc, H, used, cov, nvar, qvar, earth, iterations
             S[k * m:(k + 1) * m, k * m:(k + 1) * m] += blocks[k]
     S = S[np.ix_(keep, keep)]
     S[np.diag_indices_from(S)] += 1e-300 + 1e-12 * np.max(np.diag(S))
-    L = scipy.linalg.cholesky(S, lower=True)
+    L = np.linalg.cholesky(S)
     y = np.concatenate([fc, wc], axis=1).reshape(-1)[keep]
     Vf, Vw = skew(earth.f_n), skew(earth.omega_ie_n)
     for it in range(iterations + 1):
@@ -747,11 +746,11 @@ def _fine_gls(C, E, encoder, fc, wc, H, used, cov, nvar, qvar, earth, iterations
         HC = H @ np.swapaxes(E, -1, -2) @ C.T  # (K, n, 3): H C_nb_k
         model = np.concatenate([HC @ earth.f_n, HC @ earth.omega_ie_n], axis=1).reshape(-1)
         Jm = np.concatenate([HC @ Vf, HC @ Vw], axis=1).reshape(-1, 3)[keep]
-        Jw = scipy.linalg.solve_triangular(L, Jm, lower=True)
+        Jw = np.linalg.solve(L, Jm)  # (scipy's solve_triangular is slower at this size)
         info = Jw.T @ Jw
         if it == iterations:
             break
-        rw = scipy.linalg.solve_triangular(L, y - model[keep], lower=True)
+        rw = np.linalg.solve(L, y - model[keep])
         d = np.linalg.solve(info, Jw.T @ rw)
         C = orthonormalize((np.eye(3) + skew(d)) @ C)
     return C, info
