@@ -402,6 +402,37 @@ def test_fine_align_encoder_error_model():
     assert np.all(rms_with <= 1.05 * rms_without)
 
 
+def test_closed_loop_with_joint_bias_estimate():
+    """Group 3 stops -> the package's joint estimator (its BiasEstimate and covariance) ->
+    alignment at the Tab. 4 positions with independent noise, 150 trials. The predicted 1-sigma
+    must match the scatter per component within 4 sigma of the MC (+-23 %), and compensation
+    must beat no compensation by > 10x at every position (the paper's claim)."""
+    from rrins_mj.estimation import estimate_biases
+
+    rng = np.random.default_rng(9)
+    Cs = attitude_to_dcm(*np.radians([[0, 0, 0], [90, 0, 90]]).T)
+    fs, ws = means(Cs)
+    f4, w4 = means(TAB4_DCM)
+    N = 150
+    errs = np.empty((N, 8, 3))
+    for t in range(N):
+        est = estimate_biases(fs + SIG_F * rng.standard_normal(fs.shape),
+                              ws + SIG_W * rng.standard_normal(ws.shape), earth=EARTH,
+                              method="joint", noise=(SIG_F, SIG_W))
+        al = align(f4 + SIG_F * rng.standard_normal(f4.shape),
+                   w4 + SIG_W * rng.standard_normal(w4.shape), earth=EARTH, bias=est,
+                   noise=(SIG_F, SIG_W))
+        errs[t] = attitude_error(al.dcm, TAB4_DCM)
+    rms = np.sqrt(np.mean(errs**2, axis=0))
+    ratio = rms / al.predicted_std
+    unc = np.linalg.norm(attitude_error(align(f4, w4, earth=EARTH).dcm, TAB4_DCM), axis=1)
+    comp = np.linalg.norm(rms, axis=1)
+    print("\njoint (group 3) -> align: RMS |phi| arcsec per Tab. 4 position",
+          np.round(comp / ARCSEC, 2), "uncompensated", np.round(unc / ARCSEC, 1))
+    assert np.all((ratio > 0.77) & (ratio < 1.23)), ratio
+    assert np.all(unc > 10 * comp)
+
+
 # ------------------------------------------------------------------------------ API
 def test_vectorised_equals_loop():
     rng = np.random.default_rng(3)
