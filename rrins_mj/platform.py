@@ -1,0 +1,800 @@
+"""The physics-only platform: the MuJoCo gimbal, its servos, and ideal (error-free) IMU samples.
+
+The model is ``models/rrins/scene.xml`` (which includes ``rrins.xml``), rebuilt through
+:class:`mujoco.MjSpec` for any :class:`~rrins_mj.geometry.SensorLayout`: one site per row of
+``layout.H`` (site z axis = sensing axis), each with a 3-axis gyro and accelerometer.
+:class:`Platform` drives the gimbal between stops with its position servos and returns
+:class:`Segment` s of ideal IMU samples; sensor errors are applied elsewhere (``errors.py``).
+
+Physics notes
+-------------
+* The servos follow a min-jerk joint trajectory (position and velocity setpoints of MuJoCo's
+  ``pid`` actuator, rate and acceleration limited); a slew is stepped with
+  :func:`mujoco.rollout.rollout` (in C, no Python per step) and the sensor data are
+  post-processed in numpy.
+* Settling is *detected* on the simulated state and sensors (see :meth:`Platform.slew_to`).
+* Stop lock: a P+D servo at rest on a double-precision joint angle ends in a dead-lock at the
+  last bit of ``qpos`` (``qvel * dt`` below half an ulp of ``qpos``), which leaves a spurious
+  angular rate of ~1e-13 rad/s that never decays. Once settling is detected the platform
+  therefore locks the stop, as a gimbal controller with a stop brake does: the position
+  setpoint is latched to the encoder reading and the residual velocity (below
+  ``settle_rate_tol``) is zeroed. The stop is then an exact equilibrium: a physics dwell reads
+  exactly the closed-form values. ``stop_lock=False`` keeps the floor, for study.
+* MuJoCo's gyro is relative to the world (= local ENU); the Earth rate is added analytically,
+  ``omega_b = R_bs gyro_s + C_nb omega_ie_n`` (Coriolis and centripetal Earth terms < 1 ug are
+  neglected). The accelerometer reads the specific force in the site frame, rotated to b here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from mujoco import rollout as _mj_rollout
+
+from . import frames
+from .earth import Earth
+from .exceptions import ConfigurationError, ModelError, SettlingError
+from .geometry import SensorLayout, get_layout
+
+#: Segment labels (int8).
+SLEW, SETTLE, DWELL = 0, 1, 2
+
+JOINT_NAMES = ("outer", "middle", "inner")
+ACTUATOR_NAMES = ("servo_outer", "servo_middle", "servo_inner")
+ENCODER_NAMES = ("encoder_outer", "encoder_middle", "encoder_inner")
+IMU_BODY = "imu"
+#: Distance of each sensor site from the IMU centre along its axis, m.
+SITE_RADIUS_M = 0.05
+#: Environment variable overriding the model directory.
+MODEL_DIR_ENV = "RRINS_MJ_MODEL_DIR"
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CONTINUOUS = np.array([True, False, True])  # outer and inner are continuous (slip rings)
+
+
+# ---------------------------------------------------------------------------------- model
+def model_dir() -> Path:
+    """Directory holding ``rrins.xml`` and ``scene.xml``.
+
+    ``$RRINS_MJ_MODEL_DIR`` if set, else ``<repo>/models/rrins`` next to the package.
+
+    Raises
+    ------
+    ModelError
+        If the directory or ``rrins.xml`` is missing.
+    """
+    env = os.environ.get(MODEL_DIR_ENV)
+    import rrins_mj
+
+    path = Path(env) if env else Path(rrins_mj.__file__).resolve().parents[1] / "models" / "rrins"
+    if not (path / "rrins.xml").is_file():
+        where = f"${MODEL_DIR_ENV}={env!r}" if env else "the default location"
+        raise ModelError(
+            f"MuJoCo model not found: {path / 'rrins.xml'} does not exist ({where}); set "
+            f"{MODEL_DIR_ENV} to the directory holding rrins.xml and scene.xml")
+    return path
+
+
+def _axis_quat(h: np.ndarray) -> np.ndarray:
+    """Scalar-first quaternion of the minimal rotation taking e_z to the unit vector h.
+
+    For h = -e_z (no unique minimal rotation) it is the half turn about x.
+    """
+    h = np.asarray(h, float) / np.linalg.norm(h)
+    if h[2] < -1.0 + 1e-12:
+        return np.array([0.0, 1.0, 0.0, 0.0])
+    q = np.array([1.0 + h[2], -h[1], h[0], 0.0])  # [1 + e_z.h, e_z x h]
+    return q / np.linalg.norm(q)
+
+
+def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
+               timestep: float | None = None,
+               site_radius_m: float = SITE_RADIUS_M) -> mujoco.MjSpec:
+    """The model as an :class:`mujoco.MjSpec`, with one sensor site per row of ``layout.H``.
+
+    Parameters
+    ----------
+    layout : SensorLayout, str, array_like (n, 3) or None
+        Sensor layout (see :func:`rrins_mj.geometry.get_layout`); None = tetrahedron.
+    earth : Earth or None
+        Sets ``opt.gravity = [0, 0, -earth.gravity]``; None = :meth:`Earth.paper`.
+    scene : bool
+        Load ``scene.xml`` (floor, lights, cameras) rather than the bare ``rrins.xml``.
+    timestep : float or None
+        Simulation timestep, s (None keeps the model's 1 ms).
+    site_radius_m : float
+        Distance of site i from the IMU centre, along ``h_i``, m.
+
+    Returns
+    -------
+    spec : mujoco.MjSpec
+        Sites ``imu_site_i`` (z axis ``h_i``) on body ``imu``; sensors in the order
+        ``gyro_0..gyro_{n-1}``, ``accel_0..accel_{n-1}``, ``encoder_outer/middle/inner``.
+    """
+    layout = get_layout(layout)
+    earth = Earth.paper() if earth is None else earth
+    path = model_dir() / ("scene.xml" if scene else "rrins.xml")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # mujoco raises ValueError with the parser message
+        raise ModelError(f"cannot load MuJoCo model {path}: {exc}") from exc
+    spec.option.gravity = [0.0, 0.0, -float(earth.gravity)]
+    if timestep is not None:
+        if not (np.isfinite(timestep) and timestep > 0):
+            raise ConfigurationError(f"timestep={timestep!r} s must be a positive number")
+        spec.option.timestep = float(timestep)
+
+    imu = spec.body(IMU_BODY)
+    if imu is None:
+        raise ModelError(f"model {path} has no body named {IMU_BODY!r}")
+    template = spec.site("imu_site_0")
+    style = {}
+    if template is not None:
+        style = {"type": template.type, "size": np.array(template.size),
+                 "material": template.material, "group": template.group}
+    for site in list(spec.sites):
+        if site.name.startswith("imu_site_"):
+            spec.delete(site)
+    for sensor in list(spec.sensors):
+        spec.delete(sensor)
+
+    H = layout.H
+    for i, h in enumerate(H):
+        site = imu.add_site(name=f"imu_site_{i}", pos=site_radius_m * h, quat=_axis_quat(h))
+        for key, value in style.items():
+            setattr(site, key, value)
+    for kind, stype in (("gyro", mujoco.mjtSensor.mjSENS_GYRO),
+                        ("accel", mujoco.mjtSensor.mjSENS_ACCELEROMETER)):
+        for i in range(len(H)):
+            spec.add_sensor(name=f"{kind}_{i}", type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE,
+                            objname=f"imu_site_{i}")
+    for joint, name in zip(JOINT_NAMES, ENCODER_NAMES, strict=True):
+        spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    return spec
+
+
+def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
+                timestep: float | None = None, site_radius_m: float = SITE_RADIUS_M,
+                return_spec: bool = False):
+    """Compile the gimbal model for a sensor layout.
+
+    Parameters are those of :func:`build_spec`.
+
+    Returns
+    -------
+    model : mujoco.MjModel
+        Or ``(model, spec)`` when ``return_spec`` is True.
+
+    Raises
+    ------
+    ModelError
+        If the model files are missing or do not compile.
+    """
+    spec = build_spec(layout, earth, scene=scene, timestep=timestep,
+                      site_radius_m=site_radius_m)
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise ModelError(f"the rrins MuJoCo model does not compile: {exc}") from exc
+    return (model, spec) if return_spec else model
+
+
+# ---------------------------------------------------------------------------------- segment
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """Ideal (error-free) IMU samples at the IMU rate over one slew or dwell.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample end times since the platform start, s.
+    f_b : ndarray, shape (N, n, 3)
+        Mean specific force at site i over each sample interval, IMU body frame b, m/s^2.
+    omega_b : ndarray, shape (N, n, 3)
+        Mean inertial angular rate at site i (MuJoCo gyro + Earth rate), body frame, rad/s.
+    encoder : ndarray, shape (N, 3)
+        Joint angles (outer, middle, inner) at each sample end, rad.
+    C_bn : ndarray, shape (N, 3, 3)
+        True IMU attitude at each sample end (from the simulated joint state).
+    label : ndarray, shape (N,), int8
+        :data:`SLEW`, :data:`SETTLE` or :data:`DWELL`.
+    stationary : bool
+        True when every sample is identical (closed-form dwell); the arrays may then be
+        read-only ``np.broadcast_to`` views: treat all arrays as read-only.
+    slew_time_s, settle_time_s : float
+        For a slew segment: time until the joints first entered the slew band, and the rest
+        until settling was detected, s (0 for a dwell).
+    """
+
+    t: np.ndarray
+    f_b: np.ndarray
+    omega_b: np.ndarray
+    encoder: np.ndarray
+    C_bn: np.ndarray
+    label: np.ndarray
+    stationary: bool = False
+    slew_time_s: float = 0.0
+    settle_time_s: float = 0.0
+
+    def __post_init__(self):
+        N = np.shape(self.t)[0]
+        shapes = {"f_b": (N, None, 3), "omega_b": (N, None, 3), "encoder": (N, 3),
+                  "C_bn": (N, 3, 3), "label": (N,)}
+        n = np.shape(self.f_b)[1] if np.ndim(self.f_b) == 3 else -1
+        for name, want in shapes.items():
+            got = np.shape(getattr(self, name))
+            want = tuple(n if w is None else w for w in want)
+            if got != want:
+                raise ConfigurationError(f"Segment.{name} has shape {got}, expected {want}")
+
+    @property
+    def n(self) -> int:
+        """Number of sensors of each kind."""
+        return self.f_b.shape[1]
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """Length of the segment, s (N / imu rate)."""
+        if len(self) == 0:
+            return 0.0
+        dt = self.t[1] - self.t[0] if len(self) > 1 else float("nan")
+        return float(len(self) * dt)
+
+    def readings(self, layout) -> tuple[np.ndarray, np.ndarray]:
+        """Single-axis ideal readings ``H_i . f_b_i`` and ``H_i . omega_b_i``.
+
+        Parameters
+        ----------
+        layout : SensorLayout or array_like (n, 3)
+
+        Returns
+        -------
+        accel : ndarray, shape (N, n), m/s^2
+        gyro : ndarray, shape (N, n), rad/s
+        """
+        H = layout.H if isinstance(layout, SensorLayout) else np.asarray(layout, float)
+        return (np.einsum("tij,ij->ti", self.f_b, H), np.einsum("tij,ij->ti", self.omega_b, H))
+
+
+# ---------------------------------------------------------------------------------- platform
+class Platform:
+    """The MuJoCo gimbal carrying the redundant IMU, with ideal sensor outputs.
+
+    Parameters
+    ----------
+    earth : Earth or None
+        Earth model (gravity -> ``opt.gravity``; Earth rate added to the gyros).
+        None = :meth:`Earth.paper`.
+    layout : SensorLayout, str, array_like (n, 3) or None
+        Sensor layout; None = tetrahedron.
+    imu_rate_hz : float
+        IMU output rate, Hz; ``1 / imu_rate_hz`` must be an integer multiple of ``timestep``.
+    timestep : float
+        MuJoCo timestep, s.
+    settle_tol_rad : float
+        Joint error (|q - q_target|, each joint) below which a stop counts as settled, rad.
+    settle_rate_tol : float
+        Joint speeds and MuJoCo gyro readings below which a stop counts as settled, rad/s.
+    settle_accel_tol : float
+        Accelerometer deviation from the closed-form stationary reading (at the simulated
+        attitude) below which a stop counts as settled, m/s^2.
+    settle_hold_s : float
+        The criteria must hold for this long (whole IMU samples), s.
+    max_slew_s : float
+        :class:`~rrins_mj.exceptions.SettlingError` if a slew has not settled by then, s.
+    slew_band_rad : float
+        "In position" band: the slew time ends when every joint error first falls below it.
+    max_rate_rad_s, max_accel_rad_s2 : float
+        Limits of the min-jerk joint trajectory (60 deg/s, 120 deg/s^2 by default).
+    stop_lock : bool
+        Latch the servo setpoints to the settled position and zero the sub-tolerance residual
+        velocity once settling is detected (see the module notes).
+    render : bool
+        Create an offscreen renderer on first use of :meth:`render`.
+
+    Attributes
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+    layout : SensorLayout
+    earth : Earth
+    imu_rate_hz : float
+    last_slew_time_s, last_settle_time_s : float
+        Of the last :meth:`slew_to`.
+    """
+
+    def __init__(self, *, earth: Earth | None = None, layout=None, imu_rate_hz: float = 100.0,
+                 timestep: float = 0.001, settle_tol_rad: float = 1e-8,
+                 settle_rate_tol: float = 1e-9, settle_accel_tol: float = 1e-8,
+                 settle_hold_s: float = 0.2, max_slew_s: float = 60.0,
+                 slew_band_rad: float = 1e-5, max_rate_rad_s: float = math.radians(60.0),
+                 max_accel_rad_s2: float = math.radians(120.0), stop_lock: bool = True,
+                 render: bool = False):
+        self.earth = Earth.paper() if earth is None else earth
+        if not isinstance(self.earth, Earth):
+            raise ConfigurationError(f"earth must be an rrins_mj.Earth, got {type(earth)!r}")
+        self.layout = get_layout(layout)
+        for name, value in (("imu_rate_hz", imu_rate_hz), ("timestep", timestep),
+                            ("settle_tol_rad", settle_tol_rad),
+                            ("settle_rate_tol", settle_rate_tol),
+                            ("settle_accel_tol", settle_accel_tol),
+                            ("max_slew_s", max_slew_s), ("slew_band_rad", slew_band_rad),
+                            ("max_rate_rad_s", max_rate_rad_s),
+                            ("max_accel_rad_s2", max_accel_rad_s2)):
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigurationError(f"Platform {name}={value!r} must be a positive number")
+        if not (np.isfinite(settle_hold_s) and settle_hold_s >= 0):
+            raise ConfigurationError(f"Platform settle_hold_s={settle_hold_s!r} must be >= 0")
+        ratio = 1.0 / (imu_rate_hz * timestep)
+        self.substeps = int(round(ratio))
+        if self.substeps < 1 or abs(ratio - self.substeps) > 1e-9 * ratio:
+            raise ConfigurationError(
+                f"the IMU period 1/imu_rate_hz = {1.0 / imu_rate_hz!r} s must be an integer "
+                f"multiple of timestep = {timestep!r} s (got {ratio:.6g} substeps)")
+        self.imu_rate_hz = float(imu_rate_hz)
+        self.timestep = float(timestep)
+        self.settle_tol_rad = float(settle_tol_rad)
+        self.settle_rate_tol = float(settle_rate_tol)
+        self.settle_accel_tol = float(settle_accel_tol)
+        self.settle_hold_s = float(settle_hold_s)
+        self.max_slew_s = float(max_slew_s)
+        self.slew_band_rad = float(slew_band_rad)
+        self.max_rate_rad_s = float(max_rate_rad_s)
+        self.max_accel_rad_s2 = float(max_accel_rad_s2)
+        self.stop_lock = bool(stop_lock)
+        self._render_enabled = bool(render)
+        self._renderer = None
+
+        self.model = build_model(self.layout, self.earth, timestep=self.timestep)
+        self.data = mujoco.MjData(self.model)
+        self._index_model()
+        self._roller = _mj_rollout.Rollout(nthread=0)
+        self.last_slew_time_s = 0.0
+        self.last_settle_time_s = 0.0
+        self.reset()
+
+    # ------------------------------------------------------------------ model bookkeeping
+    def _index_model(self):
+        m = self.model
+        n = self.layout.n
+
+        def obj(kind, name):
+            i = mujoco.mj_name2id(m, kind, name)
+            if i < 0:
+                raise ModelError(f"the model has no {kind.name[6:].lower()} named {name!r}")
+            return i
+
+        joints = [obj(mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINT_NAMES]
+        self._qadr = m.jnt_qposadr[joints].copy()
+        self._dadr = m.jnt_dofadr[joints].copy()
+        acts = [obj(mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in ACTUATOR_NAMES]
+        self._act_ids = np.array(acts)
+        self._ctrl_pos = m.actuator_ctrladr[acts].copy()
+        self._ctrl_vel = self._ctrl_pos + 1
+        if np.any(m.actuator_ctrlnum[acts] != 2):
+            raise ModelError("each servo must be a pid actuator with input='pos vel'")
+        self._actadr = m.actuator_actadr[acts].copy()
+        self._imu_body = obj(mujoco.mjtObj.mjOBJ_BODY, IMU_BODY)
+        sites = [obj(mujoco.mjtObj.mjOBJ_SITE, f"imu_site_{i}") for i in range(n)]
+        if np.any(m.site_bodyid[sites] != self._imu_body):
+            raise ModelError(f"every imu_site_i must be on body {IMU_BODY!r}")
+        R_bs = np.empty((n, 9))
+        for k, s in enumerate(sites):
+            mujoco.mju_quat2Mat(R_bs[k], m.site_quat[s])
+        self._R_bs = R_bs.reshape(n, 3, 3)
+        self._h_b = self._R_bs[:, :, 2].copy()
+
+        def adr(name, dim):
+            s = obj(mujoco.mjtObj.mjOBJ_SENSOR, name)
+            if m.sensor_dim[s] != dim:
+                raise ModelError(f"sensor {name!r} has dimension {m.sensor_dim[s]}, not {dim}")
+            return m.sensor_adr[s] + np.arange(dim)
+
+        self._gyro_idx = np.stack([adr(f"gyro_{i}", 3) for i in range(n)])    # (n, 3)
+        self._accel_idx = np.stack([adr(f"accel_{i}", 3) for i in range(n)])  # (n, 3)
+        self._enc_idx = np.concatenate([adr(e, 1) for e in ENCODER_NAMES])    # (3,)
+        self._nstate = mujoco.mj_stateSize(m, _STATE_SPEC)
+
+        def offset(bits):
+            return mujoco.mj_stateSize(m, bits)
+
+        T, Q, V = (mujoco.mjtState.mjSTATE_TIME, mujoco.mjtState.mjSTATE_QPOS,
+                   mujoco.mjtState.mjSTATE_QVEL)
+        self._st_q = offset(T) + self._qadr
+        self._st_v = offset(T | Q) + self._dadr
+        self._st_act = offset(T | Q | V)
+        lo, hi = m.jnt_range[joints].T
+        self._limited = m.jnt_limited[joints].astype(bool)
+        self._jnt_lo, self._jnt_hi = lo.copy(), hi.copy()
+        self._state0 = np.empty(self._nstate)
+
+    # ------------------------------------------------------------------ public state
+    @property
+    def time(self) -> float:
+        """Simulated time since the platform start (last :meth:`reset`), s."""
+        return self._nsample / self.imu_rate_hz
+
+    @property
+    def n(self) -> int:
+        """Number of sensors of each kind."""
+        return self.layout.n
+
+    def encoder(self) -> np.ndarray:
+        """Joint angles (outer, middle, inner), shape (3,), rad."""
+        return self.data.qpos[self._qadr].copy()
+
+    def dcm_bn(self) -> np.ndarray:
+        """True IMU attitude ``C_bn`` from MuJoCo's body orientation, shape (3, 3)."""
+        return self.data.xmat[self._imu_body].reshape(3, 3).copy()
+
+    def target(self) -> np.ndarray:
+        """Current servo position setpoints (outer, middle, inner), shape (3,), rad."""
+        return self.data.ctrl[self._ctrl_pos].copy()
+
+    def ideal_stationary(self, C_bn) -> tuple[np.ndarray, np.ndarray]:
+        """Closed-form readings of a stationary IMU.
+
+        Parameters
+        ----------
+        C_bn : ndarray, shape (3, 3)
+
+        Returns
+        -------
+        f_b : ndarray, shape (n, 3)
+            ``C_nb f_n`` at every site, m/s^2.
+        omega_b : ndarray, shape (n, 3)
+            ``C_nb omega_ie_n`` at every site, rad/s.
+        """
+        C_nb = np.asarray(C_bn, float).T
+        f = C_nb @ self.earth.f_n
+        w = C_nb @ self.earth.omega_ie_n
+        n = self.layout.n
+        return np.tile(f, (n, 1)), np.tile(w, (n, 1))
+
+    # ------------------------------------------------------------------ commands
+    def _joint_target(self, roll, pitch, heading) -> np.ndarray:
+        vals = np.array([roll, pitch, heading], dtype=float)
+        if vals.shape != (3,) or not np.all(np.isfinite(vals)):
+            raise ConfigurationError(
+                f"attitude (roll, pitch, heading) = {(roll, pitch, heading)!r} must be three "
+                "finite angles in rad")
+        q = frames.gimbal_angles(roll, pitch, heading)
+        for j in np.nonzero(self._limited)[0]:
+            if not self._jnt_lo[j] <= q[j] <= self._jnt_hi[j]:
+                extra = (" (pitch +-90 deg is gimbal lock: roll and heading are then not "
+                         "separable)" if j == 1 else "")
+                raise ConfigurationError(
+                    f"{('heading', 'pitch', 'roll')[j]} = {math.degrees(vals[[2, 1, 0][j]]):.6g} "
+                    f"deg needs joint {JOINT_NAMES[j]!r} at {math.degrees(q[j]):.6g} deg, outside "
+                    f"its range [{math.degrees(self._jnt_lo[j]):.6g}, "
+                    f"{math.degrees(self._jnt_hi[j]):.6g}] deg{extra}; choose an attitude "
+                    "inside the range")
+        return q
+
+    def reset(self, roll: float = 0.0, pitch: float = 0.0, heading: float = 0.0) -> None:
+        """Put the gimbal at rest at an attitude (rad), servo setpoints on it, time = 0."""
+        q = self._joint_target(roll, pitch, heading)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._qadr] = q
+        self._lock(q)
+        self._nsample = 0
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        self.last_slew_time_s = 0.0
+        self.last_settle_time_s = 0.0
+
+    def _lock(self, q_hold):
+        """Make the current pose an exact equilibrium: setpoint = q_hold, qvel = 0, integral
+        state holding the static joint torque (zero with gravcomp)."""
+        m, d = self.model, self.data
+        d.ctrl[self._ctrl_pos] = q_hold
+        d.ctrl[self._ctrl_vel] = 0.0
+        d.qvel[:] = 0.0
+        d.qacc_warmstart[:] = 0.0
+        if m.na:
+            d.act[:] = 0.0
+            mujoco.mj_forward(m, d)
+            tau = d.qfrc_bias[self._dadr] - d.qfrc_passive[self._dadr]
+            for k, a in enumerate(self._act_ids):
+                ki = m.actuator_gainprm[a, 0]
+                if m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_PID and ki != 0:
+                    d.act[self._actadr[k] + m.actuator_actnum[a] - 1] = tau[k] / ki
+        mujoco.mj_forward(m, d)
+
+    # ------------------------------------------------------------------ stepping
+    def _get_state(self) -> np.ndarray:
+        mujoco.mj_getState(self.model, self.data, self._state0, _STATE_SPEC)
+        return self._state0.copy()
+
+    def _rollout(self, state0: np.ndarray, ctrl: np.ndarray, nstep: int):
+        """Step nstep timesteps from state0 with ctrl (nstep, nu) or (1, nu) in C."""
+        state, sensordata = self._roller.rollout(
+            self.model, self.data, state0[None], ctrl[None], nstep=nstep)
+        return state[0], sensordata[0]
+
+    def _set_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, _STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _cbn_from_q(self, q: np.ndarray) -> np.ndarray:
+        """Exact chain kinematics ``Rz(q0) Rx(q1) Ry(q2)``, shape (..., 3, 3)."""
+        return frames.rot_z(q[..., 0]) @ frames.rot_x(q[..., 1]) @ frames.rot_y(q[..., 2])
+
+    def _process(self, q_start: np.ndarray, state: np.ndarray, sensordata: np.ndarray):
+        """Average substep sensor data to IMU samples.
+
+        ``sensordata[k]`` is computed at the start of step k (state ``k - 1``), ``state[k]``
+        at its end. Returns f_b, omega_b (N, n, 3), encoder (N, 3), C_bn (N, 3, 3) and the
+        per-step joint angles the sensors saw (T, 3).
+        """
+        k = self.substeps
+        T = sensordata.shape[0]
+        N = T // k
+        q_after = state[:, self._st_q]
+        q_seen = np.empty_like(q_after)
+        q_seen[0] = q_start
+        q_seen[1:] = q_after[:-1]
+        sd = sensordata[: N * k].reshape(N, k, -1).mean(axis=1)
+        gyro_s = sd[:, self._gyro_idx]    # (N, n, 3)
+        accel_s = sd[:, self._accel_idx]  # (N, n, 3)
+        R = self._R_bs
+        f_b = np.einsum("nij,tnj->tni", R, accel_s)
+        C_nb_mean = np.swapaxes(self._cbn_from_q(q_seen[: N * k]), -1, -2)
+        C_nb_mean = C_nb_mean.reshape(N, k, 3, 3).mean(axis=1)
+        earth_b = C_nb_mean @ self.earth.omega_ie_n                     # (N, 3)
+        omega_b = np.einsum("nij,tnj->tni", R, gyro_s) + earth_b[:, None, :]
+        enc = q_after[k - 1:: k][:N]
+        return f_b, omega_b, enc, self._cbn_from_q(enc), q_seen
+
+    def _times(self, N: int) -> np.ndarray:
+        return (self._nsample + np.arange(1, N + 1)) / self.imu_rate_hz
+
+    # ------------------------------------------------------------------ slew
+    def _trajectory(self, q0: np.ndarray, q1: np.ndarray):
+        """Min-jerk joint trajectory (pos, vel) per timestep, duration whole IMU samples."""
+        dq = q1 - q0
+        amax = float(np.max(np.abs(dq)))
+        if amax == 0.0:
+            return np.zeros((0, 3)), np.zeros((0, 3)), 0.0
+        T = max(1.875 * amax / self.max_rate_rad_s,
+                math.sqrt(5.7735026918962584 * amax / self.max_accel_rad_s2))
+        period = self.substeps * self.timestep
+        nsamp = int(math.ceil(T / period - 1e-9))
+        nstep = nsamp * self.substeps
+        T = nsamp * period
+        s = np.minimum(np.arange(1, nstep + 1) * self.timestep / T, 1.0)
+        p = s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+        v = s**2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
+        return q0 + p[:, None] * dq, v[:, None] * dq, T
+
+    def slew_to(self, roll: float, pitch: float, heading: float) -> Segment:
+        """Slew the gimbal to an attitude under servo dynamics and wait until it has settled.
+
+        The outer (heading) and inner (roll) joints are continuous and take the short way;
+        the middle (pitch) joint is limited to +-85 deg, so pitch +-90 deg (gimbal lock)
+        raises :class:`ConfigurationError`.
+
+        Settling is detected per IMU sample: every joint error < ``settle_tol_rad``, every
+        joint speed and MuJoCo gyro reading < ``settle_rate_tol``, and every accelerometer
+        within ``settle_accel_tol`` of its closed-form stationary value at the simulated
+        attitude, throughout the last ``settle_hold_s``.
+
+        Parameters
+        ----------
+        roll, pitch, heading : float
+            Target attitude, rad (paper.md §5).
+
+        Returns
+        -------
+        Segment
+            Labels SLEW until every joint error first falls below ``slew_band_rad``, then
+            SETTLE; ``slew_time_s`` and ``settle_time_s`` are set (also on the platform as
+            ``last_slew_time_s``, ``last_settle_time_s``).
+
+        Raises
+        ------
+        SettlingError
+            If the gimbal has not settled within ``max_slew_s``.
+        """
+        q_goal = self._joint_target(roll, pitch, heading)
+        q_now = self.encoder()
+        dq = q_goal - q_now
+        dq = np.where(_CONTINUOUS, np.mod(dq + np.pi, 2 * np.pi) - np.pi, dq)
+        q_goal = q_now + dq
+        P, Vel, _ = self._trajectory(q_now, q_goal)
+
+        k = self.substeps
+        hold = max(1, int(math.ceil(self.settle_hold_s * self.imu_rate_hz - 1e-9)))
+        chunk = max(hold, int(round(self.imu_rate_hz)))  # samples per extra chunk (~1 s)
+        max_samples = int(math.ceil(self.max_slew_s * self.imu_rate_hz))
+        nu = self.model.nu
+        hold_ctrl = self.data.ctrl.copy()
+        hold_ctrl[self._ctrl_pos] = q_goal
+        hold_ctrl[self._ctrl_vel] = 0.0
+
+        parts = []
+        state0 = self._get_state()
+        q_start = q_now
+        first = True
+        done_samples = 0
+        ok_run = 0
+        band_sample = None
+        settled_at = None
+        f_n = self.earth.f_n
+        while settled_at is None:
+            if done_samples >= max_samples:
+                err = np.abs(self.encoder() - q_goal).max() if not parts else np.abs(
+                    parts[-1][2][-1] - q_goal).max()
+                raise SettlingError(
+                    f"the gimbal did not settle within max_slew_s = {self.max_slew_s} s "
+                    f"(joint error {err:.3g} rad, tolerance {self.settle_tol_rad:.3g} rad); "
+                    "raise max_slew_s or loosen settle_tol_rad / settle_rate_tol")
+            if first and len(P):
+                nsamp = min(len(P) // k + chunk, max_samples)
+                ctrl = np.tile(hold_ctrl, (nsamp * k, 1))
+                npre = min(len(P), nsamp * k)
+                ctrl[:npre, self._ctrl_pos] = P[:npre]
+                ctrl[:npre, self._ctrl_vel] = Vel[:npre]
+            else:
+                nsamp = min(chunk, max_samples - done_samples)
+                ctrl = hold_ctrl[None, :]
+            first = False
+            state, sd = self._rollout(state0, ctrl.reshape(-1, nu), nsamp * k)
+            f_b, omega_b, enc, C_bn, q_seen = self._process(q_start, state, sd)
+            # per-step criteria, reduced to per-sample flags
+            qv = state[:, self._st_v]
+            err = np.abs(state[:, self._st_q] - q_goal).max(axis=1)
+            gyro = np.abs(sd[:, self._gyro_idx]).max(axis=(1, 2))
+            C_nb = np.swapaxes(self._cbn_from_q(q_seen), -1, -2)
+            f_s_ref = np.einsum("nji,tjk,k->tni", self._R_bs, C_nb, f_n)
+            acc_dev = np.abs(sd[:, self._accel_idx] - f_s_ref).max(axis=(1, 2))
+            step_ok = ((err < self.settle_tol_rad) & (np.abs(qv).max(axis=1) < self.settle_rate_tol)
+                       & (gyro < self.settle_rate_tol) & (acc_dev < self.settle_accel_tol))
+            sample_ok = step_ok.reshape(nsamp, k).all(axis=1)
+            in_band = (err < self.slew_band_rad).reshape(nsamp, k)
+            if band_sample is None and in_band.any():
+                i_step = int(np.argmax(in_band.ravel()))
+                band_sample = done_samples + i_step / k + 1.0 / k  # fractional samples
+            # runs of OK samples across chunks
+            run = ok_run
+            for i, ok in enumerate(sample_ok):
+                run = run + 1 if ok else 0
+                if run >= hold:
+                    settled_at = i + 1
+                    break
+            ok_run = run
+            keep = nsamp if settled_at is None else settled_at
+            parts.append((f_b[:keep], omega_b[:keep], enc[:keep], C_bn[:keep]))
+            state0 = state[keep * k - 1].copy()
+            q_start = state0[self._st_q]
+            done_samples += keep
+
+        self._set_state(state0)
+        q_end = self.encoder()
+        if self.stop_lock:
+            # re-wrap the continuous joints into (-pi, pi] (same geometry), then lock
+            wrapped = np.where(_CONTINUOUS, np.mod(q_end + np.pi, 2 * np.pi) - np.pi, q_end)
+            self.data.qpos[self._qadr] = wrapped
+            self._lock(wrapped)
+        else:
+            self.data.ctrl[:] = hold_ctrl
+        f_b, omega_b, enc, C_bn = (np.concatenate(x) for x in zip(*parts, strict=True))
+        N = f_b.shape[0]
+        period = 1.0 / self.imu_rate_hz
+        slew_time = (band_sample if band_sample is not None else N) * period
+        label = np.full(N, SETTLE, dtype=np.int8)
+        label[: int(math.ceil((band_sample or N) - 1e-9))] = SLEW
+        seg = Segment(t=self._times(N), f_b=f_b, omega_b=omega_b, encoder=enc, C_bn=C_bn,
+                      label=label, stationary=False, slew_time_s=float(slew_time),
+                      settle_time_s=float(N * period - slew_time))
+        self._advance(N)
+        self.last_slew_time_s = seg.slew_time_s
+        self.last_settle_time_s = seg.settle_time_s
+        return seg
+
+    def _advance(self, nsamples: int) -> None:
+        self._nsample += int(nsamples)
+        self.data.time = self.time
+
+    # ------------------------------------------------------------------ dwell
+    def _nsamples(self, duration_s: float) -> int:
+        if not (np.isfinite(duration_s) and duration_s > 0):
+            raise ConfigurationError(f"dwell duration_s={duration_s!r} must be a positive number")
+        N = int(round(duration_s * self.imu_rate_hz))
+        if N < 1:
+            raise ConfigurationError(
+                f"dwell duration_s={duration_s!r} is shorter than one IMU sample "
+                f"({1.0 / self.imu_rate_hz} s)")
+        return N
+
+    def dwell(self, duration_s: float, mode: str = "closed") -> Segment:
+        """Hold the current stop for ``duration_s`` (rounded to whole IMU samples).
+
+        Parameters
+        ----------
+        duration_s : float
+            Dwell length, s.
+        mode : {"closed", "physics"}
+            "closed": closed-form stationary samples from the simulated attitude (read-only
+            broadcast views, no stepping; time advances, the MuJoCo state stays at rest).
+            "physics": step MuJoCo through the dwell (in C, in chunks) and average the sensors.
+
+        Returns
+        -------
+        Segment
+            All labels :data:`DWELL`.
+        """
+        N = self._nsamples(duration_s)
+        n = self.layout.n
+        t = self._times(N)
+        if mode == "closed":
+            q = self.encoder()
+            C_bn = self._cbn_from_q(q)
+            f1, w1 = self.ideal_stationary(C_bn)
+            seg = Segment(t=t, f_b=np.broadcast_to(f1, (N, n, 3)),
+                          omega_b=np.broadcast_to(w1, (N, n, 3)),
+                          encoder=np.broadcast_to(q, (N, 3)),
+                          C_bn=np.broadcast_to(C_bn, (N, 3, 3)),
+                          label=np.broadcast_to(np.int8(DWELL), (N,)), stationary=True)
+            self._advance(N)
+            return seg
+        if mode != "physics":
+            raise ConfigurationError(f"dwell mode={mode!r}; choose 'closed' or 'physics'")
+        k = self.substeps
+        f_b = np.empty((N, n, 3))
+        omega_b = np.empty((N, n, 3))
+        enc = np.empty((N, 3))
+        C_bn = np.empty((N, 3, 3))
+        ctrl = self.data.ctrl.copy()[None, :]
+        ctrl[0, self._ctrl_vel] = 0.0
+        state0 = self._get_state()
+        q_start = self.encoder()
+        chunk = max(1, int(10.0 * self.imu_rate_hz))  # ~10 s per rollout call
+        for i0 in range(0, N, chunk):
+            nsamp = min(chunk, N - i0)
+            state, sd = self._rollout(state0, ctrl, nsamp * k)
+            sl = slice(i0, i0 + nsamp)
+            f_b[sl], omega_b[sl], enc[sl], C_bn[sl], _ = self._process(q_start, state, sd)
+            state0 = state[-1].copy()
+            q_start = state0[self._st_q]
+        self._set_state(state0)
+        seg = Segment(t=t, f_b=f_b, omega_b=omega_b, encoder=enc, C_bn=C_bn,
+                      label=np.full(N, DWELL, dtype=np.int8), stationary=False)
+        self._advance(N)
+        return seg
+
+    # ------------------------------------------------------------------ render
+    def render(self, camera: str = "gimbal_view", width: int = 640,
+               height: int = 480) -> np.ndarray:
+        """RGB image of the current state, shape (height, width, 3), uint8."""
+        from .render import _renderer_for
+
+        if self._renderer is None or self._renderer.width != width or \
+                self._renderer.height != height:
+            self._renderer = _renderer_for(self.model, width, height)
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Release the rollout pool and the renderer."""
+        if getattr(self, "_roller", None) is not None:
+            self._roller.close()
+            self._roller = None
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
