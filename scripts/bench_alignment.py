@@ -8,31 +8,12 @@ Usage: ``python3 scripts/bench_alignment.py [--quick]``
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
-import pathlib
 import sys
 import time
-import types
 
 import numpy as np
-
-
-def _alignment_module():
-    try:
-        return importlib.import_module("rrins_mj.estimation.alignment")
-    except ImportError:  # estimation/__init__ not importable yet: load the module on its own
-        import rrins_mj
-
-        for k in [k for k in sys.modules if k.startswith("rrins_mj.estimation")]:
-            del sys.modules[k]
-        pkg = types.ModuleType("rrins_mj.estimation")
-        pkg.__path__ = [str(pathlib.Path(rrins_mj.__file__).parent / "estimation")]
-        sys.modules["rrins_mj.estimation"] = pkg
-        mod = importlib.import_module("rrins_mj.estimation.alignment")
-        del sys.modules["rrins_mj.estimation"]
-        return mod
 
 
 def _best_time(fn, repeats, inner=1):
@@ -59,9 +40,8 @@ def bench_alignment(quick: bool = False) -> dict:
     """
     import rrins_mj as rm
     from rrins_mj.earth import DEG_PER_HOUR
+    from rrins_mj.estimation import alignment as A
     from rrins_mj.frames import attitude_to_dcm, gimbal_angles
-
-    A = _alignment_module()
     earth = rm.Earth.paper()
     H = rm.tetrahedron().H
     acc = np.array([1.0, 2.0, 3.0, 4.0]) * 1e-4 * 9.8

@@ -6,10 +6,8 @@ where stated), built here independently of the module under test.
 
 from __future__ import annotations
 
-import importlib
+import json
 import math
-import pathlib
-import sys
 import types
 
 import numpy as np
@@ -17,31 +15,19 @@ import pytest
 
 import rrins_mj as rm
 from rrins_mj.earth import DEG_PER_HOUR
+from rrins_mj.estimation.alignment import (
+    Alignment,
+    _encoder_dcm,
+    _encoder_sensitivity,
+    align,
+    alignment_sensitivity,
+    compensation_improvement,
+    fine_align,
+    predicted_alignment_error,
+)
 from rrins_mj.exceptions import ConfigurationError
 from rrins_mj.frames import attitude_error, attitude_to_dcm, gimbal_angles
 from rrins_mj.geometry import SensorLayout, tetrahedron
-
-try:
-    from rrins_mj.estimation.alignment import (
-        Alignment,
-        align,
-        alignment_sensitivity,
-        compensation_improvement,
-        fine_align,
-        predicted_alignment_error,
-    )
-except ImportError:  # the package's estimation/__init__ not importable yet: load the module alone
-    for _k in [k for k in sys.modules if k.startswith("rrins_mj.estimation")]:
-        del sys.modules[_k]
-    _pkg = types.ModuleType("rrins_mj.estimation")
-    _pkg.__path__ = [str(pathlib.Path(rm.__file__).parent / "estimation")]
-    sys.modules["rrins_mj.estimation"] = _pkg
-    _mod = importlib.import_module("rrins_mj.estimation.alignment")
-    del sys.modules["rrins_mj.estimation"]  # let later imports retry the real package
-    Alignment, align = _mod.Alignment, _mod.align
-    alignment_sensitivity, compensation_improvement = (_mod.alignment_sensitivity,
-                                                       _mod.compensation_improvement)
-    fine_align, predicted_alignment_error = _mod.fine_align, _mod.predicted_alignment_error
 
 ARCSEC = math.pi / 180.0 / 3600.0
 G0 = 9.8
@@ -349,19 +335,18 @@ def test_fine_align_exact_without_errors():
 
 
 def test_encoder_sensitivity_equals_finite_differences():
-    mod = sys.modules[fine_align.__module__]
     q = np.radians(TAB4_DEG[[0, 3, 6]])
     enc = gimbal_angles(*q.T)
     C_base = attitude_to_dcm(0.01, -0.02, 1.0)
     E = attitude_to_dcm(*q.T)
-    J = mod._encoder_sensitivity(C_base, E, enc, LAYOUT.H, EARTH)  # (K, 8, 3)
+    J = _encoder_sensitivity(C_base, E, enc, LAYOUT.H, EARTH)  # (K, 8, 3)
     h = 1e-6
     for j in range(3):
         d = np.zeros(3)
         d[j] = h
 
         def m(e):
-            f, w = means(C_base @ mod._encoder_dcm(e), 0 * ACC_BIAS, 0 * GYRO_BIAS)
+            f, w = means(C_base @ _encoder_dcm(e), 0 * ACC_BIAS, 0 * GYRO_BIAS)
             return np.concatenate([f, w], axis=1)
 
         num = (m(enc + d) - m(enc - d)) / (2 * h)
@@ -472,9 +457,11 @@ def test_bias_object_stopmeans_and_to_dict():
     a4 = align(f, w, earth=EARTH, bias=est, noise=(SIG_F, SIG_W))
     assert np.allclose(a3.predicted_error, a4.predicted_error, rtol=1e-10)
     d = a4.to_dict()
+    json.dumps(d)
     assert d["sensors"] == [1, 2, 3, 4] and np.allclose(d["pitch_deg"], [75, -65])
     assert len(d["predicted_std_arcsec"]) == 2
     assert isinstance(a4, Alignment)
+    assert rm.align is align and rm.Alignment is Alignment  # the package's lazy exports
     with pytest.raises(AttributeError):
         a4.dcm = None  # frozen
 
