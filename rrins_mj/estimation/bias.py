@@ -665,8 +665,9 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                 cov = _numeric_cov(lambda ff, ww: _per_combination(
                     ff, ww, layout, earth, exact=method == "exact", max_iter=max_iter,
                     tol=tol), f, w, std)
+            combos = tuple(map(tuple, out["combinations"].tolist()))
             return BiasEstimate(out["accel"], out["gyro"], cov, method,
-                                out["per_combination"], tuple(map(tuple, out["combinations"])),
+                                out["per_combination"], combos,
                                 out["residuals"], out["iterations"], bool(out["converged"]),
                                 report, C_chk, noise_source)
         if method == "joint":

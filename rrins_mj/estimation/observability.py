@@ -108,7 +108,7 @@ class EncoderModel:
             return spec
         if isinstance(spec, bool):
             return cls() if spec else None
-        if np.ndim(spec) == 0:
+        if isinstance(spec, (int, float, np.integer, np.floating)):
             return cls(sigma=float(spec))
         raise ConfigurationError(
             f"encoder={spec!r} must be None, an encoder error std in rad or an EncoderModel")
@@ -398,17 +398,24 @@ def pair_reason(dcm1, dcm2) -> str:
     f_theta = abs(math.sin(t) * (1.0 - math.cos(t))) / (1.5 * math.sin(2 * math.pi / 3))
     f_axis = abs(kE * (1.0 - kE**2)) / (2.0 / (3.0 * math.sqrt(3.0)))
     tdeg = math.degrees(t)
-    if f_theta <= f_axis:
-        if tdeg < 90.0:
-            return f"no rotation between the stops ({tdeg:.3g} deg apart)"
-        return f"180° flip (rotation of {tdeg:.1f} deg)"
+    theta_reason = (f"no rotation between the stops ({tdeg:.3g} deg apart)" if tdeg < 90.0
+                    else f"180° flip (rotation of {tdeg:.1f} deg)")
     if abs(kE) < 1.0 / math.sqrt(3.0):
         if abs(k[2]) > 0.99:
-            return ("pure heading rotation: axis in the meridian plane (vertical axis, "
-                    f"{tdeg:.1f} deg)")
-        return (f"rotation axis in the meridian plane (k_E = {kE:.3f}: about north, up or the "
-                "Earth's axis)")
-    return f"rotation axis east-west (k_E = {kE:.3f})"
+            axis_reason = ("pure heading rotation: axis in the meridian plane (vertical axis, "
+                           f"{tdeg:.1f} deg)")
+        else:
+            axis_reason = (f"rotation axis in the meridian plane (k_E = {kE:.3f}: about north, "
+                           "up or the Earth's axis)")
+    else:
+        axis_reason = f"rotation axis east-west (k_E = {kE:.3f})"
+    # every factor of D that (nearly) vanishes is a reason; else the smaller one
+    reasons = [r for r, v in ((theta_reason, f_theta), (axis_reason, f_axis)) if v < 0.05]
+    if t < 1e-6:
+        reasons = [theta_reason]                 # no rotation: the axis is meaningless
+    if not reasons:
+        reasons = [theta_reason if f_theta <= f_axis else axis_reason]
+    return " and ".join(reasons)
 
 
 # --------------------------------------------------------------------------- index and check
@@ -518,16 +525,16 @@ class ObservabilityReport:
         """JSON-able summary (stds in m/s^2 and rad/s)."""
         return {"n_stops": self.n_stops, "pair_d": np.asarray(self.pair_d).tolist(),
                 "best_pair_d": self.best_pair_d, "index": self.index,
-                "index_kind": self.index_kind, "condition": self.condition,
+                "index_kind": self.index_kind, "condition": float(self.condition),
                 "crlb_std": self.crlb_std.tolist(), "reference_std": self.reference_std.tolist(),
                 "status": self.status, "reason": self.reason, "suggestion": self.suggestion,
-                "message": self.message, "stops": list(self.stops),
+                "message": self.message, "stops": [int(s) for s in self.stops],
                 "suggested_stop_deg": None if self.suggested_stop_deg is None
                 else self.suggested_stop_deg.tolist()}
 
 
 def _fmt_att(deg):
-    return "[" + ", ".join(f"{v:g}" for v in np.round(deg, 1)) + "]"
+    return "[" + ", ".join(f"{v:g}" for v in np.round(deg, 1) + 0.0) + "]"
 
 
 def _suggest(C, H, earth, std, enc, warn_below):
