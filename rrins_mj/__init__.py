@@ -72,6 +72,8 @@ _LAZY = {
     "check_observability": "estimation",
     "align": "estimation",
     "Alignment": "estimation",
+    "fine_align": "estimation",
+    "predicted_alignment_error": "estimation",
 }
 
 __all__ = [
