@@ -54,6 +54,9 @@ from .geometry import SensorLayout, cone, dodecahedron, get_layout, tetrahedron
 
 __version__ = "0.1.0"
 
+# eager: the function shares its name with its module, which a lazy import would shadow
+from .simulate import simulate  # noqa: E402
+
 # name -> module that defines it; loaded on first attribute access (PEP 562)
 _LAZY = {
     "SensorErrors": "errors",
@@ -64,7 +67,6 @@ _LAZY = {
     "ImuLog": "log",
     "StopMeans": "stopmeans",
     "Platform": "platform",
-    "simulate": "simulate",
     "estimate_biases": "estimation",
     "BiasEstimate": "estimation",
     "bias_crlb": "estimation",
@@ -80,7 +82,7 @@ __all__ = [
     "ConfigurationError", "Earth", "ModelError", "RrinsError", "ScenarioError",
     "SensorLayout", "SettlingError", "UnobservableScheduleError",
     "UnobservableScheduleWarning", "attitude_error", "attitude_to_dcm", "cone",
-    "dcm_to_attitude", "dodecahedron", "get_layout", "tetrahedron", *_LAZY,
+    "dcm_to_attitude", "dodecahedron", "get_layout", "simulate", "tetrahedron", *_LAZY,
 ]
 
 

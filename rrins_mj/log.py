@@ -187,6 +187,10 @@ class ImuLog:
             for k in _OPTIONAL:
                 kw[k] = z[k] if k in z.files else None
             meta = json.loads(str(z["meta_json"]))
+        version = meta.pop("format_version", None)
+        if version is None or version > FORMAT_VERSION:
+            raise ConfigurationError(f"{path} has log format version {version!r}; this rrins-mj "
+                                     f"reads versions <= {FORMAT_VERSION}: upgrade rrins-mj")
         return cls(meta=meta, **kw)
 
     def equals(self, other: ImuLog) -> bool:

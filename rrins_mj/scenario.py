@@ -65,7 +65,7 @@ from . import units
 from .earth import Earth
 from .exceptions import ScenarioError
 from .frames import attitude_to_dcm
-from .geometry import LAYOUTS, SensorLayout, get_layout
+from .geometry import LAYOUTS, SensorLayout, get_layout, tetrahedron
 
 #: Largest |pitch| a stop may command, deg (the gimbal locks at +-90 deg).
 MAX_PITCH_DEG = 85.0
@@ -209,7 +209,7 @@ class Scenario:
     stops: tuple = ()
     imu_rate_hz: float = 100.0
     seed: int = 0
-    layout: SensorLayout = field(default_factory=get_layout)
+    layout: SensorLayout = field(default_factory=tetrahedron)
     dwell_mode: str = "closed"
     start: tuple | None = None
     timestep_s: float = 0.001
