@@ -360,6 +360,10 @@ class Platform:
         self.last_slew_time_s = 0.0
         self.last_settle_time_s = 0.0
         self.reset()
+        if self._render_enabled:
+            from .render import _renderer_for
+
+            self._renderer = _renderer_for(self.model, 640, 480)
 
     # ------------------------------------------------------------------ model bookkeeping
     def _index_model(self):
@@ -529,6 +533,20 @@ class Platform:
         """Exact chain kinematics ``Rz(q0) Rx(q1) Ry(q2)``, shape (..., 3, 3)."""
         return frames.rot_z(q[..., 0]) @ frames.rot_x(q[..., 1]) @ frames.rot_y(q[..., 2])
 
+    @staticmethod
+    def _rotate_nb(q: np.ndarray, v_n: np.ndarray) -> np.ndarray:
+        """``C_nb(q) v_n = Ry(q2)^T Rx(q1)^T Rz(q0)^T v_n`` for q (T, 3), shape (T, 3).
+
+        Element-wise (no stacks of 3x3 matrices): the hot path of the physics dwell.
+        """
+        c, s = np.cos(q), np.sin(q)
+        x = c[:, 0] * v_n[0] + s[:, 0] * v_n[1]
+        y = -s[:, 0] * v_n[0] + c[:, 0] * v_n[1]
+        z = np.full_like(x, v_n[2])
+        y, z = c[:, 1] * y + s[:, 1] * z, -s[:, 1] * y + c[:, 1] * z
+        x, z = c[:, 2] * x - s[:, 2] * z, s[:, 2] * x + c[:, 2] * z
+        return np.stack([x, y, z], axis=-1)
+
     def _process(self, q_start: np.ndarray, state: np.ndarray, sensordata: np.ndarray):
         """Average substep sensor data to IMU samples.
 
@@ -548,9 +566,8 @@ class Platform:
         accel_s = sd[:, self._accel_idx]  # (N, n, 3)
         R = self._R_bs
         f_b = np.einsum("nij,tnj->tni", R, accel_s)
-        C_nb_mean = np.swapaxes(self._cbn_from_q(q_seen[: N * k]), -1, -2)
-        C_nb_mean = C_nb_mean.reshape(N, k, 3, 3).mean(axis=1)
-        earth_b = C_nb_mean @ self.earth.omega_ie_n                     # (N, 3)
+        earth_b = self._rotate_nb(q_seen[: N * k], self.earth.omega_ie_n)
+        earth_b = earth_b.reshape(N, k, 3).mean(axis=1)                  # (N, 3)
         omega_b = np.einsum("nij,tnj->tni", R, gyro_s) + earth_b[:, None, :]
         enc = q_after[k - 1:: k][:N]
         return f_b, omega_b, enc, self._cbn_from_q(enc), q_seen
@@ -654,8 +671,7 @@ class Platform:
             qv = state[:, self._st_v]
             err = np.abs(state[:, self._st_q] - q_goal).max(axis=1)
             gyro = np.abs(sd[:, self._gyro_idx]).max(axis=(1, 2))
-            C_nb = np.swapaxes(self._cbn_from_q(q_seen), -1, -2)
-            f_s_ref = np.einsum("nji,tjk,k->tni", self._R_bs, C_nb, f_n)
+            f_s_ref = np.einsum("nji,tj->tni", self._R_bs, self._rotate_nb(q_seen, f_n))
             acc_dev = np.abs(sd[:, self._accel_idx] - f_s_ref).max(axis=(1, 2))
             step_ok = ((err < self.settle_tol_rad) & (np.abs(qv).max(axis=1) < self.settle_rate_tol)
                        & (gyro < self.settle_rate_tol) & (acc_dev < self.settle_accel_tol))

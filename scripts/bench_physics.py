@@ -38,8 +38,9 @@ def bench_physics(quick: bool = False) -> dict:
     platform.slew_to(0.3, 0.4, 0.5)
     model, data = platform.model, platform.data
 
-    # bare Python loop of mj_step on a copy of the settled state
-    bare = []
+    # bare Python loop of mj_step on a copy of the settled state, interleaved with the
+    # physics dwell so that a change of machine load hits both alike; best of each
+    bare, dwell = [], []
     nstep = int(round(sim_s / model.opt.timestep))
     for _ in range(repeats):
         d = mujoco.MjData(model)
@@ -48,9 +49,6 @@ def bench_physics(quick: bool = False) -> dict:
         for _ in range(nstep):
             mujoco.mj_step(model, d)
         bare.append(sim_s / (time.perf_counter() - t0))
-
-    dwell = []
-    for _ in range(repeats):
         t0 = time.perf_counter()
         platform.dwell(sim_s, mode="physics")
         dwell.append(sim_s / (time.perf_counter() - t0))
