@@ -195,6 +195,40 @@ def test_joint_is_efficient_monte_carlo(group):
     np.testing.assert_allclose(est.stds, s, rtol=1e-6)
 
 
+@pytest.mark.parametrize("group", GROUPS)
+def test_invariant_parity_form_equals_maximum_likelihood(group):
+    """§6.3's estimator (invariants on the LS body vectors + parity, noise-weighted GN) and
+    the ML over biases and attitudes: same information matrix, same estimates (to 1e-6 of
+    the noise; measured ~2e-8), so the §6.3 form is efficient too."""
+    C = paper_group_dcm(group)
+    s = np.sqrt(np.diag(bias_crlb(C, earth=EARTH, noise=NOISE)))
+    rng = np.random.default_rng(30 + group)
+    f, w = stationary_means(C, EARTH, None, BA, BG, noise=NOISE, rng=rng, n_runs=200)
+    a = estimate_biases_batch(f, w, earth=EARTH, noise=NOISE, formulation="invariant")
+    b = estimate_biases_batch(f, w, earth=EARTH, noise=NOISE)
+    assert a["converged"].all()
+    xa = np.concatenate([a["accel"], a["gyro"]], -1)
+    xb = np.concatenate([b["accel"], b["gyro"]], -1)
+    assert np.abs((xa - xb) / s).max() < 1e-6
+    one = quiet(estimate_biases, f[0], w[0], earth=EARTH, noise=NOISE, formulation="invariant")
+    ml = quiet(estimate_biases, f[0], w[0], earth=EARTH, noise=NOISE)
+    np.testing.assert_allclose(one.stds, ml.stds, rtol=1e-6)   # same information
+    np.testing.assert_allclose(one.stds, s, rtol=1e-3)         # evaluated at the estimate
+    f0, w0 = stationary_means(C, EARTH, None, BA, BG)
+    est = quiet(estimate_biases, f0, w0, earth=EARTH, formulation="invariant")
+    assert np.abs(rel_err(est)).max() < 1e-6
+    with pytest.raises(ConfigurationError, match="formulation"):
+        estimate_biases(f0, w0, earth=EARTH, formulation="magic")
+
+
+def test_check_false_never_returns_a_silent_garbage_estimate():
+    C = attitude_to_dcm(*np.radians([[0, 0, 0], [0, 0, 90]]).T)
+    f, w = stationary_means(C, EARTH, None, BA, BG)
+    for method in ("paper", "exact", "joint"):
+        with pytest.raises(RrinsError, match="singular"):
+            estimate_biases(f, w, earth=EARTH, method=method, check=False)
+
+
 @pytest.mark.parametrize("group", [1, 3])
 def test_paper_error_is_deterministic_and_exact_covariance_is_right(group):
     """The paper's error is not noise: the MC mean error equals the noise-free error; the

@@ -392,7 +392,8 @@ def _per_combination(f, w, layout, earth, *, exact, max_iter, tol):
         if K == 2:
             dy = np.linalg.solve(Js, -rs[..., None])[..., 0]
         else:
-            dy = (np.linalg.pinv(Js) @ -rs[..., None])[..., 0]
+            Jt = np.swapaxes(Js, -1, -2)        # least squares by the normal equations
+            dy = np.linalg.solve(Jt @ Js, -(Jt @ rs[..., None]))[..., 0]
         x = x + dy * col
         iterations = it + 1
         step = np.max(np.abs(dy)) if dy.size else 0.0
@@ -450,6 +451,60 @@ def _joint(f, w, std, layout, earth, *, max_iter, tol, C0=None):
     S = Sk.sum(-3)
     return {"accel": b[..., :n], "gyro": b[..., n:], "dcm": C, "residuals": r, "fisher": S,
             "chi2": np.sum(W * r**2, axis=(-2, -1)), "iterations": it, "converged": converged}
+
+
+def _joint_invariant(f, w, std, layout, earth, *, max_iter, tol):
+    """§6.3 form: invariant equations on the LS body vectors + parity, noise-weighted GN.
+
+    Per stop z_k(b) = [|u|^2 - g^2, |v|^2 - w^2, u.v - g w sin L, V(f - b_a), V(w - b_g)]
+    with u = H^+ (f - b_a), v = H^+ (w - b_g); weights (D_k R_k D_k^T)^-1 with D_k = dz/dm
+    at the current b. Since D_k's null space is the attitude directions,
+    D^T (D R D^T)^-1 D = R^-1 - R^-1 A (A^T R^-1 A)^-1 A^T R^-1: the same information as
+    the maximum likelihood (estimates agree to first order in the noise).
+    """
+    n = layout.n
+    P = layout.pinv                                             # (3, n)
+    V = layout.V                                                # (n - 3, n)
+    m = np.concatenate([f, w], axis=-1)
+    var = np.broadcast_to(std, m.shape) ** 2
+    b = np.zeros(m.shape[:-2] + (2 * n,))
+    scale = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
+    g2, w2, gw = earth.gravity**2, earth.rate**2, earth.dot_f_omega
+    Z = np.zeros(m.shape[:-1] + (n,))
+    converged = np.zeros(m.shape[:-2], bool)
+    it = 0
+
+    def system(b):
+        fa = f - b[..., None, :n]
+        we = w - b[..., None, n:]
+        u = fa @ P.T
+        v = we @ P.T
+        z = np.concatenate([np.stack([np.sum(u * u, -1) - g2, np.sum(v * v, -1) - w2,
+                                      np.sum(u * v, -1) - gw], -1), fa @ V.T, we @ V.T], -1)
+        uP, vP = u @ P, v @ P                                   # (..., K, n)
+        Vb = np.broadcast_to(V, uP.shape[:-1] + V.shape)
+        Zv = np.broadcast_to(0.0, Vb.shape)
+        D = np.concatenate([
+            np.stack([np.concatenate([2 * uP, Z], -1), np.concatenate([Z, 2 * vP], -1),
+                      np.concatenate([vP, uP], -1)], -2),
+            np.concatenate([Vb, Zv], -1), np.concatenate([Zv, Vb], -1)], -2)  # (..,K,3+2nv,2n)
+        Sz = (D * var[..., None, :]) @ np.swapaxes(D, -1, -2)
+        Wz = np.linalg.inv(Sz)
+        DtW = np.swapaxes(D, -1, -2) @ Wz
+        info = (DtW @ D).sum(-3)
+        grad = (DtW @ z[..., None])[..., 0].sum(-2)
+        return z, info, grad
+
+    for it in range(1, max_iter + 1):  # noqa: B007 (it is returned)
+        z, info, grad = system(b)
+        db = _jacobi_solve(info, grad)      # z(b + db) ~ z - D db = 0 in the weighted LS sense
+        b = b + db
+        converged = np.max(np.abs(db / scale), axis=-1) < tol
+        if np.all(converged):
+            break
+    z, info, _ = system(b)
+    return {"accel": b[..., :n], "gyro": b[..., n:], "residuals": z, "fisher": info,
+            "iterations": it, "converged": converged}
 
 
 # --------------------------------------------------------------------------- encoder-aided
@@ -559,6 +614,21 @@ def _validate(f, w, layout, batch=False):
     return f, w
 
 
+def _check_formulation(formulation):
+    if formulation not in ("ml", "invariant"):
+        raise ConfigurationError(f"unknown formulation {formulation!r}; choose 'ml' or "
+                                 "'invariant' (method 'joint')")
+
+
+def _check_information(cov, method, K):
+    """Refuse a silent garbage estimate when the check was skipped on a singular schedule."""
+    if cov is not None and not np.all(np.isfinite(np.diag(cov))):
+        raise UnobservableScheduleError(
+            f"the {method!r} estimate is undetermined: the information matrix is singular "
+            "(check=False skipped the observability check); run check_observability() for "
+            "the reason and a stop to add", stops=tuple(range(K)), reason="singular system")
+
+
 def _check_method(method):
     if method not in METHODS:
         raise ConfigurationError(f"unknown method {method!r}; choose one of {METHODS}")
@@ -568,7 +638,8 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                     encoder=None, dcm_encoder=None, encoder_sigma=DEFAULT_ENCODER_SIGMA,
                     check: bool = True, max_iter: int | None = None, tol: float = 1e-13,
                     linearised: bool = False, covariance: bool = True,
-                    fail_below: float = 0.01, warn_below: float = 0.2) -> BiasEstimate:
+                    formulation: str = "ml", fail_below: float = 0.01,
+                    warn_below: float = 0.2) -> BiasEstimate:
     """Estimate the zero biases of n accelerometers and n gyros from K stationary stops.
 
     Parameters
@@ -604,6 +675,11 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         Same as ``max_iter=1`` (one Gauss-Newton step from zero biases, coarse attitudes).
     covariance : bool
         Compute the covariance (for "paper"/"exact" by a numerical Jacobian).
+    formulation : {"ml", "invariant"}
+        "joint" only. "ml": maximum likelihood over biases and stop attitudes. "invariant":
+        paper.md §6.3 literally, the invariant equations on the least-squares body vectors
+        plus the parity equations, noise-weighted, Gauss-Newton on the biases alone. Both
+        have the same information matrix (the CRLB) and agree to ~1e-8 of the noise.
     fail_below, warn_below : float
         Thresholds of the observability index (see ``check_observability``).
 
@@ -620,6 +696,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         stop to add).
     """
     _check_method(method)
+    _check_formulation(formulation)
     if not isinstance(earth, Earth):
         raise ConfigurationError("earth must be an rrins_mj.Earth (e.g. Earth.paper())")
     f, w, axes, noise, encoder, dcm_encoder, noise_source = _unpack(
@@ -671,13 +748,21 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                                 out["residuals"], out["iterations"], bool(out["converged"]),
                                 report, C_chk, noise_source)
         if method == "joint":
-            out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+            if formulation == "ml":
+                out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+                chi2 = float(out["chi2"])
+            else:
+                out = _joint_invariant(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+                out["dcm"] = coarse_dcm(f - out["accel"], w - out["gyro"], earth, layout)
+                chi2 = None
             cov = _sym_inv(out["fisher"]) if covariance else None
             dof = 2 * n * K - 2 * n - 3 * K
         else:
             out = _encoder_ml(f, w, std, layout, earth, E, enc, max_iter=max_iter, tol=tol)
             cov = out["covariance"] if covariance else None
             dof = 2 * n * K - 2 * n - 3
+            chi2 = float(out["chi2"])
+        _check_information(cov if cov is not None else None, method, K)
     except np.linalg.LinAlgError as exc:
         raise UnobservableScheduleError(
             f"the {method!r} estimator hit a singular system ({exc}); the schedule does not "
@@ -685,7 +770,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
             stops=tuple(range(K)), reason="singular system") from None
     return BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
                         out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
-                        noise_source, float(out["chi2"]), dof)
+                        noise_source, chi2, dof)
 
 
 def _numeric_cov(fun, f, w, std):
@@ -705,14 +790,14 @@ def _numeric_cov(fun, f, w, std):
 def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint", noise=None,
                           encoder=None, dcm_encoder=None,
                           encoder_sigma=DEFAULT_ENCODER_SIGMA, max_iter: int | None = None,
-                          tol: float = 1e-13) -> dict:
+                          tol: float = 1e-13, formulation: str = "ml") -> dict:
     """Vectorised estimates for M independent data sets (Monte Carlo); no checks.
 
     Parameters
     ----------
     f, w : ndarray, shape (M, K, n)
         Per-stop means of M runs, m/s^2 and rad/s.
-    earth, axes, method, noise, encoder, dcm_encoder, encoder_sigma, max_iter, tol
+    earth, axes, method, noise, encoder, dcm_encoder, encoder_sigma, max_iter, tol, formulation
         As in :func:`estimate_biases` (``noise`` None: the paper's; encoder arrays are shared
         by every run).
 
@@ -723,6 +808,7 @@ def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint
         ``iterations`` int.
     """
     _check_method(method)
+    _check_formulation(formulation)
     layout = get_layout(axes)
     f, w = _validate(f, w, layout, batch=True)
     M, K, n = f.shape
@@ -734,7 +820,8 @@ def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint
                                max_iter=max_iter, tol=tol)
         conv = np.full(M, bool(out["converged"]))
     elif method == "joint":
-        out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+        fun = _joint if formulation == "ml" else _joint_invariant
+        out = fun(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
         conv = out["converged"]
     else:
         if encoder is None and dcm_encoder is None:
