@@ -9,7 +9,6 @@ All functions broadcast over leading dimensions.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def rot_x(angle):
@@ -135,6 +134,8 @@ def attitude_error(dcm_est, dcm_true):
         Rotation vector of ``(C_est C_true^T)^T``, rad, ENU; equals the small-angle phi to
         first order and is exact for any size.
     """
+    from scipy.spatial.transform import Rotation  # scalar-last; only the rotvec is used
+
     E = np.asarray(dcm_est, float) @ np.swapaxes(np.asarray(dcm_true, float), -1, -2)
     Et = np.swapaxes(E, -1, -2)
     shape = Et.shape[:-2]
