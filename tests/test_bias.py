@@ -14,6 +14,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rrins_mj.earth import Earth
 from rrins_mj.estimation.bias import (
@@ -105,6 +107,9 @@ def test_paper_method_keeps_its_linearisation_error(group):
     paper = quiet(estimate_biases, f, w, earth=EARTH, method="paper")
     err = rel_err(paper)
     assert np.abs(err).max() > PAPER_NOISE_FREE_MAX_ERR[group]          # noise is off
+    # the reported gap to the exact solution is that error (noise-free)
+    np.testing.assert_allclose(paper.extras["linearisation_gap"], TRUTH - paper.as_vector(),
+                               rtol=1e-6)
     if group == 3:
         assert err[2] < -0.05 and err[3] > 0.04                          # Tab. 3's pattern
     # the one-step linearised joint estimator (one Gauss-Newton step from zero biases and the
@@ -219,6 +224,43 @@ def test_invariant_parity_form_equals_maximum_likelihood(group):
     assert np.abs(rel_err(est)).max() < 1e-6
     with pytest.raises(ConfigurationError, match="formulation"):
         estimate_biases(f0, w0, earth=EARTH, formulation="magic")
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), small=st.sampled_from([0.0, 0.03, 0.3]))
+def test_never_a_silent_garbage_estimate_on_random_pairs(seed, small):
+    """Random pairs (some nearly identical): 'exact', 'joint', 'encoder' either raise
+    UnobservableScheduleError or recover every bias to 1e-6 (noise-free)."""
+    from scipy.spatial.transform import Rotation
+
+    from rrins_mj.exceptions import UnobservableScheduleError
+    rng = np.random.default_rng(seed)
+    C = Rotation.random(2, random_state=seed).as_matrix()
+    if small:
+        C[1] = Rotation.from_rotvec(rng.normal(0, small, 3)).as_matrix() @ C[0]
+    f, w = stationary_means(C, EARTH, None, BA, BG)
+    for method in ("exact", "joint", "encoder"):
+        try:
+            est = quiet(estimate_biases, f, w, earth=EARTH, method=method, dcm_encoder=C)
+        except UnobservableScheduleError:
+            continue
+        assert est.converged
+        assert np.abs(rel_err(est)).max() < 1e-6, (method, est.observability.index)
+
+
+def test_encoder_estimator_with_a_rotated_unknown_base():
+    """The encoders measure the body relative to the gimbal base; the base attitude (here
+    heading 37 deg, tilts of 0.5 deg) is unknown and estimated as the common attitude."""
+    C_base = attitude_to_dcm(*np.radians([0.5, -0.4, 37.0]))
+    E = paper_group_dcm(1)
+    C = C_base @ E
+    f, w = stationary_means(C, EARTH, None, BA, BG)
+    est = estimate_biases(f, w, earth=EARTH, method="encoder", dcm_encoder=E)
+    assert np.abs(rel_err(est)).max() < 1e-6
+    assert np.abs(attitude_error(est.dcm_bn, C)).max() < 1e-9
+    q = gimbal_angles(*dcm_to_attitude(E))
+    est2 = estimate_biases(f, w, earth=EARTH, method="encoder", encoder=q)
+    np.testing.assert_allclose(est2.as_vector(), est.as_vector(), rtol=1e-8)
 
 
 def test_check_false_never_returns_a_silent_garbage_estimate():

@@ -198,6 +198,10 @@ class BiasEstimate:
         Sum of squared normalised residuals ("joint"/"encoder").
     dof : int or None
         Degrees of freedom of ``chi2``.
+    extras : dict
+        Method-specific figures. "paper": ``linearisation_gap`` (2n,), the "exact" estimate
+        minus this one on the same data: an estimate of the paper's deterministic
+        linearisation error (m/s^2, rad/s), large for many pairs (see the README).
     """
 
     accel: np.ndarray
@@ -214,6 +218,7 @@ class BiasEstimate:
     noise_source: str = ""
     chi2: float | None = None
     dof: int | None = None
+    extras: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         a = np.asarray(self.accel, dtype=float).reshape(-1)
@@ -274,6 +279,8 @@ class BiasEstimate:
             out["per_combination_gyro_radps"] = self.per_combination[:, 3:].tolist()
         if self.observability is not None:
             out["observability"] = self.observability.to_dict()
+        for k, v in self.extras.items():
+            out[k] = np.asarray(v).tolist()
         return out
 
 
@@ -743,10 +750,16 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                     ff, ww, layout, earth, exact=method == "exact", max_iter=max_iter,
                     tol=tol), f, w, std)
             combos = tuple(map(tuple, out["combinations"].tolist()))
+            extras = {}
+            if method == "paper":
+                ex = _per_combination(f, w, layout, earth, exact=True,
+                                      max_iter=_DEFAULT_MAX_ITER["exact"], tol=tol)
+                extras["linearisation_gap"] = np.r_[ex["accel"] - out["accel"],
+                                                    ex["gyro"] - out["gyro"]]
             return BiasEstimate(out["accel"], out["gyro"], cov, method,
                                 out["per_combination"], combos,
                                 out["residuals"], out["iterations"], bool(out["converged"]),
-                                report, C_chk, noise_source)
+                                report, C_chk, noise_source, extras=extras)
         if method == "joint":
             if formulation == "ml":
                 out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
