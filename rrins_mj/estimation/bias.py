@@ -56,11 +56,12 @@ import numpy as np
 from ..earth import DEG_PER_HOUR, Earth
 from ..exceptions import ConfigurationError, UnobservableScheduleError
 from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
-from ..geometry import SensorLayout, get_layout
+from ..geometry import SensorLayout
 from .observability import (
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
     ObservabilityReport,
+    _layout,
     _sym_inv,
     attitude_jacobian,
     check_observability,
@@ -142,7 +143,7 @@ def stationary_means(dcm_bn, earth: Earth, axes=None, accel_bias=0.0, gyro_bias=
         Gyro means, rad/s.
     """
     C = np.asarray(dcm_bn, dtype=float)
-    layout = get_layout(axes)
+    layout = _layout(axes)
     H, n = layout.H, layout.n
     C_nb = np.swapaxes(C, -1, -2)
     f = (H @ (C_nb @ earth.f_n)[..., None])[..., 0] + np.broadcast_to(accel_bias, (n,))
@@ -300,7 +301,7 @@ def coarse_dcm(f, w, earth: Earth, axes=None) -> np.ndarray:
     -------
     ndarray, shape (..., 3, 3)
     """
-    P = get_layout(axes).pinv
+    P = _layout(axes).pinv
     f_b = np.asarray(f, float) @ P.T
     w_b = np.asarray(w, float) @ P.T
     up = f_b / np.linalg.norm(f_b, axis=-1, keepdims=True)
@@ -708,7 +709,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         raise ConfigurationError("earth must be an rrins_mj.Earth (e.g. Earth.paper())")
     f, w, axes, noise, encoder, dcm_encoder, noise_source = _unpack(
         f, w, axes, noise, encoder, dcm_encoder)
-    layout = get_layout(axes)
+    layout = _layout(axes)
     f, w = _validate(f, w, layout)
     K, n = f.shape
     if noise is None:
@@ -822,7 +823,7 @@ def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint
     """
     _check_method(method)
     _check_formulation(formulation)
-    layout = get_layout(axes)
+    layout = _layout(axes)
     f, w = _validate(f, w, layout, batch=True)
     M, K, n = f.shape
     std = noise_std(paper_noise(earth) if noise is None else noise, K, n, earth)

@@ -159,7 +159,16 @@ def _earth(earth) -> Earth:
     return earth
 
 
+_DEFAULT_LAYOUT = None
+
+
 def _layout(axes) -> SensorLayout:
+    """get_layout with the default tetrahedron cached (it is immutable)."""
+    global _DEFAULT_LAYOUT
+    if axes is None:
+        if _DEFAULT_LAYOUT is None:
+            _DEFAULT_LAYOUT = get_layout(None)
+        return _DEFAULT_LAYOUT
     return get_layout(axes)
 
 
