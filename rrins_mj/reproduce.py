@@ -1,0 +1,736 @@
+"""``rrins-mj reproduce``: the paper's simulation (paper.md §4), end to end, through MuJoCo.
+
+What it does, with no arguments:
+
+1. For each Tab. 2 group, the two-stop schedule of :meth:`Scenario.paper` is slewed on the
+   MuJoCo gimbal (:func:`rrins_mj.simulate.simulate_ideal`; the physics is deterministic on a
+   quiet base, so it is computed once) and the paper's sensor errors are applied
+   (:func:`rrins_mj.simulate.apply_errors`): biases [1, 2, 3, 4] 1e-4 g and
+   [0.01, 0.02, 0.03, 0.04] deg/h, white noise 5e-6 g and 5e-3 deg/h, 60 s per stop.
+2. The biases are estimated from the per-stop means with every method of
+   :data:`rrins_mj.estimation.METHODS` ("paper" is the paper's linearised per-combination
+   solve; "exact", "joint" and the encoder-aided "encoder" go beyond the paper), once with
+   noise and once with the noise switched off (the paper method's error that remains is its
+   deterministic linearisation error, paper.md §6.6). Every estimate is set beside the 1-sigma
+   Cramér-Rao bound (:func:`rrins_mj.estimation.bias_crlb`) and the paper's Tab. 3.
+3. The gimbal is slewed through the eight Tab. 4 positions (one scenario, same sensor errors,
+   its own noise draw) and the paper's analytic alignment (:func:`rrins_mj.estimation.align`)
+   is run at each, without compensation and with each method's estimates of each group.
+
+Assumptions stated in every report: the paper gives no IMU rate; we use 100 Hz and read its
+noise figures as the per-sample standard deviation at that rate (so the mean of a 60 s stop
+has a standard error of sigma / sqrt(6000)).
+
+``--runs N`` repeats step 1-3 with N fresh noise draws (seeds from
+``SeedSequence(seed).spawn``), re-using the deterministic MuJoCo segments, and reports the
+mean, the RMS error and the CRLB of every bias.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+import math
+import platform as _pyplatform
+import sys
+import time
+import warnings
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from . import __version__
+from .geometry import get_layout
+from .scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, Scenario, Stop
+from .units import ARCSEC, DPH
+
+#: Estimators run by default, in report order; "encoder" is beyond the paper.
+DEFAULT_METHODS = ("paper", "exact", "joint", "encoder")
+#: Methods that are not in the paper (marked in every table).
+BEYOND_PAPER = ("encoder",)
+#: Positions of Tab. 4 (1-based) that are level (|roll|, |pitch| <= 5 deg).
+LEVEL_LIMIT_DEG = 5.0
+
+NOISE_INTERPRETATION = (
+    "The paper states white noise sigma_a = 5e-6 g and sigma_g = 5e-3 deg/h but no IMU rate. "
+    "We read both as the per-sample standard deviation at the IMU output rate and assume "
+    "100 Hz (our assumption, not the paper's); a 60 s stop then averages N = 6000 samples and "
+    "its mean has a standard error sigma / sqrt(N) = 6.45e-8 g and 6.45e-5 deg/h per sensor."
+)
+
+
+# ---------------------------------------------------------------------------- scenarios
+def paper_scenario(group: int = 3, *, dwell_s: float = 60.0, seed: int = 0,
+                   imu_rate_hz: float = 100.0) -> Scenario:
+    """The paper's simulation for one Tab. 2 group (paper.md §4).
+
+    Parameters
+    ----------
+    group : {1, 2, 3}
+        Tab. 2 group.
+    dwell_s : float
+        Data per position, s (paper: 60 s).
+    seed : int
+        Scenario seed.
+    imu_rate_hz : float
+        IMU output rate, Hz (our assumption: 100 Hz).
+    """
+    return Scenario.paper(group, dwell_s=dwell_s, seed=seed, imu_rate_hz=imu_rate_hz,
+                          layout=get_layout(None))
+
+
+def alignment_scenario(*, dwell_s: float = 60.0, seed: int = 0, imu_rate_hz: float = 100.0,
+                       positions=PAPER_ALIGN_POSITIONS) -> Scenario:
+    """One scenario that visits the Tab. 4 alignment positions, paper errors and Earth.
+
+    Parameters
+    ----------
+    dwell_s : float
+        Data per position, s.
+    positions : sequence of (roll, pitch, heading), deg
+        Default: the eight Tab. 4 positions.
+    """
+    stops = tuple(Stop(*p, dwell_s=dwell_s, label=f"Tab. 4 position {i + 1}")
+                  for i, p in enumerate(positions))
+    return Scenario(stops=stops, seed=seed, imu_rate_hz=imu_rate_hz, layout=get_layout(None),
+                    name="paper-tab4-alignment")
+
+
+def _noise_free(errors):
+    """The same sensor errors with the white noise switched off."""
+    return dataclasses.replace(errors, accel_noise=np.zeros_like(errors.accel_noise),
+                               gyro_noise=np.zeros_like(errors.gyro_noise))
+
+
+def _mean_noise(scenario: Scenario, count) -> tuple[np.ndarray, np.ndarray]:
+    """Nominal std of each stop's means, (K, n) m/s^2 and rad/s, from the scenario's noise."""
+    count = np.asarray(count, dtype=float)[:, None]
+    e = scenario.errors
+    n = scenario.layout.n
+    sa = np.broadcast_to(np.asarray(e.accel_noise, float), (n,))
+    sg = np.broadcast_to(np.asarray(e.gyro_noise, float), (n,))
+    return sa[None, :] / np.sqrt(count), sg[None, :] / np.sqrt(count)
+
+
+# ---------------------------------------------------------------------------- estimation
+def _estimate_all(sm, scenario, methods, noise):
+    """{method: BiasEstimate or the error text} for one StopMeans."""
+    from .estimation import estimate_biases
+    from .exceptions import RrinsError
+
+    out, notes = {}, {}
+    for m in methods:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                out[m] = estimate_biases(sm, earth=scenario.earth, axes=scenario.layout.H,
+                                         method=m, noise=noise)
+            except RrinsError as exc:  # e.g. an unobservable pair for one method
+                out[m] = f"{type(exc).__name__}: {exc}"
+        if caught:
+            notes[m] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
+    return out, notes
+
+
+def _crlb(dcm_bn, scenario, noise, encoder=False):
+    """1-sigma CRLB (accel (n,) m/s^2, gyro (n,) rad/s), or None if unavailable."""
+    from .estimation import bias_crlb
+
+    n = scenario.layout.n
+    try:
+        kw = {}
+        if encoder:
+            kw["encoder"] = True
+        J = bias_crlb(dcm_bn, earth=scenario.earth, axes=scenario.layout.H, noise=noise, **kw)
+    except Exception as exc:  # noqa: BLE001 - reported, never fatal
+        return None, f"{type(exc).__name__}: {exc}"
+    s = np.sqrt(np.clip(np.diag(np.asarray(J, float)), 0.0, None))
+    return (s[:n], s[n:2 * n]), None
+
+
+def _observability(dcm_bn, earth):
+    try:
+        from .estimation import pair_observability
+
+        if len(dcm_bn) == 2:
+            return float(pair_observability(dcm_bn[0], dcm_bn[1], earth))
+    except Exception:  # noqa: BLE001
+        return None
+    return None
+
+
+def _g_unit(scenario: Scenario) -> float:
+    """What "1 g" means in the reports: the scenario's gravity (paper: 9.8 m/s^2)."""
+    return scenario.earth.gravity
+
+
+def _est_record(est, truth_a, truth_g, g_unit):
+    """JSON record of one BiasEstimate in report units (1e-4 g, deg/h)."""
+    if isinstance(est, str):
+        return {"error": est}
+    ua, ug = 1e-4 * g_unit, DPH
+    a = np.asarray(est.accel, float)
+    g = np.asarray(est.gyro, float)
+    rec = {
+        "accel_1e-4g": (a / ua).tolist(), "gyro_dph": (g / ug).tolist(),
+        "accel_error_1e-4g": ((a - truth_a) / ua).tolist(),
+        "gyro_error_dph": ((g - truth_g) / ug).tolist(),
+        "accel_error_pct": (100.0 * (a - truth_a) / truth_a).tolist(),
+        "gyro_error_pct": (100.0 * (g - truth_g) / truth_g).tolist(),
+    }
+    cov = getattr(est, "covariance", None)
+    if cov is not None:
+        s = np.sqrt(np.clip(np.diag(np.asarray(cov, float)), 0.0, None))
+        n = len(a)
+        rec["accel_sigma_reported_1e-4g"] = (s[:n] / ua).tolist()
+        rec["gyro_sigma_reported_dph"] = (s[n:2 * n] / ug).tolist()
+    return rec
+
+
+def _truth(sm, scenario):
+    """True constant biases (n,), m/s^2 and rad/s (mean over the dwells when time-varying)."""
+    if "accel_bias_true" in sm.meta:
+        return (np.asarray(sm.meta["accel_bias_true"], float).mean(axis=0),
+                np.asarray(sm.meta["gyro_bias_true"], float).mean(axis=0))
+    e = scenario.errors
+    return np.asarray(e.accel_bias, float), np.asarray(e.gyro_bias, float)
+
+
+def _align_errors(sm, scenario, bias, sensors=None):
+    """phi (P, 3) rad at every stop of ``sm`` (bias None = uncompensated).
+
+    ``sensors`` None: body vectors from all sensors by least squares (H^+); otherwise the
+    sensor subset (e.g. a 3-sensor combination, H_c^-1).
+    """
+    from .estimation import align
+    from .frames import attitude_error
+
+    kw = {}
+    if bias is not None:
+        kw["bias"] = (np.asarray(bias.accel, float), np.asarray(bias.gyro, float))
+    al = align(sm.accel, sm.gyro, earth=scenario.earth, axes=scenario.layout.H,
+               sensors=sensors, **kw)
+    return attitude_error(al.dcm, sm.dcm_true)
+
+
+def _sensor_sets(layout, variants: bool) -> dict:
+    """{"all": None} plus, with ``variants``, every 3-sensor combination ("123": (0, 1, 2))."""
+    sets = {"all": None}
+    if variants:
+        for c in layout.combinations:
+            sets["".join(str(i + 1) for i in c)] = tuple(int(i) for i in c)
+    return sets
+
+
+def tab3_estimate(group: int, g_unit: float = 9.8):
+    """The paper's published Tab. 3 estimates of a group as an object with .accel/.gyro (SI)."""
+    a, w = PAPER_TAB3[int(group)]
+    return SimpleNamespace(accel=np.asarray(a) * 1e-4 * g_unit, gyro=np.asarray(w) * DPH,
+                           method="tab3")
+
+
+def _factors(phi_none, phi_comp):
+    """Improvement factors per position: |phi| total and per axis (E, N, U)."""
+    tot = np.linalg.norm(phi_none, axis=-1) / np.maximum(np.linalg.norm(phi_comp, axis=-1),
+                                                         1e-30)
+    axis = np.abs(phi_none) / np.maximum(np.abs(phi_comp), 1e-30)
+    return tot, axis
+
+
+# ---------------------------------------------------------------------------- one run
+def _run_once(ideals, align_ideal, rngs, methods, *, noise_free=False, variants=False):
+    """Estimate in every group and align at every Tab. 4 position for one noise draw.
+
+    Returns raw SI numbers: {"groups": {g: {"sm", "est", "truth", ...}}, "align": {"none":
+    {sensors: phi}, "comp": {(group, method, sensors): phi}}}. With ``variants`` the
+    alignment is also done with every 3-sensor combination and with the paper's published
+    Tab. 3 estimates (source "tab3").
+    """
+    from .simulate import apply_errors
+
+    groups = {}
+    for g, ideal in ideals.items():
+        sc = ideal.scenario
+        errors = _noise_free(sc.errors) if noise_free else None
+        log = apply_errors(ideal, rngs[g], errors=errors)
+        sm = log.stop_means()
+        noise = _mean_noise(sc, sm.count)
+        est, notes = _estimate_all(sm, sc, methods, noise)
+        groups[g] = {"log": log, "sm": sm, "est": est, "notes": notes,
+                     "truth": _truth(sm, sc), "noise": noise}
+    al = None
+    if align_ideal is not None:
+        sc = align_ideal.scenario
+        errors = _noise_free(sc.errors) if noise_free else None
+        log = apply_errors(align_ideal, rngs["align"], errors=errors)
+        sm = log.stop_means()
+        sets = _sensor_sets(sc.layout, variants)
+        none, comp = {}, {}
+        for skey, sensors in sets.items():
+            none[skey] = _align_errors(sm, sc, None, sensors)
+            for g, gr in groups.items():
+                sources = dict(gr["est"])
+                if variants and g in PAPER_TAB3:
+                    sources["tab3"] = tab3_estimate(g, _g_unit(sc))
+                for m, est in sources.items():
+                    if not isinstance(est, str):
+                        comp[(g, m, skey)] = _align_errors(sm, sc, est, sensors)
+        al = {"log": log, "sm": sm, "none": none, "comp": comp, "sets": sets}
+    return {"groups": groups, "align": al}
+
+
+def _rngs_for(seed: int, runs: int, groups) -> list[dict]:
+    """One independent generator per (run, group) and per run for the alignment stops."""
+    children = np.random.SeedSequence(int(seed)).spawn(int(runs))
+    out = []
+    for child in children:
+        sub = child.spawn(len(groups) + 1)
+        d = {g: np.random.default_rng(sub[i]) for i, g in enumerate(groups)}
+        d["align"] = np.random.default_rng(sub[-1])
+        out.append(d)
+    return out
+
+
+# ---------------------------------------------------------------------------- main API
+def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None,
+              progress: bool = True, dwell_s: float = 60.0, imu_rate_hz: float = 100.0,
+              groups=(1, 2, 3), methods=DEFAULT_METHODS, align_positions=PAPER_ALIGN_POSITIONS,
+              figures: bool = True, write: bool = True, echo: bool = True) -> dict:
+    """Reproduce the paper's simulation (Tab. 2-4) through the MuJoCo gimbal.
+
+    Parameters
+    ----------
+    out : path-like or None
+        Output directory (created); default ``./rrins-results/<UTC timestamp>/``.
+    runs : int
+        Number of noise draws (>= 1). The first is the one tabulated; with ``runs > 1`` the
+        report adds the mean, RMS error and CRLB of every bias over the runs.
+    seed : int
+        Root seed: run k, group g uses ``SeedSequence(seed).spawn(runs)[k].spawn(G + 1)[g]``.
+    jobs : int or None
+        Worker processes for the MuJoCo part (one per group and one for the alignment
+        schedule); None or 1 = in this process.
+    progress : bool
+        Progress bars (stderr).
+    dwell_s : float
+        Data per position, s (paper: 60).
+    imu_rate_hz : float
+        IMU output rate, Hz (the paper states none; 100 Hz is our assumption).
+    groups : sequence of int
+        Tab. 2 groups to run.
+    methods : sequence of str
+        Estimators (:data:`rrins_mj.estimation.METHODS`).
+    align_positions : sequence of (roll, pitch, heading) deg or None
+        Alignment test positions (default Tab. 4); None skips the alignment.
+    figures : bool
+        Write the PNG figures.
+    write : bool
+        Write results.json and report.md (False: only return the results).
+    echo : bool
+        Print the tables to stdout.
+
+    Returns
+    -------
+    dict
+        The content of ``results.json`` (every number with its unit in the key, the scenarios
+        as TOML-schema dictionaries), plus ``"out"`` (the directory, str) when written.
+    """
+    from . import report as rep
+    from .exceptions import ConfigurationError
+    from .simulate import simulate_ideal
+
+    if int(runs) < 1:
+        raise ConfigurationError(f"runs={runs!r} must be >= 1")
+    runs = int(runs)
+    groups = tuple(int(g) for g in groups)
+    for g in groups:
+        if g not in PAPER_GROUPS:
+            raise ConfigurationError(f"group {g!r} is not one of {sorted(PAPER_GROUPS)}")
+    t_start = time.perf_counter()
+    scenarios = {g: paper_scenario(g, dwell_s=dwell_s, seed=seed, imu_rate_hz=imu_rate_hz)
+                 for g in groups}
+    al_sc = None
+    if align_positions is not None and len(align_positions):
+        al_sc = alignment_scenario(dwell_s=dwell_s, seed=seed, imu_rate_hz=imu_rate_hz,
+                                   positions=align_positions)
+
+    # ---- the MuJoCo part (deterministic): once per schedule
+    todo = [(g, sc) for g, sc in scenarios.items()]
+    if al_sc is not None:
+        todo.append(("align", al_sc))
+    t0 = time.perf_counter()
+    ideals = _simulate_all(todo, jobs=jobs, progress=progress, simulate_ideal=simulate_ideal)
+    t_physics = time.perf_counter() - t0
+    align_ideal = ideals.pop("align", None)
+
+    # ---- noise draws
+    t0 = time.perf_counter()
+    rng_sets = _rngs_for(seed, runs, groups)
+    main = _run_once(ideals, align_ideal, rng_sets[0], methods, variants=True)
+    clean = _run_once(ideals, align_ideal, _rngs_for(seed, 1, groups)[0], methods,
+                      noise_free=True, variants=True)
+    mc = [main]
+    if runs > 1:
+        it = range(1, runs)
+        if progress:
+            from tqdm.auto import tqdm
+
+            it = tqdm(it, desc="noise draws", unit="run", file=sys.stderr)
+        for k in it:
+            r = _run_once(ideals, align_ideal, rng_sets[k], methods)
+            for gr in r["groups"].values():  # keep the memory small
+                gr.pop("log", None)
+            if r["align"] is not None:
+                r["align"].pop("log", None)
+            mc.append(r)
+    t_estimate = time.perf_counter() - t0
+
+    results = _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, seed=seed,
+                        runs=runs, dwell_s=dwell_s, imu_rate_hz=imu_rate_hz)
+    results["claims"] = rep.evaluate_claims(results)
+    results["meta"]["timing_s"] = {"physics": t_physics, "estimation_alignment": t_estimate}
+
+    out_dir = None
+    if write or figures:
+        out_dir = Path(out) if out is not None else Path("rrins-results") / \
+            _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        results["out"] = str(out_dir)
+    if figures:
+        t0 = time.perf_counter()
+        logs = {g: main["groups"][g]["log"] for g in groups}
+        al_log = main["align"]["log"] if main["align"] is not None else None
+        results["figures"] = rep.write_figures(results, out_dir, logs=logs, align_log=al_log)
+        results["meta"]["timing_s"]["figures"] = time.perf_counter() - t0
+    results["meta"]["wall_time_s"] = time.perf_counter() - t_start
+    if write:
+        (out_dir / "results.json").write_text(json.dumps(results, indent=1, default=_json))
+        (out_dir / "report.md").write_text(rep.markdown_report(results))
+    if echo:
+        print(rep.text_report(results))
+        if out_dir is not None:
+            print(f"\nwrote {out_dir}/results.json, report.md"
+                  + (", " + ", ".join(Path(p).name for p in results.get("figures", []))
+                     if figures else ""))
+    return results
+
+
+def _json(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return str(x)
+
+
+def _simulate_one(item):
+    key, sc = item
+    from .simulate import simulate_ideal
+
+    return key, simulate_ideal(sc)
+
+
+def _simulate_all(todo, *, jobs, progress, simulate_ideal):
+    """{key: IdealRun} for every (key, scenario), optionally in worker processes."""
+    if jobs is not None and int(jobs) > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(int(jobs), len(todo))) as ex:
+            return dict(ex.map(_simulate_one, todo))
+    it = todo
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(todo, desc="MuJoCo schedules", unit="schedule", file=sys.stderr)
+    return {key: simulate_ideal(sc) for key, sc in it}
+
+
+# ---------------------------------------------------------------------------- assembly
+def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs, dwell_s,
+              imu_rate_hz) -> dict:
+    from .frames import dcm_to_attitude
+
+    any_sc = next(iter(scenarios.values()))
+    g_unit = _g_unit(any_sc)
+    ua = 1e-4 * g_unit
+    res = {
+        "meta": {
+            "package": "rrins-mj", "version": __version__, "command": "rrins-mj reproduce",
+            "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "python": sys.version.split()[0], "machine": _pyplatform.machine(),
+            "runs": runs, "seed": seed, "dwell_s": dwell_s, "imu_rate_hz": imu_rate_hz,
+            "noise_interpretation": NOISE_INTERPRETATION,
+            "rate_assumption": f"{imu_rate_hz:g} Hz IMU output rate (our assumption; the "
+                               "paper does not state one)",
+            "methods": list(methods), "beyond_paper": [m for m in methods if m in BEYOND_PAPER],
+            "g_unit_mps2": g_unit,
+            "seeding": "run k, group g: SeedSequence(seed).spawn(runs)[k].spawn(G+1)[g]; "
+                       "alignment schedule: ...[G]",
+        },
+        "units": {
+            "accel_1e-4g": f"1e-4 g with g = {g_unit:g} m/s^2",
+            "gyro_dph": "deg/h", "pct": "percent of the true bias", "arcsec": "arc seconds",
+            "phi": "small-angle attitude error (E, N, U) with C_est = (I - [phi x]) C_true",
+            "factor": "uncompensated / compensated error (dimensionless)",
+            "time": "s", "angle_deg": "deg",
+        },
+        "paper": {"tab3": {str(g): {"accel_1e-4g": list(v[0]), "gyro_dph": list(v[1])}
+                           for g, v in PAPER_TAB3.items()},
+                  "claims": PAPER_CLAIMS},
+        "groups": {},
+    }
+    for g, sc in scenarios.items():
+        gm, gc = main["groups"][g], clean["groups"][g]
+        sm = gm["sm"]
+        ta, tg = gm["truth"]
+        crlb, crlb_err = _crlb(sm.dcm_true, sc, gm["noise"])
+        crlb_enc, crlb_enc_err = _crlb(sm.dcm_true, sc, gm["noise"], encoder=True)
+        r, p, h = dcm_to_attitude(sm.dcm_true)
+        ideal = ideals[g]
+        rec = {
+            "scenario": sc.to_dict(),
+            "positions_deg": [[s.roll_deg, s.pitch_deg, s.heading_deg] for s in sc.stops],
+            "achieved_attitude_deg": np.degrees(np.stack([r, p, h], axis=1)).tolist(),
+            "slew_time_s": np.asarray(ideal.slew_time_s).tolist(),
+            "settle_time_s": np.asarray(ideal.settle_time_s).tolist(),
+            "samples_per_stop": sm.count.tolist(),
+            "pair_observability_D_over_cos3L": _observability(sm.dcm_true, sc.earth),
+            "truth": {"accel_1e-4g": (ta / ua).tolist(), "gyro_dph": (tg / DPH).tolist()},
+            "mean_noise": {"accel_1e-4g": (gm["noise"][0][0] / ua).tolist(),
+                           "gyro_dph": (gm["noise"][1][0] / DPH).tolist()},
+            "crlb_1sigma": None if crlb is None else
+            {"accel_1e-4g": (crlb[0] / ua).tolist(), "gyro_dph": (crlb[1] / DPH).tolist()},
+            "crlb_1sigma_encoder": None if crlb_enc is None else
+            {"accel_1e-4g": (crlb_enc[0] / ua).tolist(),
+             "gyro_dph": (crlb_enc[1] / DPH).tolist()},
+            "crlb_error": crlb_err, "crlb_encoder_error": crlb_enc_err,
+            "methods": {m: _est_record(e, ta, tg, g_unit) for m, e in gm["est"].items()},
+            "noise_free": {m: _est_record(e, *gc["truth"], g_unit)
+                           for m, e in gc["est"].items()},
+            "warnings": gm["notes"],
+        }
+        if runs > 1:
+            rec["monte_carlo"] = _mc_stats(mc, g, methods, ta, tg, ua, crlb, crlb_enc)
+        res["groups"][str(g)] = rec
+
+    if al_sc is not None and main["align"] is not None:
+        res["alignment"] = _align_record(al_sc, main, clean, mc, methods, runs)
+    return res
+
+
+def _mc_stats(mc, g, methods, ta, tg, ua, crlb, crlb_enc=None):
+    """Mean, std and RMS error per bias over the runs; RMS / CRLB (encoder method: against
+    the encoder-aided bound)."""
+    out = {"runs": len(mc)}
+    for m in methods:
+        A, G = [], []
+        for r in mc:
+            e = r["groups"][g]["est"][m]
+            if isinstance(e, str):
+                continue
+            A.append(np.asarray(e.accel, float))
+            G.append(np.asarray(e.gyro, float))
+        if not A:
+            out[m] = {"error": "failed in every run"}
+            continue
+        A, G = np.array(A), np.array(G)
+        out[m] = {
+            "runs_ok": len(A),
+            "mean_accel_1e-4g": (A.mean(0) / ua).tolist(),
+            "mean_gyro_dph": (G.mean(0) / DPH).tolist(),
+            "bias_accel_1e-4g": ((A.mean(0) - ta) / ua).tolist(),
+            "bias_gyro_dph": ((G.mean(0) - tg) / DPH).tolist(),
+            "std_accel_1e-4g": (A.std(0, ddof=1) / ua).tolist() if len(A) > 1 else None,
+            "std_gyro_dph": (G.std(0, ddof=1) / DPH).tolist() if len(G) > 1 else None,
+            "rms_error_accel_1e-4g": (np.sqrt(((A - ta) ** 2).mean(0)) / ua).tolist(),
+            "rms_error_gyro_dph": (np.sqrt(((G - tg) ** 2).mean(0)) / DPH).tolist(),
+        }
+        bound = crlb_enc if (m == "encoder" and crlb_enc is not None) else crlb
+        if bound is not None:
+            out[m]["crlb_used"] = "encoder" if bound is crlb_enc else "attitudes unknown"
+            out[m]["rms_over_crlb_accel"] = (np.sqrt(((A - ta) ** 2).mean(0))
+                                             / np.maximum(bound[0], 1e-300)).tolist()
+            out[m]["rms_over_crlb_gyro"] = (np.sqrt(((G - tg) ** 2).mean(0))
+                                            / np.maximum(bound[1], 1e-300)).tolist()
+    return out
+
+
+def _align_record(al_sc, main, clean, mc, methods, runs):
+    al, alc = main["align"], clean["align"]
+    pos = np.array([[s.roll_deg, s.pitch_deg, s.heading_deg] for s in al_sc.stops])
+    level = (np.abs(pos[:, 0]) <= LEVEL_LIMIT_DEG) & (np.abs(pos[:, 1]) <= LEVEL_LIMIT_DEG)
+    rec = {
+        "scenario": al_sc.to_dict(),
+        "positions_deg": pos.tolist(),
+        "level_positions": (np.flatnonzero(level) + 1).tolist(),
+        "level_definition": f"|roll| <= {LEVEL_LIMIT_DEG:g} deg and |pitch| <= "
+                            f"{LEVEL_LIMIT_DEG:g} deg",
+        "sensors": "all sensors by least squares (H^+), paper.md §3 default",
+        "uncompensated": _phi_record(al["none"]["all"]),
+        "uncompensated_noise_free": _phi_record(alc["none"]["all"]),
+        "compensated": {},
+        "compensated_noise_free": {},
+        "summary": {},
+        "sensor_sets": {k: (None if v is None else [i + 1 for i in v])
+                        for k, v in al["sets"].items()},
+        "by_sensors": {},
+        "by_sensors_noise_free": {},
+    }
+    for (g, m, skey), phi in al["comp"].items():
+        if skey == "all" and m != "tab3":
+            rec["compensated"].setdefault(str(g), {})[m] = \
+                _comp_record(al["none"]["all"], phi, level)
+            rec["summary"].setdefault(str(g), {})[m] = _summary(al["none"]["all"], phi, level)
+        rec["by_sensors"].setdefault(skey, {}).setdefault(str(g), {})[m] = \
+            _summary(al["none"][skey], phi, level)
+    for (g, m, skey), phi in alc["comp"].items():
+        if skey == "all" and m != "tab3":
+            rec["compensated_noise_free"].setdefault(str(g), {})[m] = \
+                _comp_record(alc["none"]["all"], phi, level)
+        rec["by_sensors_noise_free"].setdefault(skey, {}).setdefault(str(g), {})[m] = \
+            _summary(alc["none"][skey], phi, level)
+    if "tab3" in {k[1] for k in al["comp"]}:
+        rec["tab3_compensated"] = {
+            str(g): _comp_record(al["none"]["all"], al["comp"][(g, "tab3", "all")], level)
+            for (g, m, skey) in al["comp"] if m == "tab3" and skey == "all"}
+    if runs > 1:
+        mcs = {}
+        keys = [k for k in al["comp"] if k[2] == "all" and k[1] != "tab3"]
+        for key in keys:
+            tot, head = [], []
+            for r in mc:
+                a = r["align"]
+                if key in a["comp"]:
+                    f_t, f_a = _factors(a["none"]["all"], a["comp"][key])
+                    tot.append(f_t)
+                    head.append(f_a[:, 2])
+            if tot:
+                tot, head = np.array(tot), np.array(head)
+                mcs.setdefault(str(key[0]), {})[key[1]] = {
+                    "runs": len(tot),
+                    "median_factor_total": np.median(tot, 0).tolist(),
+                    "min_factor_total": tot.min(0).tolist(),
+                    "fraction_above_10": (tot > 10).mean(0).tolist(),
+                    "median_factor_heading": np.median(head, 0).tolist(),
+                    "min_factor_heading": head.min(0).tolist(),
+                }
+        rec["monte_carlo"] = mcs
+    return rec
+
+
+def _phi_record(phi):
+    return {"phi_arcsec": (phi / ARCSEC).tolist(),
+            "norm_arcsec": (np.linalg.norm(phi, axis=-1) / ARCSEC).tolist()}
+
+
+def _comp_record(phi_none, phi, level):
+    tot, axis = _factors(phi_none, phi)
+    d = _phi_record(phi)
+    d["factor_total"] = tot.tolist()
+    d["factor_E"] = axis[:, 0].tolist()
+    d["factor_N"] = axis[:, 1].tolist()
+    d["factor_U"] = axis[:, 2].tolist()
+    return d
+
+
+def _summary(phi_none, phi, level):
+    tot, axis = _factors(phi_none, phi)
+    rms_none = math.sqrt(float(np.mean(np.sum(phi_none ** 2, axis=-1))))
+    rms_comp = math.sqrt(float(np.mean(np.sum(phi ** 2, axis=-1))))
+    d = {"rms_uncompensated_arcsec": rms_none / ARCSEC,
+         "rms_compensated_arcsec": rms_comp / ARCSEC,
+         "factor_rms": rms_none / max(rms_comp, 1e-30),
+         "factor_total_min": float(tot.min()), "factor_total_median": float(np.median(tot)),
+         "factor_heading_min": float(axis[:, 2].min())}
+    if level.any():
+        d["factor_heading_level_min"] = float(axis[level, 2].min())
+        d["factor_heading_level_median"] = float(np.median(axis[level, 2]))
+        hn = math.sqrt(float(np.mean(phi_none[level, 2] ** 2)))
+        hc = math.sqrt(float(np.mean(phi[level, 2] ** 2)))
+        d["factor_heading_level_rms"] = hn / max(hc, 1e-30)
+    return d
+
+
+# ---------------------------------------------------------------------------- paper data
+#: Tab. 3 of the paper: its estimates (accelerometers in 1e-4 g, gyros in deg/h).
+PAPER_TAB3 = {
+    1: ((1.0196, 2.0019, 2.9995, 3.9970), (0.0100, 0.0202, 0.0299, 0.0399)),
+    2: ((1.0010, 2.0061, 3.0023, 3.9937), (0.0100, 0.0202, 0.0297, 0.0401)),
+    3: ((1.0005, 2.0029, 2.8358, 4.1755), (0.0099, 0.0201, 0.0296, 0.0404)),
+}
+#: The paper's claims (paper.md §4 and its abstract).
+PAPER_CLAIMS = {
+    "gyro_within_pct": 4.0,
+    "accel_basically_within_pct": 2.0,
+    "alignment_factor_min": 10.0,
+    "experiment_heading_factor": 100.0,
+}
+
+
+# ---------------------------------------------------------------------------- CLI
+def dump_scenario(path, group: int = 3, *, seed: int = 0, dwell_s: float = 60.0,
+                  imu_rate_hz: float = 100.0) -> Path:
+    """Write the paper's scenario for a Tab. 2 group as TOML (Scenario.save_toml).
+
+    The file is what ``rrins-mj simulate`` and ``rrins-mj montecarlo`` read
+    (:func:`rrins_mj.scenario.load_scenario`).
+    """
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    sc = paper_scenario(group, dwell_s=dwell_s, seed=seed, imu_rate_hz=imu_rate_hz)
+    return sc.save_toml(path)
+
+
+def cmd_reproduce(args) -> int:
+    """The ``rrins-mj reproduce`` sub-command."""
+    if args.dump_scenario is not None:
+        path = dump_scenario(args.dump_scenario, args.group, seed=args.seed,
+                             dwell_s=args.dwell_s, imu_rate_hz=args.rate_hz)
+        print(f"wrote {path} (the paper's scenario, Tab. 2 group {args.group})")
+        return 0
+    res = reproduce(out=args.out, runs=args.runs, seed=args.seed, jobs=args.jobs,
+                    progress=not args.quiet, dwell_s=args.dwell_s, imu_rate_hz=args.rate_hz,
+                    figures=not args.no_figures)
+    return 0 if res is not None else 1
+
+
+def register_reproduce(subparsers):
+    """Add the ``reproduce`` sub-command to an argparse sub-parsers object."""
+    import argparse
+
+    class _Formatter(argparse.RawDescriptionHelpFormatter,
+                     argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = subparsers.add_parser(
+        "reproduce", formatter_class=_Formatter,
+        help="reproduce the paper's simulation (Tab. 2-4) end to end; no arguments needed",
+        description="Run the paper's simulation through the MuJoCo gimbal: for each Tab. 2 "
+                    "group, the two-stop schedule, the bias estimates of every method against "
+                    "the truth, the CRLB and the paper's Tab. 3; then the alignment at the "
+                    "eight Tab. 4 positions without and with compensation. Writes "
+                    "results.json, report.md and PNG figures.",
+        epilog="Assumption: the paper states no IMU rate; 100 Hz is used and its noise figures "
+               "are read as per-sample standard deviations at that rate.")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output directory (default ./rrins-results/<UTC timestamp>/)")
+    p.add_argument("--runs", type=int, default=1, metavar="N",
+                   help="noise draws; N > 1 adds mean, RMS and CRLB per bias")
+    p.add_argument("--seed", type=int, default=0, help="root seed (SeedSequence)")
+    p.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="worker processes for the MuJoCo schedules")
+    p.add_argument("--dwell-s", type=float, default=60.0, dest="dwell_s",
+                   help="data per position, s (paper: 60)")
+    p.add_argument("--rate-hz", type=float, default=100.0, dest="rate_hz",
+                   help="IMU output rate, Hz (not in the paper; our assumption)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--dump-scenario", metavar="FILE", default=None,
+                   help="only write the paper's scenario (group --group) as TOML and exit")
+    p.add_argument("--group", type=int, choices=sorted(PAPER_GROUPS), default=3,
+                   help="Tab. 2 group for --dump-scenario")
+    p.set_defaults(func=cmd_reproduce)
+    return p
