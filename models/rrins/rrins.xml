@@ -22,10 +22,9 @@
       <geom contype="0" conaffinity="0" group="2" density="0"/>
       <site group="3"/>
       <!-- bearings + slip rings: viscous 0.2 N m s/rad, Coulomb 0.01 N m (MuJoCo's soft
-           friction: solreffriction 50 ms makes the servo creep through it in ~2 s, see README),
-           rotor inertia 0.01 kg m^2 -->
-      <joint type="hinge" damping="0.2" armature="0.01" frictionloss="0.01"
-        solreffriction="0.05 1"/>
+           friction: the servo creeps through it to 10 nrad in ~4 s, see README), rotor
+           inertia 0.01 kg m^2 -->
+      <joint type="hinge" damping="0.2" armature="0.01" frictionloss="0.01"/>
       <default class="gimbal_frame">
         <geom type="box" material="anodised"/>
       </default>
