@@ -302,6 +302,11 @@ def test_thresholds_are_configurable():
         check_observability(C, earth=EARTH, fail_below=0.2)
     rep = check_observability(C, earth=EARTH, fail_below=0.2, raise_error=False)
     assert rep.status == "fail"
+    assert rep.min_pair_d == rep.best_pair_d == pytest.approx(-0.0872, abs=5e-4)
+    with pytest.raises(ConfigurationError, match="unknown method"):
+        check_observability(C, earth=EARTH, method="magic")
+    with pytest.raises(ConfigurationError, match="warn_below"):
+        check_observability(C, earth=EARTH, warn_below=-1)
     f, w = stationary_means(C, EARTH, None, BA, BG)
     with pytest.raises(UnobservableScheduleError):
         estimate_biases(f, w, earth=EARTH, fail_below=0.2)

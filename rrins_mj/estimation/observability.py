@@ -526,6 +526,15 @@ class ObservabilityReport:
     suggested_stop_deg: np.ndarray | None = None
 
     @property
+    def min_pair_d(self) -> float:
+        """The pair value of smallest magnitude (nan for one stop)."""
+        K = self.n_stops
+        if K < 2:
+            return float("nan")
+        vals = np.asarray(self.pair_d)[np.triu_indices(K, 1)]
+        return float(vals[np.argmin(np.abs(vals))])
+
+    @property
     def loss(self) -> np.ndarray:
         """crlb_std / reference_std per bias, shape (2n,)."""
         return self.crlb_std / self.reference_std
@@ -533,7 +542,8 @@ class ObservabilityReport:
     def to_dict(self) -> dict:
         """JSON-able summary (stds in m/s^2 and rad/s)."""
         return {"n_stops": self.n_stops, "pair_d": np.asarray(self.pair_d).tolist(),
-                "best_pair_d": self.best_pair_d, "index": self.index,
+                "best_pair_d": self.best_pair_d, "min_pair_d": self.min_pair_d,
+                "index": self.index,
                 "index_kind": self.index_kind, "condition": float(self.condition),
                 "crlb_std": self.crlb_std.tolist(), "reference_std": self.reference_std.tolist(),
                 "status": self.status, "reason": self.reason, "suggestion": self.suggestion,
@@ -621,6 +631,13 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
     ObservabilityReport
     """
     earth = _earth(earth)
+    if method not in ("paper", "exact", "joint", "encoder"):
+        raise ConfigurationError(f"check_observability: unknown method {method!r}; choose "
+                                 "'paper', 'exact', 'joint' or 'encoder'")
+    for label, v in (("fail_below", fail_below), ("warn_below", warn_below),
+                     ("cond_max", cond_max)):
+        if not (np.isfinite(v) and v > 0):
+            raise ConfigurationError(f"check_observability: {label}={v!r} must be > 0")
     C = _as_dcm(dcm_bn)
     if C.ndim != 3:
         raise ConfigurationError(f"dcm_bn must have shape (K, 3, 3), got {C.shape}")
