@@ -9,7 +9,10 @@ Four estimators behind one entry point, :func:`estimate_biases`:
     omega_ie (gyro unknowns) before solving; a 6x6 solve for two stops, least squares for
     more; then each sensor's bias is the mean of its estimates over the combinations that
     contain it. Its linear system is one Newton step from zero biases on the exact
-    equations, so it keeps a deterministic linearisation error (§6.6). With more than two
+    equations, so it keeps a deterministic linearisation error (§6.6), reported as
+    ``BiasEstimate.extras["linearisation_gap"]`` (exact minus paper). The paper's groups are
+    benign (worst bias 2 %, 1 %, 6.7 % noise-free); on random observable pairs the median
+    worst-bias error is ~10 % and 1 pair in 10 exceeds 50 %. With more than two
     stops the rows are also scaled (by g^2, omega_ie^2 and g omega_ie): the paper does not say
     how it weights its least squares; for two stops the scaling changes nothing.
 ``"exact"``
@@ -21,12 +24,14 @@ Four estimators behind one entry point, :func:`estimate_biases`:
     model of the Cramér-Rao bound, :func:`~rrins_mj.estimation.observability.bias_crlb`).
     Gauss-Newton with each stop's attitude eliminated by a Schur complement (so the solve is
     2n x 2n whatever K), started from zero biases and a TRIAD coarse alignment of each stop's
-    raw means. Eliminating the attitude of a stop leaves exactly the three invariant
-    equations of paper.md §6.3 on the least-squares body vectors plus the parity equations
-    (8 means - 3 attitude angles = 3 invariants + 2 parity), noise-weighted: this *is* the
-    §6.3 estimator, solved to convergence. Covariance: the inverse reduced Fisher matrix at
-    the solution. ``max_iter=1`` (or ``linearised=True``) gives the one-step linearised
-    variant.
+    raw means. Eliminating the attitude of a stop leaves the three invariant equations of
+    paper.md §6.3 on the least-squares body vectors plus the parity equations (8 means - 3
+    attitude angles = 3 invariants + 2 parity). ``formulation="invariant"`` implements §6.3
+    literally (those equations, noise-weighted, Gauss-Newton on the biases alone); its
+    information matrix is identical to the ML's and the estimates agree to ~1e-8 of the noise
+    (tested). Covariance: the inverse reduced Fisher matrix at the solution, i.e. the CRLB
+    at the estimated attitudes. ``max_iter=1`` (or ``linearised=True``) gives the one-step
+    linearised variant (one Gauss-Newton step from zero biases and the coarse attitudes).
 ``"encoder"``
     Like "joint" but the stops' attitudes are ``C_bn_k = C_base E(q_k)`` with the gimbal
     encoder angles ``q_k`` (outer, middle, inner) known up to Gaussian errors of std
@@ -730,8 +735,8 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         enc = EncoderModel.coerce(encoder_sigma)
         if enc is None:
             raise ConfigurationError("encoder_sigma must be a std in rad or an EncoderModel")
-        if encoder is None and enc.per_axis:
-            pass  # angles recovered from the DCMs (gimbal_axes_n)
+        # with only dcm_encoder, the per-axis error model takes the gimbal angles from the
+        # DCMs (gimbal_axes_n; ambiguous only at gimbal lock, pitch = +-90 deg)
     # observability on measured data: coarse attitudes (or base x encoders)
     C_chk = coarse_dcm(f, w, earth, layout)
     if method == "encoder":
