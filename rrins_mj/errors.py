@@ -448,7 +448,7 @@ class ImuSamples:
 # --------------------------------------------------------------------------------------------
 # the model
 
-_CHUNK = 4096           # samples per inner block: keeps the working set in cache
+_CHUNK = 8192               # samples per inner block (amortises per-call overhead)
 _GM_SCAN_MAX_DECAY = 100.0  # use the scan form of the GM recursion while CHUNK*dt/tau <= this
 _TERMS = ("white", "gauss_markov", "rrw")
 
@@ -725,9 +725,6 @@ class SensorErrorModel:
                 np.cumsum(V, axis=1, out=V)
                 self._rrw_x = V[:, r].copy()
                 _add_rows(B, self._rrw_idx, V[:, :r])
-            base = B
-        else:
-            base = self._const[:, None]
         # --- reading = projection + bias + white noise, into R
         if self._w_idx.size:
             if self._w_idx.size < R.shape[0]:
@@ -735,10 +732,15 @@ class SensorErrorModel:
             for c, g in zip(self._w_idx, self._gen_w, strict=True):
                 g.standard_normal(out=R[c])
             np.multiply(R, self._sigma_col, out=R)
-            np.add(R, base, out=R)
-            np.add(R, P, out=R)
+            if B is not None:
+                np.add(R, B, out=R)
+                np.add(R, P, out=R)
+            else:
+                np.add(R, P + self._const[:, None], out=R)
+        elif B is not None:
+            np.add(P, B, out=R)
         else:
-            np.add(P, base, out=R)
+            np.add(P, self._const[:, None], out=R)
         # --- increments, quantised with the residual carried over
         nq = self._q_idx.size
         if nq == 0:

@@ -14,6 +14,7 @@ import pytest
 import scipy.stats
 
 import rrins_mj as rm
+from rrins_mj import errors as _errors
 from rrins_mj.errors import (
     DEG_PER_HOUR,
     ImuSamples,
@@ -259,7 +260,7 @@ def test_gauss_markov_is_the_exact_recursion_on_the_models_draws():
     # recursion x_{k+1} = a x_k + sig sqrt(1 - a^2) w_k in a plain loop, across calls and blocks
     e = _gm_errors(np.array([0.05, 0.3, 3.0, 300.0])).with_(accel_rrw=[0, 1e-6, 0, 2e-6])
     m = model(e, seed=5)
-    parts = [m.apply(F_B, W_B, n_samples=k) for k in (1, 4500, 5000, 37)]
+    parts = [m.apply(F_B, W_B, n_samples=k) for k in (1, 4500, _errors._CHUNK + 100, 37)]
     b = np.vstack([np.hstack([p.accel_bias_true, p.gyro_bias_true]) for p in parts])
     N = b.shape[0]
     sig = np.concatenate([e.accel_bias_instability, e.gyro_bias_instability])
@@ -370,7 +371,7 @@ def test_quantisation_tracks_the_true_increments(q_accel, q_gyro):
     mq, m0 = model(e_q, seed=9), model(e_0, seed=9)
     rng = np.random.default_rng(1)
     outs_q, outs_0 = [], []
-    for k in (1, 7, 5000, 4096, 123, 9000):
+    for k in (1, 7, 5000, 4096, 123, _errors._CHUNK + 999):
         if k % 2:  # full inputs that vary
             f = F_B + rng.normal(scale=0.1, size=(k, 4, 3))
             w = W_B + rng.normal(scale=1e-3, size=(k, 4, 3))
@@ -394,8 +395,8 @@ def test_quantisation_tracks_the_true_increments(q_accel, q_gyro):
 
 # ---------------------------------------------------------------------------- determinism
 
-def test_same_seed_bit_identical_and_broadcast_equals_full():
-    e = all_on()
+@pytest.mark.parametrize("e", [all_on(), SensorErrors.paper()], ids=["all_on", "paper"])
+def test_same_seed_bit_identical_and_broadcast_equals_full(e):
     N = 6000
     out1 = model(e, seed=4).apply(F_B, W_B, n_samples=N)
     out2 = model(e, seed=4).apply(F_B[None], W_B[None], n_samples=N)
@@ -404,23 +405,29 @@ def test_same_seed_bit_identical_and_broadcast_equals_full():
     out4 = model(e, seed=5).apply(F_B, W_B, n_samples=N)
     for name in ("accel", "gyro", "dvel", "dtheta", "accel_bias_true", "gyro_bias_true"):
         a = getattr(out1, name)
+        if a is None:
+            assert getattr(out3, name) is None
+            continue
         assert a.shape == (N, 4)
         assert np.array_equal(a, getattr(out2, name)), name
         assert np.array_equal(a, getattr(out3, name)), name
-    for name in ("accel_bias_true", "gyro_bias_true"):  # (outputs are mostly LSB-quantised)
+    # all_on outputs are mostly LSB-quantised: compare the continuous parts
+    for name in ("accel_bias_true", "gyro_bias_true") if out1.accel_bias_true is not None \
+            else ("accel", "gyro"):
         assert not np.any(getattr(out1, name) == getattr(out4, name))
 
 
 def test_reset_replays_and_splitting_a_dwell_changes_nothing():
     e = all_on(0.0, 0.0)
     m = model(e, seed=8)
-    whole = m.apply(F_B, W_B, n_samples=10_000)
+    N = _errors._CHUNK + 1808  # crosses an inner block boundary
+    whole = m.apply(F_B, W_B, n_samples=N)
     m.reset()
     assert m.samples_done == 0
-    again = m.apply(F_B, W_B, n_samples=10_000)
+    again = m.apply(F_B, W_B, n_samples=N)
     assert np.array_equal(whole.accel, again.accel) and np.array_equal(whole.gyro, again.gyro)
     m.reset()
-    parts = [m.apply(F_B, W_B, n_samples=k) for k in (3000, 1, 4999, 2000)]
+    parts = [m.apply(F_B, W_B, n_samples=k) for k in (3000, 1, 4999, N - 8000)]
     for name in ("accel", "gyro", "accel_bias_true", "gyro_bias_true"):
         np.testing.assert_allclose(np.vstack([getattr(p, name) for p in parts]),
                                    getattr(whole, name), rtol=1e-12, atol=1e-22)
