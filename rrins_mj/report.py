@@ -257,6 +257,19 @@ def evaluate_claims(results: dict) -> list[dict]:
             if mins:
                 t3.append(f"{'all 4' if skey == 'all' else 'sensors ' + ','.join(skey)}: "
                           f"min {min(mins):.1f}x")
+        mc_txt = ""
+        mca = al.get("monte_carlo")
+        if mca:
+            worst = []
+            for g, per in mca.items():
+                for m, st in per.items():
+                    frac = np.asarray(st["fraction_above_10"])
+                    bad = [f"pos {k + 1} {100 * frac[k]:.0f} %" for k in np.flatnonzero(frac < 1)]
+                    if bad:
+                        worst.append(f"G{g} {m}: " + ", ".join(bad))
+            mc_txt = (f". Over {results['meta']['runs']} noise draws, positions not above 10x "
+                      "in every draw (share of draws above): "
+                      + ("none" if not worst else "; ".join(worst)))
         out.append({
             "id": "alignment_10x",
             "claim": "compensation improves the alignment by more than 10x (simulation); the "
@@ -266,7 +279,7 @@ def evaluate_claims(results: dict) -> list[dict]:
                     + ". Positions at or below 10x (all 4 sensors): "
                     + ("none" if not fails else "; ".join(fails))
                     + ". With the paper's own Tab. 3 estimates, noise off, min over groups and "
-                      "positions: " + "; ".join(t3),
+                      "positions: " + "; ".join(t3) + mc_txt,
             "reproduced": True if rms_ok and not fails else ("partly" if rms_ok else False),
             "evidence": "factor = |phi_unc| / |phi_comp| (3-axis norm); with all 4 sensors "
                         "fused the common-mode bias cancels, so the uncompensated error is "
@@ -399,11 +412,34 @@ def _text_table(head, rows, title=None):
     return "\n".join(lines)
 
 
+def _cell(x):
+    return str(x).replace("|", "\\|")
+
+
 def _md_table(head, rows):
-    lines = ["| " + " | ".join(str(h) for h in head) + " |",
+    lines = ["| " + " | ".join(_cell(h) for h in head) + " |",
              "|" + "|".join(["---"] * len(head)) + "|"]
-    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
+    lines += ["| " + " | ".join(_cell(x) for x in r) + " |" for r in rows]
     return "\n".join(lines)
+
+
+def _mc_align_rows(results):
+    mc = results.get("alignment", {}).get("monte_carlo")
+    if not mc:
+        return None
+    head = ["comp. from", "method", "runs", "median × per position (1..8)",
+            "share of runs > 10× (worst position)", "median ×φU at level positions"]
+    lev = [k - 1 for k in results["alignment"]["level_positions"]]
+    rows = []
+    for g, per in mc.items():
+        for m, s in per.items():
+            frac = np.asarray(s["fraction_above_10"])
+            k = int(np.argmin(frac))
+            rows.append([f"Group {g}", SHORT_LABELS.get(m, m), s["runs"],
+                         " ".join(_factor(v) for v in s["median_factor_total"]),
+                         f"{100 * frac[k]:.0f} % (pos {k + 1})",
+                         " ".join(_factor(s["median_factor_heading"][i]) for i in lev)])
+    return head, rows
 
 
 def _group_title(results, g):
@@ -424,7 +460,7 @@ def _mc_rows(results, g):
     head = ["sensor", "unit", "truth"]
     for m in ms:
         head += [f"{m} mean", "RMS err", "RMS/CRLB"]
-    head += ["1σ CRLB"]
+    head += ["1σ CRLB", "1σ CRLB enc."]
     rows = []
     for kind, i in _sensor_rows(n):
         ka = "accel_1e-4g" if kind == "accel" else "gyro_dph"
@@ -438,6 +474,7 @@ def _mc_rows(results, g):
             rk = "rms_over_crlb_accel" if kind == "accel" else "rms_over_crlb_gyro"
             r.append(_f(s[rk][i], ".2f") if rk in s else "-")
         r.append(_sig(_crlb_val(gr, kind, i)))
+        r.append(_sig(_crlb_val(gr, kind, i, encoder=True)))
         rows.append(r)
     return head, rows
 
@@ -541,13 +578,12 @@ def markdown_report(results: dict) -> str:
          "'CRLB enc.' with the encoder-known rotations.", ""]
     L += ["## Claims", "", "| claim | paper | ours | reproduced |", "|---|---|---|---|"]
     for c in results.get("claims", []):
-        L.append(f"| {c['claim']} | {c['paper']} | {c['ours']} | **{_verdict(c['reproduced'])}**"
-                 " |")
+        L.append(f"| {_cell(c['claim'])} | {_cell(c['paper'])} | {_cell(c['ours'])} | "
+                 f"**{_verdict(c['reproduced'])}** |")
     L += [""]
     L += ["## Tab. 3: zero-bias estimates", "",
-          "Accelerometers in 1e-4 g, gyros in °/h; 'Tab. 3' is the paper's published value; "
-          "'paper, noise off' is the paper's method on noise-free data (its linearisation "
-          "error alone); err % = (estimate − truth)/truth.", "", TAB3_LEGEND, ""]
+          "Accelerometers in 1e-4 g, gyros in °/h; err % = (estimate − truth)/truth. "
+          + TAB3_LEGEND, ""]
     for g in results["groups"]:
         L += [f"### {_group_title(results, g)}", ""]
         L += [_md_table(*tab3_rows(results, g)), ""]
@@ -586,6 +622,9 @@ def markdown_report(results: dict) -> str:
               _md_table(*sensors_rows(results)), "",
               "The same with the noise switched off (bias estimates and alignment stops):", "",
               _md_table(*sensors_rows(results, noise_free=True)), ""]
+        mca = _mc_align_rows(results)
+        if mca:
+            L += [f"Over {meta['runs']} noise draws (all 4 sensors):", "", _md_table(*mca), ""]
         for g in al["compensated"]:
             L += [f"### Compensation from Group {g}'s estimates", "",
                   _md_table(*align_rows(results, g)), ""]
