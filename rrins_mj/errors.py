@@ -418,9 +418,10 @@ class ImuSamples:
     Attributes
     ----------
     accel : ndarray, shape (N, n)
-        Accelerometer outputs, m/s^2 (``dvel / dt``).
+        Accelerometer outputs, m/s^2: ``dvel / dt`` (the unquantised reading itself for a
+        channel whose quantum is 0).
     gyro : ndarray, shape (N, n)
-        Gyro outputs, rad/s (``dtheta / dt``).
+        Gyro outputs, rad/s: ``dtheta / dt`` (likewise).
     dvel : ndarray, shape (N, n)
         Quantised velocity increments, m/s.
     dtheta : ndarray, shape (N, n)
@@ -469,6 +470,11 @@ class SensorErrorModel:
 
     Notes
     -----
+    Cost: one normal draw per sample for each channel with white noise, Gauss-Markov bias or
+    rate random walk (:attr:`draws_per_sample`); numpy's generator (about 85 M normals/s on
+    the 2 GHz development machine) makes that the largest part of the time (see
+    ``scripts/bench_errors.py``).
+
     The model keeps the Gauss-Markov state (started from its stationary distribution), the
     rate-random-walk state (started at 0) and the quantisation residuals across calls of
     :meth:`apply`; :meth:`reset` starts over. Inner loops are vectorised over blocks of

@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 import scipy.stats
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rrins_mj as rm
 from rrins_mj import errors as _errors
@@ -391,6 +393,36 @@ def test_quantisation_tracks_the_true_increments(q_accel, q_gyro):
         np.testing.assert_allclose(lsb, np.rint(lsb), atol=1e-6)
     acc = np.vstack([o.accel for o in outs_q])
     np.testing.assert_allclose(acc, np.vstack([o.dvel for o in outs_q]) * RATE, rtol=1e-14)
+
+
+@settings(max_examples=40, deadline=None)
+@given(q=st.floats(1e-6, 1.0), scale=st.floats(1e-4, 1e2),
+       lengths=st.lists(st.integers(1, 300), min_size=1, max_size=6), seed=st.integers(0, 99))
+def test_quantiser_property_any_increments_any_splits(q, scale, lengths, seed):
+    # for any input sizes and any way of splitting the stream, the running sum of the output
+    # increments stays within q/2 of the running sum of the true ones
+    rng = np.random.default_rng(seed)
+    m = model(SensorErrors(accel_quantum=q, gyro_quantum=q / 7), seed=seed)
+    out, true = [], []
+    for k in lengths:
+        f = rng.normal(scale=scale, size=(k, 4, 3))
+        w = rng.normal(scale=scale, size=(k, 4, 3))
+        o = m.apply(f, w)
+        out.append(np.hstack([o.dvel, o.dtheta]))
+        true.append(np.hstack([np.einsum("kij,ij->ki", f, H), np.einsum("kij,ij->ki", w, H)]) * DT)
+    err = np.cumsum(np.vstack(out), 0) - np.cumsum(np.vstack(true), 0)
+    qq = np.array([q] * 4 + [q / 7] * 4)
+    assert np.all(np.abs(err) <= qq / 2 * (1 + 1e-9) + 1e-12 * scale)
+
+
+def test_model_pickles_mid_stream():
+    # e.g. for distributed campaigns: a pickled model continues exactly where it was
+    import pickle
+    m = model(all_on(), seed=12)
+    m.apply(F_B, W_B, n_samples=1000)
+    m2 = pickle.loads(pickle.dumps(m))
+    a, b = m.apply(F_B, W_B, n_samples=500), m2.apply(F_B, W_B, n_samples=500)
+    assert np.array_equal(a.accel, b.accel) and np.array_equal(a.gyro_bias_true, b.gyro_bias_true)
 
 
 # ---------------------------------------------------------------------------- determinism
