@@ -1,0 +1,498 @@
+"""Regression simulations: reference scenarios re-run under their seeds against golden results.
+
+Each reference scenario is a TOML file in ``rrins_mj/data/regress/`` (paper groups 1-3, a
+six-stop schedule, one with bias instability, misalignment and quantisation, the dodecahedron
+layout, and one with the MuJoCo-stepped dwell). Its golden results ``<name>.golden.json`` hold,
+per quantity, the value, the unit and the tolerance; they are written by
+``rrins-mj regress --update`` (review the change table first) and stored in the repository.
+
+A run is deterministic under the scenario's seed: the same code on the same machine gives the
+same bits. The tolerances therefore only allow for rounding differences between platforms
+(BLAS, CPU, compiler): a quantity is within tolerance when
+``|value - golden| <= atol + rtol * |golden|`` with ``rtol = 1e-9`` and an absolute floor per
+unit (:data:`DEFAULT_ATOL`) far below anything physical (1e-6 micro-g, 1e-9 deg/h, 1e-6
+arcsec). A bias *error* is the difference of two nearly equal numbers, so its relative change
+under rounding is large; the absolute floor covers it. Flags and sample counts must match
+exactly. A golden file may state a looser tolerance for one quantity; ``--update`` keeps it.
+
+Quantities per scenario (names as in :mod:`rrins_mj.campaign`, plus the physics):
+
+``physics.stop<k>.slew_time_s`` / ``settle_time_s`` / ``samples``
+    MuJoCo slew and settling time, s, and dwell samples of stop k.
+``physics.stop<k>.attitude_E_arcsec`` (``N``, ``U``)
+    True attitude at the stop minus the commanded one (small angles), arcsec.
+``means.stop<k>.accel_mps2.<i>`` / ``means.stop<k>.gyro_dph.<i>``
+    Mean outputs of sensor i over the dwell of stop k, m/s^2 and deg/h.
+everything :func:`rrins_mj.campaign.evaluate_run` returns
+    Bias estimates and errors of every method, the CRLB, alignment errors.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .exceptions import ConfigurationError, RrinsError
+from .units import ARCSEC, DPH
+
+__all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "REGRESS_DIR", "Check", "RegressionReport",
+           "compare", "reference_names", "reference_quantities", "register_regress",
+           "run_regression", "tolerance_for"]
+
+#: Where the reference scenarios and their golden files live.
+REGRESS_DIR = Path(__file__).resolve().parent / "data" / "regress"
+GOLDEN_SUFFIX = ".golden.json"
+
+#: Relative tolerance of every real-valued quantity.
+DEFAULT_RTOL = 1e-9
+#: Absolute tolerance floor per unit (see the module docstring).
+DEFAULT_ATOL = {"ug": 1e-6, "dph": 1e-9, "arcsec": 1e-6, "s": 1e-9, "mps2": 1e-12,
+                "flag": 0.0, "count": 0.0}
+_UNIT_SUFFIX = (("_ug", "ug"), ("_dph", "dph"), ("_arcsec", "arcsec"), ("_mps2", "mps2"),
+                ("_s", "s"))
+
+OK, OUT, MISSING, NEW = "ok", "out of tolerance", "missing", "new"
+
+
+def unit_of(name: str) -> str:
+    """The unit of a quantity from its name (``...accel_err_ug.3`` -> ``"ug"``)."""
+    parts = name.split(".")
+    if parts[-1] in ("unobservable", "warned"):
+        return "flag"
+    if parts[-1] == "samples":
+        return "count"
+    for part in reversed(parts):
+        for suffix, unit in _UNIT_SUFFIX:
+            if part.endswith(suffix):
+                return unit
+    return "1"
+
+
+def tolerance_for(name: str) -> tuple[float, float]:
+    """(rtol, atol) of a quantity by its unit."""
+    unit = unit_of(name)
+    if unit in ("flag", "count"):
+        return 0.0, 0.0
+    return DEFAULT_RTOL, DEFAULT_ATOL.get(unit, 1e-12)
+
+
+# ------------------------------------------------------------------------------- quantities
+def reference_quantities(scenario, *, log=None) -> dict[str, float]:
+    """Simulate ``scenario`` under its seed and reduce it to named numbers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    log : ImuLog, optional
+        An already simulated run (``rrins_mj.simulate.simulate(scenario)``).
+
+    Returns
+    -------
+    dict of str -> float
+        See the module docstring.
+    """
+    from .campaign import evaluate_run
+    from .frames import attitude_error
+    from .simulate import simulate
+
+    if log is None:
+        log = simulate(scenario)
+    sm = log.stop_means()
+    q: dict[str, float] = {}
+    cmd = np.stack([s.dcm for s in scenario.stops])
+    dev = np.atleast_2d(attitude_error(sm.dcm_true, cmd)) / ARCSEC
+    for k in range(sm.n_stops):
+        p = f"physics.stop{k + 1}"
+        q[f"{p}.slew_time_s"] = float(log.slew_time_s[k])
+        q[f"{p}.settle_time_s"] = float(log.settle_time_s[k])
+        q[f"{p}.samples"] = float(sm.count[k])
+        for j, axis in enumerate("ENU"):
+            q[f"{p}.attitude_{axis}_arcsec"] = float(dev[k, j])
+        for i in range(sm.n_sensors):
+            q[f"means.stop{k + 1}.accel_mps2.{i + 1}"] = float(sm.accel[k, i])
+            q[f"means.stop{k + 1}.gyro_dph.{i + 1}"] = float(sm.gyro[k, i] / DPH)
+    for name, v in evaluate_run(log, scenario).items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            q[name] = float(v)
+    return q
+
+
+# ------------------------------------------------------------------------------- compare
+@dataclass(frozen=True)
+class Check:
+    """One quantity of one reference scenario against its golden value."""
+
+    scenario: str
+    quantity: str
+    unit: str
+    golden: float | None
+    value: float | None
+    rtol: float
+    atol: float
+    status: str
+
+    @property
+    def change(self) -> float | None:
+        """value - golden (in the quantity's unit)."""
+        if self.golden is None or self.value is None:
+            return None
+        return self.value - self.golden
+
+    @property
+    def rel_change(self) -> float | None:
+        c = self.change
+        if c is None:
+            return None
+        return c / abs(self.golden) if self.golden else (0.0 if c == 0 else math.inf)
+
+    @property
+    def tolerance(self) -> float | None:
+        """The allowed |change|: atol + rtol |golden|."""
+        if self.golden is None:
+            return None
+        return self.atol + self.rtol * abs(self.golden)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in (OK, NEW)
+
+    def to_dict(self) -> dict:
+        return {"scenario": self.scenario, "quantity": self.quantity, "unit": self.unit,
+                "golden": self.golden, "value": self.value, "change": self.change,
+                "rel_change": _finite_or_none(self.rel_change), "rtol": self.rtol,
+                "atol": self.atol, "tolerance": self.tolerance, "status": self.status}
+
+
+def _finite_or_none(x):
+    return None if x is None or not math.isfinite(x) else x
+
+
+def compare(name: str, quantities: dict[str, float], golden: dict) -> list[Check]:
+    """Check every quantity against a golden file's ``quantities`` table.
+
+    Parameters
+    ----------
+    name : str
+        Scenario name (for the report).
+    quantities : dict of str -> float
+        Fresh values (:func:`reference_quantities`).
+    golden : dict
+        The golden file's content (its ``"quantities"``: name -> {value, unit, rtol, atol}).
+
+    Returns
+    -------
+    list of Check
+        Sorted by quantity; golden quantities that are not produced any more are
+        ``"missing"`` (a failure), new ones ``"new"`` (reported, not a failure).
+    """
+    table = golden.get("quantities", {})
+    checks = []
+    for q in sorted(set(table) | set(quantities)):
+        g = table.get(q)
+        v = quantities.get(q)
+        unit = g.get("unit", unit_of(q)) if g else unit_of(q)
+        rtol, atol = tolerance_for(q)
+        if g is not None:
+            rtol, atol = float(g.get("rtol", rtol)), float(g.get("atol", atol))
+        if g is None:
+            checks.append(Check(name, q, unit, None, v, rtol, atol, NEW))
+            continue
+        gv = g.get("value")
+        gv = None if gv is None else float(gv)
+        if v is None:
+            checks.append(Check(name, q, unit, gv, None, rtol, atol, MISSING))
+            continue
+        if gv is None or not math.isfinite(v):
+            ok = gv is None and not math.isfinite(v)
+        else:
+            ok = abs(v - gv) <= atol + rtol * abs(gv)
+        checks.append(Check(name, q, unit, gv, v, rtol, atol, OK if ok else OUT))
+    return checks
+
+
+# ------------------------------------------------------------------------------- report
+@dataclass(frozen=True)
+class ScenarioOutcome:
+    """How one reference scenario went."""
+
+    name: str
+    status: str  # "ok", "failed", "no golden", "scenario changed", "error", "updated"
+    message: str = ""
+    elapsed_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class RegressionReport:
+    """Outcome of :func:`run_regression`.
+
+    Attributes
+    ----------
+    checks : tuple of Check
+        Every quantity of every scenario.
+    outcomes : tuple of ScenarioOutcome
+        One per scenario.
+    updated : tuple of Path
+        Golden files written (``update=True``).
+    directory : Path
+    """
+
+    checks: tuple
+    outcomes: tuple
+    updated: tuple = ()
+    directory: Path = REGRESS_DIR
+    update: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """True when every scenario ran and every quantity is within tolerance (after an
+        update: when every scenario ran)."""
+        if self.update:
+            return all(o.status != "error" for o in self.outcomes)
+        return all(o.status == "ok" for o in self.outcomes) and all(c.ok for c in self.checks)
+
+    @property
+    def exit_status(self) -> int:
+        return 0 if self.ok else 1
+
+    def failures(self) -> list[Check]:
+        return [c for c in self.checks if not c.ok]
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "version": __version__, "directory": str(self.directory),
+                "update": self.update,
+                "scenarios": [o.__dict__ for o in self.outcomes],
+                "updated": [str(p) for p in self.updated],
+                "checks": [c.to_dict() for c in self.checks]}
+
+    def table(self, *, verbose: bool = False, worst: int = 3) -> str:
+        """Text report: one line per scenario, then per quantity (every one with ``verbose``;
+        otherwise the failing ones and the ``worst`` closest to their tolerance)."""
+        lines = ["Regression against golden results "
+                 f"(within: |value - golden| <= atol + rtol |golden|), {self.directory}"]
+        lines.append(f"  {'scenario':<26} {'status':<17} {'quant.':>6} {'out':>4} {'miss':>4} "
+                     f"{'new':>4} {'max |chg|/tol':>13} {'time s':>7}")
+        by = {}
+        for c in self.checks:
+            by.setdefault(c.scenario, []).append(c)
+        for o in self.outcomes:
+            cs = by.get(o.name, [])
+            ratios = [abs(c.change) / c.tolerance if c.tolerance else
+                      (0.0 if c.change == 0 else math.inf)
+                      for c in cs if c.change is not None]
+            mx = max(ratios) if ratios else 0.0
+            lines.append(
+                f"  {o.name:<26} {o.status:<17} {len(cs):>6} "
+                f"{sum(c.status == OUT for c in cs):>4} {sum(c.status == MISSING for c in cs):>4} "
+                f"{sum(c.status == NEW for c in cs):>4} {mx:>13.3g} {o.elapsed_s:>7.2f}")
+            if o.message:
+                lines.append(f"      {o.message}")
+        rows = []
+        for o in self.outcomes:
+            cs = by.get(o.name, [])
+            if verbose:
+                rows += cs
+                continue
+            bad = [c for c in cs if not c.ok]
+            rest = sorted((c for c in cs if c.ok and c.change and c.tolerance),
+                          key=lambda c: -abs(c.change) / c.tolerance)[:worst]
+            rows += bad + rest
+        if rows:
+            lines.append("Per quantity" + ("" if verbose else
+                                           f" (failures, and the {worst} changed quantities "
+                                           "closest to tolerance per scenario; --verbose for "
+                                           "all)"))
+            lines.append(f"  {'scenario':<26} {'quantity':<34} {'unit':<6} {'golden':>15} "
+                         f"{'value':>15} {'change':>10} {'rel':>9} {'tol':>8}  status")
+
+            def f(x, spec):
+                return f"{x:{spec}}" if x is not None else "-"
+
+            for c in rows:
+                lines.append(
+                    f"  {c.scenario:<26} {c.quantity:<34} {c.unit:<6} {f(c.golden, '15.8g')} "
+                    f"{f(c.value, '15.8g')} {f(c.change, '10.2e')} "
+                    f"{f(_finite_or_none(c.rel_change), '9.1e')} {f(c.tolerance, '8.1e')}  "
+                    f"{c.status}")
+        if self.updated:
+            lines.append("Updated: " + ", ".join(p.name for p in self.updated))
+        n_bad = sum(o.status not in ("ok", "updated") for o in self.outcomes)
+        lines.append("RESULT: " + ("ok" if self.ok else
+                                   f"FAILED ({len(self.failures())} quantities out of "
+                                   f"tolerance or missing, {n_bad} scenarios not ok)"))
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------- run
+def reference_names(directory=None) -> list[str]:
+    """Names of the reference scenarios (``<name>.toml``) in ``directory``."""
+    d = Path(directory) if directory is not None else REGRESS_DIR
+    return sorted(p.stem for p in d.glob("*.toml"))
+
+
+def _golden_path(directory: Path, name: str) -> Path:
+    return directory / f"{name}{GOLDEN_SUFFIX}"
+
+
+def _canonical(obj):
+    return json.loads(json.dumps(obj, sort_keys=True))
+
+
+def _write_golden(path: Path, name: str, scenario, quantities: dict, old: dict | None,
+                  note: str | None):
+    old_q = (old or {}).get("quantities", {})
+    table = {}
+    for q in sorted(quantities):
+        rtol, atol = tolerance_for(q)
+        prev = old_q.get(q, {})
+        rtol = float(prev.get("rtol", rtol))  # a reviewer's looser tolerance survives
+        atol = float(prev.get("atol", atol))
+        table[q] = {"value": quantities[q], "unit": unit_of(q), "rtol": rtol, "atol": atol}
+    doc = {
+        "name": name, "scenario_file": f"{name}.toml", "package": "rrins-mj",
+        "package_version": __version__,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "python": sys.version.split()[0], "numpy": np.__version__,
+        "note": note or ("Written by `rrins-mj regress --update`. Deterministic under the "
+                         "scenario's seed; tolerances allow rounding differences between "
+                         "platforms only. Regenerate after a reviewed change of the physics, "
+                         "the error model or the estimators."),
+        "tolerance_rule": "within when |value - golden| <= atol + rtol * |golden|",
+        "scenario": scenario.to_dict(),
+        "quantities": table,
+    }
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+def run_regression(names=None, *, update: bool = False, directory=None, note: str | None = None,
+                   progress: bool = False) -> RegressionReport:
+    """Re-run reference scenarios and compare every quantity with its golden value.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Scenario names (file stems); default every ``*.toml`` in ``directory``.
+    update : bool
+        Write new golden files (after comparing with the old ones, so the report still shows
+        what changed). Tolerances edited into the old files are kept.
+    directory : path, optional
+        Where the TOMLs and goldens are (default :data:`REGRESS_DIR`).
+    note : str, optional
+        Note stored in updated golden files.
+    progress : bool
+        Print each scenario's name as it runs (stderr).
+
+    Returns
+    -------
+    RegressionReport
+        ``.ok`` / ``.exit_status`` / ``.table()``.
+    """
+    from .scenario import load_scenario
+
+    directory = Path(directory) if directory is not None else REGRESS_DIR
+    available = reference_names(directory)
+    if names:
+        unknown = [n for n in names if n not in available]
+        if unknown:
+            raise ConfigurationError(
+                f"unknown reference scenario(s) {unknown}; available in {directory}: "
+                f"{', '.join(available) or '(none)'}")
+        names = list(dict.fromkeys(names))
+    else:
+        names = available
+    if not names:
+        raise ConfigurationError(f"no reference scenarios (*.toml) in {directory}")
+    checks, outcomes, updated = [], [], []
+    for name in names:
+        if progress:
+            print(f"regress: {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        gpath = _golden_path(directory, name)
+        old = None
+        if gpath.exists():
+            try:
+                old = json.loads(gpath.read_text())
+            except ValueError as exc:
+                if not update:
+                    outcomes.append(ScenarioOutcome(name, "error", f"cannot read {gpath}: {exc}"))
+                    continue
+        try:
+            scenario = load_scenario(directory / f"{name}.toml")
+            quantities = reference_quantities(scenario)
+        except RrinsError as exc:
+            outcomes.append(ScenarioOutcome(name, "error", f"{type(exc).__name__}: {exc}",
+                                            time.perf_counter() - t0))
+            continue
+        elapsed = time.perf_counter() - t0
+        if old is not None:
+            checks += compare(name, quantities, old)
+        if update:
+            _write_golden(gpath, name, scenario, quantities, old, note)
+            updated.append(gpath)
+            outcomes.append(ScenarioOutcome(name, "updated", "", elapsed))
+            continue
+        if old is None:
+            outcomes.append(ScenarioOutcome(
+                name, "no golden", f"{gpath.name} missing: review the scenario, then run "
+                f"`rrins-mj regress --update {name}`", elapsed))
+            checks += compare(name, quantities, {})
+            continue
+        diff = _canonical(old.get("scenario")) != _canonical(scenario.to_dict())
+        cs = [c for c in checks if c.scenario == name]
+        if diff:
+            outcomes.append(ScenarioOutcome(
+                name, "scenario changed", f"{name}.toml differs from the scenario its golden "
+                f"was made with: review, then `rrins-mj regress --update {name}`", elapsed))
+        else:
+            outcomes.append(ScenarioOutcome(name, "ok" if all(c.ok for c in cs) else "failed",
+                                            "", elapsed))
+    return RegressionReport(checks=tuple(checks), outcomes=tuple(outcomes),
+                            updated=tuple(updated), directory=directory, update=update)
+
+
+# ------------------------------------------------------------------------------- CLI
+def _cmd_regress(args) -> int:
+    report = run_regression(args.names or None, update=args.update, directory=args.dir,
+                            note=args.note, progress=not args.quiet)
+    print(report.table(verbose=args.verbose))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report.to_dict(), indent=1))
+        print(f"wrote {args.json}")
+    return report.exit_status
+
+
+def register_regress(subparsers) -> None:
+    """Add ``rrins-mj regress [NAME ...] [--update]`` to an argparse sub-parser set."""
+    import argparse
+
+    fmt = type("F", (argparse.RawDescriptionHelpFormatter,
+                     argparse.ArgumentDefaultsHelpFormatter), {})
+    p = subparsers.add_parser(
+        "regress", formatter_class=fmt,
+        help="re-run the reference scenarios and compare with the golden results",
+        description="Re-run each reference scenario (rrins_mj/data/regress/*.toml) under its "
+                    "seed and compare every quantity (physics, stop means, bias estimates and "
+                    "errors, CRLB, alignment errors) with its golden value. Prints, per "
+                    "quantity, the change and whether it is within the stated tolerance; "
+                    "exit status 1 if any is not. --update accepts the new results as goldens "
+                    "(review the table first).")
+    p.add_argument("names", nargs="*", metavar="NAME",
+                   help="reference scenarios to run (default: all)")
+    p.add_argument("--update", action="store_true",
+                   help="write the new results as golden files (after review)")
+    p.add_argument("--dir", default=None, metavar="DIR",
+                   help=f"directory of the scenarios and goldens (default {REGRESS_DIR})")
+    p.add_argument("--verbose", "-v", action="store_true", help="print every quantity")
+    p.add_argument("--json", metavar="FILE", default=None, help="write the full report as JSON")
+    p.add_argument("--note", default=None, help="note stored in updated golden files")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_regress)
