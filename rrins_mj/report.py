@@ -672,6 +672,9 @@ def write_figures(results: dict, out_dir, *, logs=None, align_log=None) -> list[
         p = out_dir / "fig3_alignment.png"
         alignment_figure(results, p, plt=plt)
         paths.append(str(p))
+        p = out_dir / "fig4_improvement.png"
+        improvement_figure(results, p, plt=plt)
+        paths.append(str(p))
     plt.close("all")
     return paths
 
@@ -706,14 +709,16 @@ def timeline_figure(log, path, *, title="", g_unit=9.8, plt=None):
     enc = np.degrees(np.asarray(log.encoder)[keep])
     names = ("outer (−heading)", "middle (pitch)", "inner (roll)")
     for j in range(3):
-        axs[0].plot(t, enc[:, j], lw=1.2, label=names[j])
+        axs[0].plot(t, enc[:, j], lw=1.4, ls=("-", "--", "-.")[j], label=names[j])
     axs[0].set_ylabel("joint angle (deg)")
     gyro = np.asarray(log.gyro)[keep] / DPH
     acc = np.asarray(log.accel)[keep] / g_unit
     n = gyro.shape[1]
-    for i in range(n):
-        axs[1].plot(t, gyro[:, i], lw=0.8, label=f"gyro {i + 1}")
-        axs[2].plot(t, acc[:, i], lw=0.8, label=f"accel {i + 1}")
+    styles = ("-", "--", "-.", ":")  # overlapping outputs (e.g. Group 3's acc3 = acc4) stay
+    for i in range(n):                # visible
+        ls = styles[i % len(styles)]
+        axs[1].plot(t, gyro[:, i], lw=1.0, ls=ls, label=f"gyro {i + 1}")
+        axs[2].plot(t, acc[:, i], lw=1.0, ls=ls, label=f"accel {i + 1}")
     axs[1].set_yscale("symlog", linthresh=20.0, linscale=1.5)
     axs[1].set_ylabel("gyro output (°/h)\nsymlog, linear within ±20")
     axs[2].set_ylabel(f"accel output (g, g = {g_unit:g} m/s²)")
@@ -798,7 +803,7 @@ def alignment_figure(results, path, *, plt):
     P = unc.shape[0]
     x = np.arange(1, P + 1)
     fig, axs = plt.subplots(len(groups), 3, figsize=(15, 3.2 * len(groups) + 1.0),
-                            squeeze=False, sharex=True)
+                            squeeze=False, sharex=True, sharey="col")
     for r, g in enumerate(groups):
         comp = al["compensated"][g]
         ms = list(comp)
@@ -824,6 +829,46 @@ def alignment_figure(results, path, *, plt):
     axs[0, -1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.suptitle("Alignment error at the Tab. 4 positions without and with bias compensation "
                  "(all 4 sensors fused; one noise draw)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def improvement_figure(results, path, *, plt):
+    """Improvement factor |phi_unc| / |phi_comp| per position, method and group (log), with
+    the paper's 10x and the 100x lines; the paper's own Tab. 3 estimates as black ticks."""
+    al = results["alignment"]
+    groups = list(al["compensated"])
+    fig, axs = plt.subplots(1, len(groups), figsize=(5.0 * len(groups) + 1.5, 4.2),
+                            squeeze=False, sharey=True)
+    lev = set(al["level_positions"])
+    for c, g in enumerate(groups):
+        ax = axs[0, c]
+        comp = al["compensated"][g]
+        ms = list(comp)
+        P = len(al["positions_deg"])
+        x = np.arange(1, P + 1)
+        width = 0.8 / len(ms)
+        for k, m in enumerate(ms):
+            ax.bar(x - 0.4 + width * (k + 0.5), comp[m]["factor_total"], width,
+                   color=METHOD_COLORS.get(m), label=METHOD_LABELS.get(m, m))
+        t3 = al.get("tab3_compensated", {}).get(g)
+        if t3:
+            ax.plot(x, t3["factor_total"], "k_", ms=22, mew=2.5,
+                    label="paper's published Tab. 3 values")
+        ax.axhline(10, color="k", ls="--", lw=1)
+        ax.axhline(100, color="0.5", ls=":", lw=1)
+        ax.set_yscale("log")
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{i}{'*' if i in lev else ''}" for i in x])
+        ax.set_xlabel("Tab. 4 position (* = level)")
+        ax.set_title(f"compensation from Group {g}'s estimates", fontsize=10)
+        ax.grid(alpha=0.3, axis="y", which="major")
+    axs[0, 0].set_ylabel("improvement |φ_unc| / |φ_comp| (×)")
+    axs[0, -1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    fig.suptitle("Alignment improvement factor per Tab. 4 position (dashed: the paper's 10×; "
+                 "dotted: 100×; all 4 sensors, one noise draw)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
