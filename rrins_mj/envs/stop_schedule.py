@@ -1,0 +1,1004 @@
+"""``rrins_mj/StopSchedule-v0``: learn the stop sequence that calibrates an RRINS fastest.
+
+See :class:`StopScheduleEnv`. The bias information is accumulated stop by stop (paper.md §6.4):
+each stop k adds the Schur complement of its own attitude unknowns,
+``J_k = A_k - B_k (D_kᵀ R_k⁻¹ D_k + P_φ)⁻¹ B_kᵀ``, to an (2n, 2n) information matrix, so a step
+costs a few small dense operations whatever the number of stops.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import warnings
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..earth import Earth
+from ..exceptions import ConfigurationError, RrinsError, SettlingError
+from ..frames import dcm_to_attitude, skew
+from ..geometry import SensorLayout, get_layout
+from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
+from ..units import DPH
+
+ACTION_TYPES = ("continuous", "discrete")
+SLEW_MODES = ("physics", "model")
+REWARD_MODES = ("rate", "penalty")
+CRITERIA = ("worst", "mean")
+#: Largest |pitch| an action may command, deg (the gimbal's middle joint stops at 85 deg).
+PITCH_LIMIT_DEG = 80.0
+_TWO_PI = 2.0 * math.pi
+_STOP_KEYS = ("mean", "std", "count", "dcm_true", "encoder", "duration", "command")
+#: ``platform_kwargs`` that trade physics fidelity for speed: a 5 ms MuJoCo step (the 1 ms
+#: default's slew times are reproduced to ~0.2 s) and settling detected at 1 urad instead of
+#: 10 nrad, which shortens the settling phase from ~4 s to ~1.4 s of simulated time.
+FAST_PLATFORM = {"timestep": 0.005, "settle_tol_rad": 1e-6, "settle_rate_tol": 1e-6,
+                 "settle_accel_tol": 1e-6}
+
+
+# ---------------------------------------------------------------------------- helpers
+def _dcm_from_joints(q0: float, q1: float, q2: float) -> np.ndarray:
+    """``C_bn = Rz(q0) Rx(q1) Ry(q2)`` for scalar joint angles (outer, middle, inner), rad.
+
+    Scalar ``math`` version of :func:`rrins_mj.frames.attitude_to_dcm` with
+    ``(q0, q1, q2) = (-heading, pitch, roll)``: the model-mode step calls it on every stop.
+    """
+    ca, sa = math.cos(q0), math.sin(q0)
+    ct, st = math.cos(q1), math.sin(q1)
+    cg, sg = math.cos(q2), math.sin(q2)
+    # X = Rx(q1) Ry(q2)
+    x1 = (cg, 0.0, sg)
+    x2 = (st * sg, ct, -st * cg)
+    x3 = (-ct * sg, st, ct * cg)
+    return np.array([
+        [ca * x1[0] - sa * x2[0], ca * x1[1] - sa * x2[1], ca * x1[2] - sa * x2[2]],
+        [sa * x1[0] + ca * x2[0], sa * x1[1] + ca * x2[1], sa * x1[2] + ca * x2[2]],
+        x3,
+    ])
+
+
+def _joints(roll: float, pitch: float, heading: float) -> np.ndarray:
+    """Gimbal joints (outer, middle, inner) = (-heading, pitch, roll), outer in (-pi, pi]."""
+    outer = -heading
+    outer = (outer + math.pi) % _TWO_PI - math.pi
+    return np.array([outer, pitch, roll])
+
+
+def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
+    """The 24 axis-aligned orientations of the IMU (rotations of the cube) as gimbal attitudes.
+
+    Parameters
+    ----------
+    pitch_limit_deg : float
+        Largest reachable |pitch|, deg. The 8 orientations with the body y axis vertical need
+        pitch = +-90 deg (gimbal lock, out of the joint range); they are replaced by the same
+        (roll, heading) at pitch = +-``pitch_limit_deg``.
+
+    Returns
+    -------
+    ndarray, shape (24, 3)
+        [roll, pitch, heading] in deg, rounded to 1e-9 deg; heading in [0, 360).
+    """
+    mats = []
+    for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
+        for signs in np.ndindex(2, 2, 2):
+            M = np.zeros((3, 3))
+            for r, (c, s) in enumerate(zip(perm, signs, strict=True)):
+                M[r, c] = -1.0 if s else 1.0
+            if np.linalg.det(M) > 0:
+                mats.append(M)
+    roll, pitch, heading = dcm_to_attitude(np.array(mats))
+    att = np.degrees(np.stack([roll, pitch, heading], axis=-1))
+    lock = np.abs(att[:, 1]) > 89.0
+    att[lock, 1] = np.sign(att[lock, 1]) * pitch_limit_deg
+    att = np.round(att, 9) + 0.0
+    att[:, 2] = np.mod(att[:, 2], 360.0)
+    att[:, 2] = np.where(np.isclose(att[:, 2], 360.0), 0.0, att[:, 2])
+    att[:, 0] = np.where(np.isclose(att[:, 0], -180.0), 180.0, att[:, 0])
+    return att
+
+
+def default_catalogue_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
+    """The discrete action catalogue: the 24 cube orientations, then the paper's positions.
+
+    The paper's Tab. 2 / Tab. 4 positions (paper.md §4) are appended in Tab. 4 order, except
+    those that equal a cube orientation ([0, 0, 0], [90, 0, 90], [0, 0, 90]); the Tab. 2 pairs
+    are all among the Tab. 4 positions. Result: 29 attitudes.
+
+    Returns
+    -------
+    ndarray, shape (K, 3)
+        [roll, pitch, heading], deg.
+    """
+    from ..frames import attitude_to_dcm
+
+    cube = cube_orientations_deg(pitch_limit_deg)
+    extra = [p for g in PAPER_GROUPS.values() for p in g] + list(PAPER_ALIGN_POSITIONS)
+    out = list(cube)
+    dcms = [attitude_to_dcm(*np.radians(a)) for a in out]
+    for p in extra:
+        C = attitude_to_dcm(*np.radians(p))
+        if not any(np.allclose(C, D, atol=1e-9) for D in dcms):
+            out.append(np.array(p, dtype=float))
+            dcms.append(C)
+    return np.array(out)
+
+
+def _inv3(M, ridge: float) -> np.ndarray:
+    """Inverse of the symmetric 3x3 ``M + ridge I`` by the adjugate (no LAPACK call)."""
+    (a, b, c), (_, e, f), (_, _, i) = M.tolist()
+    a += ridge
+    e += ridge
+    i += ridge
+    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
+    E, F, I_ = a * i - c * c, b * c - a * f, a * e - b * b
+    det = a * A + b * B + c * C
+    return np.array([[A, B, C], [B, E, F], [C, F, I_]]) / det
+
+
+try:  # the gufunc behind numpy.linalg.inv, without its Python wrapper (3x faster on 8x8)
+    from numpy.linalg import _umath_linalg
+
+    def _inv(J):
+        return _umath_linalg.inv(J, signature="d->d")
+
+    _inv(np.eye(2))
+except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy versions
+    _inv = np.linalg.inv
+
+
+def _scalar_slew_time(model):
+    """A scalar-float version of ``SlewTimeModel.predict`` (same formula), or None.
+
+    The model-mode step predicts one slew at a time, where numpy's per-call overhead dominates;
+    ``tests/test_env.py`` checks this path against ``model.predict`` on random joint pairs.
+    """
+    try:
+        from ..slewtime import WRAP, SlewTimeModel
+    except ImportError:  # pragma: no cover
+        return None
+    if type(model) is not SlewTimeModel:
+        return None
+    rate, accel = model.rate, model.accel
+    settle, ramp, coupling = model.settle_s, model.settle_ramp_rad, model.coupling
+    minjerk = model.profile == "minjerk"
+    pi, two_pi, sqrt = math.pi, _TWO_PI, math.sqrt
+
+    def predict(q_from, q_to):
+        ts = []
+        dmax = 0.0
+        for i in range(3):
+            d = q_to[i] - q_from[i]
+            if WRAP[i]:
+                d = (d + pi) % two_pi - pi
+            d = abs(d)
+            dmax = max(dmax, d)
+            r, a = rate[i], accel[i]
+            if minjerk:
+                t = max(d / r, sqrt(d / a))
+            elif d >= r * r / a:
+                t = d / r + r / a
+            else:
+                t = 2.0 * sqrt(d / a)
+            ts.append(t)
+        t_max = max(ts)
+        return t_max + coupling * (sum(ts) - t_max) + settle * min(1.0, dmax / ramp)
+
+    return predict
+
+
+@functools.lru_cache(maxsize=1)
+def _default_slew_model():
+    from ..slewtime import SlewTimeModel
+
+    return SlewTimeModel.default()
+
+
+def _range(name: str, value, *, lo=-math.inf, hi=math.inf) -> tuple[float, float]:
+    """Validate a (low, high) range argument."""
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}): give a (low, high) pair "
+                                 "of numbers") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
+        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}): need low <= high within "
+                                 f"[{lo:g}, {hi:g}]")
+    return a, b
+
+
+def _positive(name: str, value) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}) must be a finite number > 0")
+    return v
+
+
+# ---------------------------------------------------------------------------- information
+class BiasInformation:
+    """Fisher information on the normalised biases, accumulated one stop at a time.
+
+    Unknowns ``u = [b_a / t_a; b_g / t_g]`` (2n), each bias divided by its target std so that
+    the matrix is well scaled, plus one unknown small attitude error per stop (paper.md §6.4).
+    In joint mode the per-stop attitudes are independent and each stop's contribution is the
+    Schur complement of its own attitude block; in encoder mode ``phi_k = phi_c + delta_k``
+    with one common unknown ``phi_c`` and the encoder's error ``delta_k ~ N(0, sigma_e^2 I)``
+    (the stops' contributions are then added on ``[u, phi_c]`` and ``phi_c`` is eliminated at
+    the end).
+
+    Parameters
+    ----------
+    H : ndarray, shape (n, 3)
+        Sensor axes in b.
+    earth : Earth
+        Gives ``f_n`` and ``omega_ie_n``.
+    target_std : ndarray, shape (2n,)
+        Normalisation of each bias (accelerometers m/s^2, then gyros rad/s).
+    prior_std : ndarray, shape (2n,)
+        Prior std of each bias, same units: keeps an under-determined schedule finite.
+    encoder_std : float or None
+        Encoder (relative attitude) error, rad per axis; None = joint mode (no encoder aid).
+    attitude_prior_std : float
+        Prior std of every attitude unknown, rad (1 rad: negligible information).
+    """
+
+    def __init__(self, H, earth: Earth, target_std, prior_std, encoder_std=None,
+                 attitude_prior_std: float = 1.0):
+        self.H = np.asarray(H, dtype=float)
+        n = self.H.shape[0]
+        self.n = n
+        self.t = np.asarray(target_std, dtype=float)
+        self.prior_info = (self.t / np.asarray(prior_std, dtype=float)) ** 2
+        self.encoder = encoder_std is not None
+        self._att_info = 1.0 / attitude_prior_std**2
+        self._delta_info = 1.0 / encoder_std**2 if self.encoder else self._att_info
+        self._f_n = np.asarray(earth.f_n, dtype=float)
+        self._w_n = np.asarray(earth.omega_ie_n, dtype=float)
+        self._F2 = np.column_stack((-skew(self._f_n), -skew(self._w_n), self._f_n, self._w_n))
+        self.p = 2 * n + (3 if self.encoder else 0)
+        self._diag_u = np.arange(2 * n) * (self.p + 1)          # flat indices of J[i, i], i < 2n
+        self._t2 = self.t * self.t
+        self._Hblk = np.zeros((2 * n, 6))                       # blockdiag(H, H)
+        self._Hblk[:n, :3] = self.H
+        self._Hblk[n:, 3:] = self.H
+        self.reset()
+
+    def reset(self):
+        """Back to the prior (zero mean)."""
+        if not hasattr(self, "_J0"):
+            J0 = np.zeros((self.p, self.p))
+            m = 2 * self.n
+            J0[np.arange(m), np.arange(m)] = self.prior_info
+            if self.encoder:
+                J0[m:, m:] = np.eye(3) * self._att_info
+            self._J0 = J0
+        self.g = np.zeros(self.p)
+        self.J = self._J0.copy()
+        self.n_stops = 0
+
+    def add_stop(self, C_bn, inv_var, means=None):
+        """Add one stop.
+
+        Parameters
+        ----------
+        C_bn : ndarray, shape (3, 3)
+            Attitude the information is evaluated at (the encoder's, in the environment).
+        inv_var : ndarray, shape (2n,)
+            Inverse variance of each stop mean, accelerometers (s^4/m^2) then gyros (s^2/rad^2).
+        means : ndarray, shape (2n,), optional
+            The stop's means [accel (m/s^2); gyro (rad/s)]: their residual from the stationary
+            model at ``C_bn`` feeds the linearised estimate (:meth:`estimate`).
+        """
+        n2 = 2 * self.n
+        Y = C_bn.T @ self._F2                                   # (3, 8): C_nb [Ff Fw f w]
+        D = self._Hblk @ np.concatenate((Y[:, 0:3], Y[:, 3:6]))  # d m / d phi, (2n, 3)
+        w = inv_var
+        wD = w[:, None] * D                                     # R^-1 D
+        M = D.T @ wD                                            # (3, 3) (+ prior on delta_k)
+        Mi = _inv3(M, self._delta_info)
+        Bu = self.t[:, None] * wD                               # (2n, 3): u x delta_k
+        J = self.J
+        if self.encoder:                                        # [u | phi_c] x delta_k
+            B = np.concatenate((Bu, M))                         # (p, 3)
+            MiBt = Mi @ B.T                                     # (3, p)
+            J -= B @ MiBt
+            J[:n2, n2:] += Bu
+            J[n2:, :n2] += Bu.T
+            J[n2:, n2:] += M
+        else:
+            MiBt = Mi @ Bu.T
+            J -= Bu @ MiBt
+        J.flat[self._diag_u] += w * self._t2
+        if means is not None:
+            Wr = w * (means - self._Hblk @ Y[:, 6:8].T.ravel())
+            DtWr = D.T @ Wr
+            g = self.g
+            g[:n2] += self.t * Wr
+            if self.encoder:
+                g[n2:] += DtWr
+            g -= MiBt.T @ DtWr
+        self.n_stops += 1
+
+    def covariance(self) -> np.ndarray:
+        """Covariance bound of the normalised biases, shape (2n, 2n) (dimensionless)."""
+        J = self.J
+        if self.encoder:
+            m = 2 * self.n
+            J = J[:m, :m] - J[:m, m:] @ np.linalg.solve(J[m:, m:], J[m:, :m])
+        return _inv(0.5 * (J + J.T))
+
+    def estimate(self) -> np.ndarray:
+        """Linearised joint ML (MAP with the prior) estimate of the normalised biases, (2n,).
+
+        One Gauss-Newton step from zero biases and the ``C_bn`` given to :meth:`add_stop`:
+        the exact ML estimate of the model linearised there, whose covariance is
+        :meth:`covariance`. Multiply by ``target_std`` for SI units.
+        """
+        return (_inv(self.J) @ self.g)[: 2 * self.n]
+
+    def normalised_std(self) -> np.ndarray:
+        """Bound on each bias' std divided by its target std, shape (2n,)."""
+        if self.encoder:
+            return np.sqrt(np.maximum(np.diag(self.covariance()), 0.0))
+        return np.sqrt(_inv(self.J).diagonal())   # J is symmetric positive definite (prior)
+
+
+# ---------------------------------------------------------------------------- the environment
+class StopScheduleEnv(gym.Env):
+    """Choose the gimbal's next stop to calibrate an RRINS's biases fast and well.
+
+    Description
+    -----------
+    A redundant rotating INS (n gyros and n accelerometers, tetrahedral by default, paper.md
+    §1) sits on a three-axis MuJoCo gimbal. Before a mission its 2n zero biases must be
+    estimated from the means of the sensor outputs at a few stationary stops; each stop costs
+    the slew to reach it (servo dynamics and settling: far stops cost more) plus its dwell.
+    At every step the agent picks the next stop's attitude and dwell. The environment slews
+    there, collects the dwell's samples through the sensor error model, reduces them to the
+    stop's means, and updates the Cramér-Rao information on the biases (paper.md §6.4:
+    each stop's attitude is unknown; optional encoder aid). Two stops can be optimal (§6.2),
+    but more, shorter or better-ordered stops may do better for the same time.
+
+    ``slew_mode="physics"`` drives the MuJoCo :class:`~rrins_mj.platform.Platform`
+    (``slew_to`` then ``dwell``) and a :class:`~rrins_mj.errors.SensorErrorModel` carried
+    over the episode (all its error terms apply). ``slew_mode="model"`` replaces the slew
+    simulation by the measured slew-time model (``rrins_mj.slewtime.SlewTimeModel``), reaches
+    the commanded attitude exactly, and draws each stop's means directly from their exact
+    distribution for constant bias plus white noise, ``mean ~ N(H_true C_nb v_n (1 + s) + b,
+    sigma^2 / N)``, and the sample std from ``sigma^2 chi2(N-1)/(N-1)``; bias instability,
+    random walks and quantisation are not modelled in that mode (scale factor and
+    misalignment are). It is ~100x faster and meant for training.
+
+    Action Space
+    ------------
+    ``action_type="continuous"``: ``Box(-1, 1, (4,), float32)``, ``a = (a_roll, a_pitch,
+    a_heading, a_dwell)`` mapped to roll = 180 deg * a_roll, pitch = ``pitch_limit_deg`` *
+    a_pitch (default +-80 deg), heading = 180 deg * a_heading (mod 360), dwell =
+    ``dwell_min_s + (a_dwell + 1) / 2 * (dwell_max_s - dwell_min_s)``. Out-of-range actions are
+    clipped. :meth:`encode_action` gives the action of a stop in degrees and seconds.
+
+    ``action_type="discrete"``: ``Discrete(K * len(dwell_choices_s))``, action
+    ``i = k * len(dwell_choices_s) + j`` = attitude ``catalogue_deg[k]`` with dwell
+    ``dwell_choices_s[j]``. The default catalogue (:func:`default_catalogue_deg`, K = 29) is the
+    24 axis-aligned cube orientations (the 8 with body y vertical moved to pitch +-80 deg,
+    out of gimbal lock) plus the paper's Tab. 2 / Tab. 4 positions not already among them.
+
+    Observation Space
+    -----------------
+    Flat ``Box(float32)`` of size ``8 + 2n`` (16 for the tetrahedron), only what a real system
+    knows (no hidden truth):
+
+    ======  ============================================================================
+    index   meaning
+    ======  ============================================================================
+    0       elapsed time / ``time_budget_s``, clipped to [0, 1]
+    1-3     sin of the encoder joint angles (outer, middle, inner)
+    4-6     cos of the encoder joint angles
+    7       number of stops / ``max_stops``
+    8-      ``log10(std_i / target_i)`` per bias (n accelerometers, then n gyros), clipped to
+            [-3, log10(prior_i / target_i)]: the Cramér-Rao bound of the information so far,
+            evaluated at the *encoder-measured* attitudes with the noise of each stop's mean
+            from its *sample* std, plus a weak Gaussian prior (``prior_accel_std_ug``,
+            ``prior_gyro_std_dph``, default 1000 ug and 1 deg/h) so that an under-determined
+            schedule (one stop, or a singular pair) has finite, prior-limited stds.
+    ======  ============================================================================
+
+    Rewards
+    -------
+    Per bias, the progress ``p_i = ln(u0_i / u_i) / ln(u0_i)`` clipped to [0, 1], with
+    ``u_i = std_i / target_i`` and ``u0_i`` its prior value: 0 at the prior, 1 at the target.
+    The schedule's progress is ``P = min_i p_i`` (``criterion="worst"``: the largest
+    normalised std, default) or ``mean_i p_i`` (``criterion="mean"``, a log-volume measure).
+    A step's information gain is ``dP = P_t - P_{t-1}`` (>= 0) and costs ``dt`` = slew +
+    settle + dwell seconds:
+
+    - ``reward_mode="rate"`` (default): ``reward_info = dP * reward_time_scale_s / dt``, the
+      progress per ``reward_time_scale_s`` (default 60 s) of time spent;
+    - ``reward_mode="penalty"``: ``reward_info = dP - dt / time_budget_s``.
+
+    When the episode ends (either way) a terminal term ``reward_terminal = terminal_weight *
+    (-log10 rms_i u_i)`` is added: the final normalised RMS Cramér-Rao bound, 0 at the target,
+    about -3 for a schedule that never became observable. Both terms are in ``info``.
+
+    Starting State
+    --------------
+    Per episode, through ``self.np_random``: each sensor's bias uniform in
+    ``accel_bias_ug`` / ``gyro_bias_dph``, each sensor's white noise (per-sample std) uniform
+    in ``accel_noise_ug`` / ``gyro_noise_dph``, the initial attitude uniform in
+    ``init_roll_deg``, ``init_pitch_deg``, ``init_heading_deg``; the gimbal rests there and no
+    stop has been made. The sensor noise stream is seeded from ``self.np_random`` too, so
+    ``reset(seed=s)`` reproduces an episode exactly.
+
+    Episode End
+    -----------
+    ``terminated`` when every bias' normalised std has reached its target (``u_i <= 1``);
+    ``truncated`` when the elapsed time reaches ``time_budget_s`` (the last dwell is cut to the
+    whole IMU samples left after its slew; the budget counts as spent when less than 2 samples
+    remain) or ``max_stops`` stops have been made, or (physics) when a slew
+    fails to settle (``info["settling_failed"]``). At the end, ``info`` also holds the true
+    biases and, when ``final_estimate`` names an estimator and the schedule is observable, the
+    estimate and its true normalised error (evaluation only: never in the observation).
+
+    Arguments
+    ---------
+    action_type : {"continuous", "discrete"}
+    slew_mode : {"physics", "model"}
+    render_mode : {None, "rgb_array"}
+    earth : Earth, default Earth.paper()
+    layout : SensorLayout or str, default tetrahedron
+    imu_rate_hz : float, default 100
+    time_budget_s : float, default 300
+    max_stops : int, default 8
+    dwell_min_s, dwell_max_s : float, default 5, 120 (continuous dwell range)
+    dwell_choices_s : tuple of float, default (15, 30, 60) (discrete dwells)
+    catalogue_deg : array (K, 3) or None, default :func:`default_catalogue_deg`
+    pitch_limit_deg : float, default 80
+    target_accel_std_ug, target_gyro_std_dph : float, default 5 ug, 1e-4 deg/h (the paper's
+        Group 3 with 60 s dwells reaches about 1.1 and 0.9 of them)
+    prior_accel_std_ug, prior_gyro_std_dph : float, default 1000 ug, 1 deg/h
+    encoder_std_arcsec : float or None, default None (joint bound: attitude per stop unknown)
+    accel_bias_ug, gyro_bias_dph : (low, high), default (-500, 500) ug, (-0.05, 0.05) deg/h
+    accel_noise_ug, gyro_noise_dph : (low, high), default (4, 6) ug, (0.004, 0.006) deg/h
+    init_roll_deg, init_pitch_deg, init_heading_deg : (low, high), default (-180, 180),
+        (-60, 60), (0, 360)
+    base_errors : SensorErrors or None, the other error terms (default SensorErrors.ideal()
+        with the drawn biases and noise; physics mode only uses terms beyond bias and noise)
+    reward_mode : {"rate", "penalty"}; criterion : {"worst", "mean"}
+    reward_time_scale_s : float, default 60; terminal_weight : float, default 1
+    final_estimate : str or None, default "linear": the estimate reported at the end, "linear"
+        (:meth:`BiasInformation.estimate`, the joint ML estimate linearised at the encoder
+        attitudes, ~free), an ``estimate_biases`` method ("paper", "exact", "joint",
+        "encoder": ~10 ms each) or None
+    slew_time_model : object with ``predict(q_from, q_to) -> s`` or None (model mode; None =
+        ``SlewTimeModel.default()``)
+    dwell_mode : {"closed", "physics"} (physics slews: how the dwell is generated)
+    timestep_s, max_slew_s : MuJoCo timestep and settling give-up time (physics)
+    platform_kwargs : dict or None, more :class:`~rrins_mj.platform.Platform` arguments, e.g.
+        :data:`FAST_PLATFORM` (coarser timestep, looser settling: ~4x faster physics steps)
+    render_width, render_height : int, default 480, 360
+
+    Version History
+    ---------------
+    v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        *,
+        action_type: str = "continuous",
+        slew_mode: str = "physics",
+        render_mode: str | None = None,
+        earth: Earth | None = None,
+        layout: SensorLayout | str | None = None,
+        imu_rate_hz: float = 100.0,
+        time_budget_s: float = 300.0,
+        max_stops: int = 8,
+        dwell_min_s: float = 5.0,
+        dwell_max_s: float = 120.0,
+        dwell_choices_s: tuple[float, ...] = (15.0, 30.0, 60.0),
+        catalogue_deg=None,
+        pitch_limit_deg: float = PITCH_LIMIT_DEG,
+        target_accel_std_ug: float = 5.0,
+        target_gyro_std_dph: float = 1e-4,
+        prior_accel_std_ug: float = 1000.0,
+        prior_gyro_std_dph: float = 1.0,
+        encoder_std_arcsec: float | None = None,
+        accel_bias_ug: tuple[float, float] = (-500.0, 500.0),
+        gyro_bias_dph: tuple[float, float] = (-0.05, 0.05),
+        accel_noise_ug: tuple[float, float] = (4.0, 6.0),
+        gyro_noise_dph: tuple[float, float] = (0.004, 0.006),
+        init_roll_deg: tuple[float, float] = (-180.0, 180.0),
+        init_pitch_deg: tuple[float, float] = (-60.0, 60.0),
+        init_heading_deg: tuple[float, float] = (0.0, 360.0),
+        base_errors=None,
+        reward_mode: str = "rate",
+        criterion: str = "worst",
+        reward_time_scale_s: float = 60.0,
+        terminal_weight: float = 1.0,
+        final_estimate: str | None = "linear",
+        slew_time_model=None,
+        dwell_mode: str = "closed",
+        timestep_s: float = 0.001,
+        max_slew_s: float = 60.0,
+        platform_kwargs: dict | None = None,
+        render_width: int = 480,
+        render_height: int = 360,
+    ):
+        super().__init__()
+        for name, value, allowed in (("action_type", action_type, ACTION_TYPES),
+                                     ("slew_mode", slew_mode, SLEW_MODES),
+                                     ("reward_mode", reward_mode, REWARD_MODES),
+                                     ("criterion", criterion, CRITERIA),
+                                     ("dwell_mode", dwell_mode, ("closed", "physics"))):
+            if value not in allowed:
+                raise ConfigurationError(f"StopScheduleEnv({name}={value!r}) is not one of "
+                                         f"{allowed}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigurationError(f"StopScheduleEnv(render_mode={render_mode!r}) is not one "
+                                     f"of {self.metadata['render_modes']} or None")
+        self.action_type = action_type
+        self.slew_mode = slew_mode
+        self.render_mode = render_mode
+        self.reward_mode = reward_mode
+        self.criterion = criterion
+        self.dwell_mode = dwell_mode
+        self.earth = earth if earth is not None else Earth.paper()
+        if not isinstance(self.earth, Earth):
+            raise ConfigurationError("StopScheduleEnv(earth=...) must be an rrins_mj.Earth")
+        self.layout = get_layout("tetrahedron" if layout is None else layout)
+        self.H = self.layout.H
+        n = self.layout.n
+        self.imu_rate_hz = _positive("imu_rate_hz", imu_rate_hz)
+        self.time_budget_s = _positive("time_budget_s", time_budget_s)
+        if int(max_stops) != max_stops or max_stops < 1:
+            raise ConfigurationError(f"StopScheduleEnv(max_stops={max_stops!r}) must be an "
+                                     "integer >= 1")
+        self.max_stops = int(max_stops)
+        self.dwell_min_s, self.dwell_max_s = _range("(dwell_min_s, dwell_max_s)",
+                                                    (dwell_min_s, dwell_max_s), lo=0.0)
+        if self.dwell_min_s * self.imu_rate_hz < 2:
+            raise ConfigurationError(f"StopScheduleEnv(dwell_min_s={dwell_min_s!r}) must give "
+                                     "at least 2 IMU samples")
+        self.dwell_choices_s = tuple(_positive("dwell_choices_s", d) for d in dwell_choices_s)
+        if not self.dwell_choices_s:
+            raise ConfigurationError("StopScheduleEnv(dwell_choices_s=()) needs a dwell")
+        self.pitch_limit_deg = float(pitch_limit_deg)
+        if not 0.0 < self.pitch_limit_deg <= 85.0:
+            raise ConfigurationError(f"StopScheduleEnv(pitch_limit_deg={pitch_limit_deg!r}) "
+                                     "must be in (0, 85] (gimbal lock at 90)")
+        cat = (default_catalogue_deg(self.pitch_limit_deg) if catalogue_deg is None
+               else np.asarray(catalogue_deg, dtype=float))
+        if cat.ndim != 2 or cat.shape[1] != 3 or len(cat) == 0 \
+                or np.any(np.abs(cat[:, 1]) > self.pitch_limit_deg + 1e-9):
+            raise ConfigurationError("StopScheduleEnv(catalogue_deg=...) must be (K, 3) "
+                                     "[roll, pitch, heading] deg with |pitch| <= "
+                                     f"{self.pitch_limit_deg:g}")
+        self.catalogue_deg = cat
+        g_unit = 1e-6 * self.earth.gravity
+        self.target_std = np.concatenate((
+            np.full(n, _positive("target_accel_std_ug", target_accel_std_ug) * g_unit),
+            np.full(n, _positive("target_gyro_std_dph", target_gyro_std_dph) * DPH)))
+        self.prior_std = np.concatenate((
+            np.full(n, _positive("prior_accel_std_ug", prior_accel_std_ug) * g_unit),
+            np.full(n, _positive("prior_gyro_std_dph", prior_gyro_std_dph) * DPH)))
+        if np.any(self.prior_std <= 1.01 * self.target_std):
+            raise ConfigurationError("StopScheduleEnv: the prior stds must be larger than the "
+                                     "target stds (the prior is what the schedule improves on)")
+        self.encoder_std = (None if encoder_std_arcsec is None
+                            else _positive("encoder_std_arcsec", encoder_std_arcsec)
+                            * math.pi / 648000.0)
+        self._ranges = {
+            "accel_bias": np.array(_range("accel_bias_ug", accel_bias_ug)) * g_unit,
+            "gyro_bias": np.array(_range("gyro_bias_dph", gyro_bias_dph)) * DPH,
+            "accel_noise": np.array(_range("accel_noise_ug", accel_noise_ug, lo=0.0)) * g_unit,
+            "gyro_noise": np.array(_range("gyro_noise_dph", gyro_noise_dph, lo=0.0)) * DPH,
+            "roll": np.radians(_range("init_roll_deg", init_roll_deg, lo=-360, hi=360)),
+            "pitch": np.radians(_range("init_pitch_deg", init_pitch_deg,
+                                       lo=-self.pitch_limit_deg, hi=self.pitch_limit_deg)),
+            "heading": np.radians(_range("init_heading_deg", init_heading_deg,
+                                         lo=-720, hi=720)),
+        }
+        if self._ranges["accel_noise"][0] <= 0 or self._ranges["gyro_noise"][0] <= 0:
+            raise ConfigurationError("StopScheduleEnv: noise ranges must be > 0 (the bound "
+                                     "needs the noise of each stop mean)")
+        self.base_errors = base_errors
+        self.reward_time_scale_s = _positive("reward_time_scale_s", reward_time_scale_s)
+        self.terminal_weight = float(terminal_weight)
+        self.final_estimate = final_estimate
+        self.timestep_s = _positive("timestep_s", timestep_s)
+        self.max_slew_s = _positive("max_slew_s", max_slew_s)
+        self.platform_kwargs = dict(platform_kwargs or {})
+        self.render_width = int(render_width)
+        self.render_height = int(render_height)
+
+        r = self._ranges
+        self._draw_lo = np.concatenate([np.full(n, r[k][0]) for k in
+                                        ("accel_bias", "gyro_bias", "accel_noise", "gyro_noise")]
+                                       + [[r["roll"][0], r["pitch"][0], r["heading"][0]]])
+        self._draw_hi = np.concatenate([np.full(n, r[k][1]) for k in
+                                        ("accel_bias", "gyro_bias", "accel_noise", "gyro_noise")]
+                                       + [[r["roll"][1], r["pitch"][1], r["heading"][1]]])
+        self._draw_span = self._draw_hi - self._draw_lo
+        self._min_stop_s = 2.0 / self.imu_rate_hz
+        self._model_constants()
+        self._info = BiasInformation(self.H, self.earth, self.target_std, self.prior_std,
+                                     self.encoder_std)
+        self._log10_u0 = np.log10(self.prior_std / self.target_std)
+        self._ln_u0 = np.log(self.prior_std / self.target_std)
+        self._u0 = self.prior_std / self.target_std
+        self._neg_inv_log10_u0 = -1.0 / self._log10_u0
+        self._n2 = 2 * n
+        self._fw_n = np.column_stack((self.earth.f_n, self.earth.omega_ie_n))
+
+        # spaces
+        if action_type == "continuous":
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Discrete(len(cat) * len(self.dwell_choices_s))
+        low = np.concatenate(([0.0], -np.ones(6), [0.0], np.full(2 * n, -3.0)))
+        high = np.concatenate(([1.0], np.ones(6), [1.0], self._log10_u0))
+        self._obs_low = low.astype(np.float32)
+        self._obs_high = high.astype(np.float32)
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+        self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
+
+        if render_mode == "rgb_array":
+            os.environ.setdefault("MUJOCO_GL", "egl")  # before the first mujoco import
+        self._platform = None
+        self._slew_model = slew_time_model
+        if slew_mode == "physics":
+            self._platform = self._make_platform()
+        elif self._slew_model is None:
+            try:
+                self._slew_model = _default_slew_model()
+            except ImportError as exc:
+                raise ConfigurationError(
+                    "StopScheduleEnv(slew_mode='model') needs rrins_mj.slewtime.SlewTimeModel; "
+                    "pass slew_time_model=<object with predict(q_from, q_to)> or use "
+                    "slew_mode='physics'") from exc
+        self._slew_fast = (_scalar_slew_time(self._slew_model) if self._slew_model is not None
+                           else None)
+        self._episode_ready = False
+
+    # ------------------------------------------------------------------ construction helpers
+    def _make_platform(self):
+        from ..platform import Platform
+
+        kw = dict(earth=self.earth, layout=self.layout, imu_rate_hz=self.imu_rate_hz,
+                  timestep=self.timestep_s, max_slew_s=self.max_slew_s)
+        kw.update(self.platform_kwargs)
+        return Platform(**kw)
+
+    def _model_constants(self):
+        """Sensor axes and gains of the model-mode draw (from ``base_errors``; fixed)."""
+        n = self.layout.n
+        e = self.base_errors
+        if e is None:
+            H_acc = H_gyr = self.H
+        else:
+            H_acc, H_gyr = (np.asarray(x, dtype=float) for x in e.true_axes(self.H))
+            sa = 1.0 + np.broadcast_to(np.asarray(e.accel_scale, dtype=float), (n,))
+            sg = 1.0 + np.broadcast_to(np.asarray(e.gyro_scale, dtype=float), (n,))
+            H_acc = sa[:, None] * H_acc
+            H_gyr = sg[:, None] * H_gyr
+        self._m_H2 = np.concatenate((H_acc, H_gyr))            # (2n, 3)
+        # (2n, 2) product raveled: accelerometer i reads column 0, gyro i column 1
+        self._pick = np.concatenate((2 * np.arange(n), 2 * np.arange(n, 2 * n) + 1))
+
+    def _sensor_errors(self):
+        """This episode's SensorErrors: ``base_errors`` with the drawn biases and noise."""
+        from ..errors import SensorErrors
+
+        n = self.layout.n
+        base = self.base_errors if self.base_errors is not None else SensorErrors.ideal(n)
+        b, s = self._bias, self._sigma
+        return dataclasses.replace(base, accel_bias=b[:n], gyro_bias=b[n:], accel_noise=s[:n],
+                                   gyro_noise=s[n:])
+
+    # ------------------------------------------------------------------ action mapping
+    def decode_action(self, action) -> tuple[float, float, float, float]:
+        """The stop an action asks for: (roll, pitch, heading) in rad and dwell in s."""
+        if self.action_type == "continuous":
+            a = [min(1.0, max(-1.0, x)) for x in np.asarray(action, dtype=float).reshape(4)
+                 .tolist()]
+            roll = math.pi * a[0]
+            pitch = math.radians(self.pitch_limit_deg) * a[1]
+            heading = (math.pi * a[2]) % _TWO_PI
+            dwell = self.dwell_min_s + 0.5 * (a[3] + 1.0) * (self.dwell_max_s - self.dwell_min_s)
+            return float(roll), float(pitch), float(heading), float(dwell)
+        i = int(np.asarray(action).reshape(()))
+        if not 0 <= i < self.action_space.n:
+            raise ConfigurationError(f"action {i} is outside Discrete({self.action_space.n})")
+        k, j = divmod(i, len(self.dwell_choices_s))
+        roll, pitch, heading = np.radians(self.catalogue_deg[k])
+        return float(roll), float(pitch), float(heading), self.dwell_choices_s[j]
+
+    def encode_action(self, roll_deg: float, pitch_deg: float, heading_deg: float,
+                      dwell_s: float):
+        """The action that asks for a stop (the inverse of :meth:`decode_action`).
+
+        Continuous: the Box action (float32, shape (4,)); roll is wrapped to [-180, 180],
+        heading to [-180, 180) and dwell must lie in [dwell_min_s, dwell_max_s]. Discrete: the
+        index of the catalogue attitude with the same DCM and of the nearest dwell choice.
+        """
+        if self.action_type == "continuous":
+            if not self.dwell_min_s <= dwell_s <= self.dwell_max_s:
+                raise ConfigurationError(f"dwell_s={dwell_s!r} is outside [{self.dwell_min_s:g},"
+                                         f" {self.dwell_max_s:g}]")
+            if abs(pitch_deg) > self.pitch_limit_deg:
+                raise ConfigurationError(f"pitch_deg={pitch_deg!r} exceeds the pitch limit "
+                                         f"{self.pitch_limit_deg:g}")
+            r = (roll_deg + 180.0) % 360.0 - 180.0
+            r = 180.0 if r == -180.0 and roll_deg > 0 else r
+            h = (heading_deg + 180.0) % 360.0 - 180.0
+            span = self.dwell_max_s - self.dwell_min_s
+            d = 2.0 * (dwell_s - self.dwell_min_s) / span - 1.0 if span > 0 else 0.0
+            return np.array([r / 180.0, pitch_deg / self.pitch_limit_deg, h / 180.0, d],
+                            dtype=np.float32)
+        from ..frames import attitude_to_dcm
+
+        C = attitude_to_dcm(*np.radians([roll_deg, pitch_deg, heading_deg]))
+        cat = attitude_to_dcm(*np.radians(self.catalogue_deg).T)
+        hits = np.flatnonzero(np.all(np.abs(cat - C) < 1e-6, axis=(1, 2)))
+        if len(hits) == 0:
+            raise ConfigurationError(f"attitude [{roll_deg}, {pitch_deg}, {heading_deg}] deg is "
+                                     "not in the discrete catalogue (env.catalogue_deg)")
+        j = int(np.argmin(np.abs(np.array(self.dwell_choices_s) - dwell_s)))
+        return int(hits[0]) * len(self.dwell_choices_s) + j
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        n = self.layout.n
+        # one draw for every per-sensor quantity: [accel bias, gyro bias, accel noise, gyro
+        # noise] (n each), then the attitude; the noise stream follows on the same generator
+        x = self._draw_lo + self._draw_span * rng.random(self._draw_lo.shape[0])
+        if self._platform is None:  # model mode: the stop means' unit normals, drawn at once
+            self._z = rng.standard_normal((self.max_stops, self._n2))
+        self._bias = x[:2 * n]
+        self._sigma = x[2 * n:4 * n]
+        roll, pitch, heading = x[4 * n:].tolist()
+        heading %= _TWO_PI
+        self._init_attitude = (roll, pitch, heading)
+        if self._platform is not None:
+            from ..errors import SensorErrorModel
+
+            self._platform.reset(roll, pitch, heading)
+            self._error_model = SensorErrorModel(self._sensor_errors(), self.H,
+                                                 self.imu_rate_hz, rng)
+            self._encoder = np.asarray(self._platform.encoder(), dtype=float).copy()
+        else:
+            self._enc_t = ((-heading + math.pi) % _TWO_PI - math.pi, pitch, roll)
+            self._encoder = np.array(self._enc_t)
+        self._info.reset()
+        self._elapsed = 0.0
+        self._stops = {k: [] for k in _STOP_KEYS}
+        self._u = self._u0
+        self._log10_u = self._log10_u0
+        self._progress = 0.0
+        self._episode_ready = True
+        info = {"elapsed_s": 0.0, "n_stops": 0, "norm_std": self._u0.copy(), "progress": 0.0,
+                "initial_attitude_deg": np.array(self._init_attitude) * (180.0 / math.pi)}
+        return self._observation(), info
+
+    def step(self, action):
+        if not self._episode_ready:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        roll, pitch, heading, dwell = self.decode_action(action)
+        q_to = ((-heading + math.pi) % _TWO_PI - math.pi, pitch, roll)
+        remaining = self.time_budget_s - self._elapsed
+        settling_failed = False
+        if self._platform is None:
+            if self._slew_fast is not None:
+                slew_s = float(self._slew_fast(self._enc_t, q_to))
+            else:
+                slew_s = float(self._slew_model.predict(np.asarray(self._encoder), q_to))
+            settle_s = 0.0
+            n_samp = self._dwell_samples(dwell, remaining - slew_s)
+            dwell_s = n_samp / self.imu_rate_hz
+            self._enc_t = q_to
+            self._encoder = np.array(q_to)
+            stop = self._model_stop(q_to, n_samp) if n_samp >= 2 else None
+        else:
+            try:
+                stop, slew_s, settle_s, dwell_s = self._physics_stop(
+                    roll, pitch, heading, dwell, remaining)
+            except SettlingError as exc:
+                warnings.warn(f"StopScheduleEnv: slew did not settle ({exc}); episode truncated",
+                              RuntimeWarning, stacklevel=2)
+                settling_failed = True
+                stop, slew_s, settle_s, dwell_s = None, self.max_slew_s, 0.0, 0.0
+            self._encoder = np.asarray(self._platform.encoder(), dtype=float).copy()
+        dt = slew_s + settle_s + dwell_s
+        self._elapsed += dt
+
+        if stop is not None:
+            mean, std, count, dcm_true, enc, C_enc = stop
+            inv_var = count / (std * std) if self._platform is None else \
+                count / np.maximum(std * std, 1e-300)
+            self._info.add_stop(C_enc, inv_var, mean)
+            self._u = self._info.normalised_std()
+            self._log10_u = np.log10(self._u)
+            st = self._stops
+            st["mean"].append(mean)
+            st["std"].append(std)
+            st["count"].append(count)
+            st["dcm_true"].append(dcm_true)
+            st["encoder"].append(enc)
+            st["duration"].append(dwell_s)
+            st["command"].append((roll, pitch, heading))
+        progress = self._progress_of(self._u)
+        gain = progress - self._progress
+        self._progress = progress
+        if self.reward_mode == "rate":
+            reward_info = gain * self.reward_time_scale_s / max(dt, 1e-3)
+        else:
+            reward_info = gain - dt / self.time_budget_s
+        n_stops = len(self._stops["count"])
+        terminated = bool(self._u.max() <= 1.0)
+        # the budget is spent when not even 2 IMU samples fit any more
+        truncated = (not terminated) and (self._elapsed > self.time_budget_s - self._min_stop_s
+                                          or n_stops >= self.max_stops or settling_failed)
+        reward_terminal = 0.0
+        info = {"slew_time_s": slew_s, "settle_time_s": settle_s, "dwell_s": dwell_s,
+                "step_time_s": dt, "elapsed_s": self._elapsed, "n_stops": n_stops,
+                "stop_collected": stop is not None,
+                "command_deg": np.array((roll, pitch, heading)) * (180.0 / math.pi),
+                "encoder_rad": self._encoder, "norm_std": self._u,   # fresh arrays per step
+                "crlb_std": self._u * self.target_std, "progress": progress,
+                "info_gain": gain, "reward_info": reward_info}
+        if terminated or truncated:
+            u = self._u
+            rms = math.sqrt(float(u @ u) / u.shape[0])
+            reward_terminal = self.terminal_weight * -math.log10(rms)
+            info["final_norm_rms_std"] = rms
+            info["target_reached"] = terminated
+            info["settling_failed"] = settling_failed
+            info.update(self._evaluation())
+            self._episode_ready = False
+        info["reward_terminal"] = reward_terminal
+        reward = float(reward_info + reward_terminal)
+        return self._observation(), reward, terminated, bool(truncated), info
+
+    def _dwell_samples(self, dwell_s: float, time_left_s: float) -> int:
+        """Whole IMU samples of a dwell: the nearest to ``dwell_s``, at most ``time_left_s``."""
+        want = int(round(dwell_s * self.imu_rate_hz))
+        cap = int(math.floor(max(time_left_s, 0.0) * self.imu_rate_hz + 1e-6))
+        return min(want, cap)
+
+    def _progress_of(self, u) -> float:
+        p = self._log10_u * self._neg_inv_log10_u0          # -log u / log u0, per bias
+        if self.criterion == "worst":
+            return min(1.0, max(0.0, 1.0 + float(p.min())))
+        return float(np.clip(1.0 + p, 0.0, 1.0).mean())
+
+    def _model_stop(self, q, n_samp):
+        """Stop means drawn from their exact Gaussian distribution (white noise, constant bias)."""
+        C_bn = _dcm_from_joints(q[0], q[1], q[2])
+        # ideal readings [H_acc C_nb f_n; H_gyr C_nb omega_n]: one (2n, 3) @ (3, 2) product
+        ideal = (self._m_H2 @ (C_bn.T @ self._fw_n)).ravel()[self._pick]
+        k = len(self._stops["count"])
+        z = self._z[k]
+        chi = self.np_random.chisquare(n_samp - 1, size=self._n2)
+        sig = self._sigma
+        mean = ideal + self._bias + sig * z * (1.0 / math.sqrt(n_samp))
+        std = sig * np.sqrt(chi * (1.0 / (n_samp - 1)))
+        return (mean, std, n_samp, C_bn, self._encoder, C_bn)
+
+    def _physics_stop(self, roll, pitch, heading, dwell, remaining):
+        """Slew the MuJoCo gimbal, then dwell; samples through the sensor error model."""
+        seg = self._platform.slew_to(roll, pitch, heading)
+        slew_s = float(seg.slew_time_s)
+        settle_s = float(seg.settle_time_s)
+        if len(seg.t):  # keep the error model's state (noise stream, drifts) continuous
+            self._error_model.apply(seg.f_b, seg.omega_b, n_samples=len(seg.t))
+        n_samp = self._dwell_samples(dwell, remaining - slew_s - settle_s)
+        dwell_s = n_samp / self.imu_rate_hz
+        if n_samp < 2:
+            return None, slew_s, settle_s, dwell_s
+        seg = self._platform.dwell(dwell_s, mode=self.dwell_mode)
+        out = self._error_model.apply(seg.f_b, seg.omega_b, n_samples=len(seg.t))
+        accel = np.asarray(out.accel)
+        gyro = np.asarray(out.gyro)
+        cnt = accel.shape[0]
+        enc = np.asarray(seg.encoder, dtype=float).mean(axis=0)
+        dcm_true = np.asarray(seg.C_bn[-1], dtype=float)
+        both = np.concatenate((accel, gyro), axis=1)
+        C_enc = _dcm_from_joints(enc[0], enc[1], enc[2])
+        return ((both.mean(axis=0), both.std(axis=0, ddof=1), cnt, dcm_true, enc, C_enc),
+                slew_s, settle_s, dwell_s)
+
+    def stop_means(self):
+        """The episode's stops so far as a :class:`~rrins_mj.stopmeans.StopMeans`.
+
+        ``meta`` holds the true biases and noise (simulation truth) for evaluation.
+        """
+        from ..stopmeans import StopMeans
+
+        s = self._stops
+        n = self.layout.n
+        K = len(s["count"])
+        if K == 0:
+            e = np.zeros((0, n))
+            return StopMeans(e, e, np.zeros(0, int), axes=self.H, meta=self._truth())
+        mean, std = np.array(s["mean"]), np.array(s["std"])
+        return StopMeans(mean[:, :n], mean[:, n:], np.array(s["count"]), std[:, :n],
+                         std[:, n:], np.array(s["dcm_true"]), np.array(s["encoder"]),
+                         np.array(s["duration"], dtype=float), self.H, meta=self._truth())
+
+    def _truth(self) -> dict:
+        n = self.layout.n
+        return {"accel_bias_true": self._bias[:n].copy(), "gyro_bias_true": self._bias[n:].copy(),
+                "accel_noise_true": self._sigma[:n].copy(),
+                "gyro_noise_true": self._sigma[n:].copy()}
+
+    def _evaluation(self) -> dict:
+        """End-of-episode truth and, when observable, a real estimate and its true error."""
+        out = dict(self._truth())
+        out["schedule_deg"] = (np.degrees(np.array(self._stops["command"]))
+                               if self._stops["command"] else np.zeros((0, 3)))
+        out["estimate_error"] = None
+        if self.final_estimate is None:
+            return out
+        # observable only if the data, not the prior, bound every bias
+        if len(self._stops["count"]) < 2 or (self._u > 1e-2 * self._u0).any():
+            out["estimate_error"] = "schedule not observable (bound still prior-limited)"
+            return out
+        n = self.layout.n
+        if self.final_estimate == "linear":
+            b_est = self._info.estimate() * self.target_std
+        else:
+            try:
+                from ..estimation import estimate_biases
+
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    est = estimate_biases(self.stop_means(), earth=self.earth, axes=self.H,
+                                          method=self.final_estimate)
+            except (RrinsError, ImportError, np.linalg.LinAlgError) as exc:
+                out["estimate_error"] = f"{type(exc).__name__}: {exc}"
+                return out
+            b_est = np.concatenate((np.asarray(est.accel, float), np.asarray(est.gyro, float)))
+        err = (b_est - self._bias) / self.target_std
+        out["estimate_accel"] = b_est[:n]
+        out["estimate_gyro"] = b_est[n:]
+        out["estimate_norm_error"] = err
+        out["estimate_norm_rms_error"] = math.sqrt(float(err @ err) / err.shape[0])
+        return out
+
+    def _observation(self) -> np.ndarray:
+        q = self._encoder
+        obs = self._obs_buf
+        obs[0] = min(1.0, self._elapsed / self.time_budget_s)
+        obs[1:4] = np.sin(q)
+        obs[4:7] = np.cos(q)
+        obs[7] = len(self._stops["count"]) / self.max_stops
+        obs[8:] = self._log10_u
+        # only the log-stds can leave the box (below -3; above is impossible: prior)
+        return np.maximum(obs, self._obs_low)
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._platform is None:  # model mode: a platform only to pose and draw the gimbal
+            self._platform = self._make_platform()
+            self._posed_only = True
+        p = self._platform
+        if getattr(self, "_posed_only", False):
+            q = self._encoder
+            p.reset(float(q[2]), float(q[1]), float(-q[0]))
+        return np.array(p.render(camera="gimbal_view", width=self.render_width,
+                                 height=self.render_height))
+
+    def close(self):
+        if self._platform is not None:
+            self._platform.close()
+        super().close()

@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""Steps per second of ``rrins_mj/StopSchedule-v0`` (single process, one core).
+
+Targets (issue 5): >= 100 steps/s with physics slews, >= 5000 steps/s with the slew-time
+model. Random actions from a seeded generator (the action sampling is included); episodes
+reset automatically when they end (reset time included). ``steps_per_s`` is per second of
+this process's CPU time (one core; robust on a shared machine), ``steps_per_wall_s`` per
+wall-clock second. Usage::
+
+    python3 scripts/bench_env.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+def _run(env, n_steps: int, seed: int = 0) -> dict:
+    """Step ``env`` n_steps times with seeded random actions; returns steps/s and counts."""
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    episodes = 0
+    # warm-up step (first-call caches, lazy imports)
+    env.step(env.action_space.sample())
+    env.reset(seed=seed + 1)
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(n_steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            episodes += 1
+            env.reset()
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
+    return {"steps": n_steps, "episodes": episodes, "wall_s": round(dt, 4),
+            "cpu_s": round(dc, 4), "steps_per_wall_s": round(n_steps / dt, 1),
+            "steps_per_s": round(n_steps / max(dc, 1e-9), 1)}
+
+
+def bench_env(quick: bool = False) -> dict:
+    """Measure the environment's step rate.
+
+    Returns
+    -------
+    dict
+        ``model_steps_per_s`` (slew-time model, raw env), ``model_gym_make_steps_per_s``
+        (through ``gym.make``'s wrappers), ``model_no_estimate_steps_per_s`` (without the
+        end-of-episode estimate), ``physics_steps_per_s`` (MuJoCo slews, default fidelity),
+        ``physics_fast_steps_per_s`` (``FAST_PLATFORM``), the targets, and details.
+    """
+    import gymnasium as gym
+
+    from rrins_mj.envs import STOP_SCHEDULE_ID, register_envs
+    from rrins_mj.envs.stop_schedule import FAST_PLATFORM, StopScheduleEnv
+
+    register_envs()
+    n_model = 3000 if quick else 30000
+    n_phys = 6 if quick else 40
+    out = {"target_model_steps_per_s": 5000, "target_physics_steps_per_s": 100}
+    details = {}
+
+    for key, kw in (("model", {}), ("model_no_estimate", {"final_estimate": None}),
+                    ("model_discrete", {"action_type": "discrete"})):
+        env = StopScheduleEnv(slew_mode="model", **kw)
+        details[key] = _run(env, n_model)
+        out[f"{key}_steps_per_s"] = details[key]["steps_per_s"]
+        env.close()
+    env = gym.make(STOP_SCHEDULE_ID, slew_mode="model")
+    details["model_gym_make"] = _run(env, n_model)
+    out["model_gym_make_steps_per_s"] = details["model_gym_make"]["steps_per_s"]
+    env.close()
+
+    for key, kw in (("physics", {}), ("physics_fast", {"platform_kwargs": FAST_PLATFORM})):
+        env = StopScheduleEnv(slew_mode="physics", **kw)
+        details[key] = _run(env, n_phys)
+        out[f"{key}_steps_per_s"] = details[key]["steps_per_s"]
+        env.close()
+    out["details"] = details
+    out["quick"] = bool(quick)
+    out["model_meets_target"] = bool(out["model_steps_per_s"] >= 5000)
+    out["physics_meets_target"] = bool(out["physics_steps_per_s"] >= 100)
+    return out
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    res = bench_env(args.quick)
+    print(json.dumps(res, indent=2, default=lambda o: np.asarray(o).tolist()))
