@@ -1,0 +1,951 @@
+"""Stop-schedule optimisation: which stops, in which order, with how long a dwell.
+
+The bound minimised is the Cramér-Rao bound on the 2n zero biases (paper.md §6.4, the model of
+:mod:`rrins_mj.estimation.observability`), with the time of every slew predicted by the
+:class:`~rrins_mj.slewtime.SlewTimeModel` fitted on the MuJoCo gimbal. A schedule of K stops
+visited from ``start`` costs
+
+    total_time = sum_k slew_k + sum_k dwell_k  <=  time_budget_s,
+
+and stop k's mean has the per-sample white noise divided by ``sqrt(dwell_k * imu_rate_hz)``.
+
+Criteria (all in units of a *normalised standard deviation*, smaller is better). The bound
+``P`` (2n x 2n, [accel; gyro]) is normalised by a reference std per bias, ``P_norm = R^-1 P
+R^-1`` with ``R = diag(ref)``, so that accelerometer and gyro biases are comparable:
+
+* ``reference="noise"`` (default): ``ref_i = sigma_i / sqrt(60 s * imu_rate_hz)``, the
+  noise-of-the-mean of sensor i over one of the paper's 60 s stops; a normalised std of 1
+  means "as good as averaging that sensor's white noise for 60 s with no unknown attitude".
+* ``reference="paper"``: the paper's smallest biases, 1e-4 g and 0.01 deg/h (a normalised
+  std of 0.01 is 1 % of them).
+* ``reference=(ref_accel, ref_gyro)``: SI values, scalars or (n,) arrays.
+
+``"A"``: ``sqrt(trace(P_norm) / 2n)`` (RMS std); ``"D"``: ``det(P_norm)^(1/4n)`` (geometric
+mean std; D-optimal design); ``"E"``: ``sqrt(lambda_max(P_norm))`` (worst linear combination);
+``"max-std"``: ``max_i sqrt(P_norm_ii)`` (worst single bias).
+
+Search
+------
+Two stops: exhaustive over the second stop's attitude on a ``grid_deg`` grid (roll, pitch,
+heading; ~181 000 candidates at 5 deg, batched closed-form Fisher matrices), the first stop at
+``start``; then the best candidates are polished over both attitudes and the dwell split.
+Putting the first stop at the start costs nothing in information for the rotation-invariant
+criteria A, D and E and an isotropic layout (``H^T H`` proportional to I, equal noise, no
+encoders): the bound depends only on the rotation between the stops, because a common body
+rotation of all stops rotates the body-frame biases and leaves trace, determinant and
+eigenvalues unchanged; it saves the first slew. Otherwise (``max-std``, non-isotropic layouts,
+encoders) the polish moves the first stop too. More stops: :func:`scipy.optimize.
+differential_evolution` (seeded, vectorised over the population) over every attitude and the
+dwell split, with the same first-stop rule.
+
+Findings (paper noise, 40 deg latitude; ``python scripts/bench_optimize.py``): the D-optimal
+two-stop pair has ``|D|/cos^3 L = 1`` (the paper's Group 3 family: the determinant of the
+Fisher matrix is a function of the §6.2 D), while the A/E/max-std optima are different pairs
+(near a 180 deg turn about a near-vertical axis), because with the paper's noise the gyros fix
+each stop's tilt well enough that the worst-determined accelerometer bias, not D, limits them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .earth import Earth
+from .estimation.observability import (
+    EncoderModel,
+    attitude_jacobian,
+    gimbal_axes_n,
+    pair_observability,
+)
+from .exceptions import ConfigurationError
+from .frames import attitude_to_dcm
+from .geometry import get_layout
+from .scenario import MAX_PITCH_DEG, PAPER_GROUPS, Scenario, Stop
+from .units import DPH
+
+__all__ = [
+    "CRITERIA", "ScheduleResult", "compare_stop_counts", "comparison_table",
+    "criterion_from_information",
+    "evaluate_schedule", "optimize_schedule", "paper_group_results", "random_schedule",
+    "register_optimize", "schedule_information", "stop_information",
+]
+
+CRITERIA = ("A", "D", "E", "max-std")
+#: The paper's per-sample white noise: accelerometer in g, gyro in deg/h (paper.md §4).
+PAPER_SIGMA_F_G = 5e-6
+PAPER_SIGMA_W_DPH = 5e-3
+#: Dwell that defines the "noise" reference, s (the paper's 1 min per position).
+REFERENCE_DWELL_S = 60.0
+#: Value returned for an unobservable or infeasible candidate inside the search.
+_BAD = 1e9
+_REL_EIG_TOL = 1e-10
+_E_START = np.random.default_rng(20261213).uniform(0.5, 1.5, 64)
+
+
+# ----------------------------------------------------------------------------- settings
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    earth: Earth
+    H: np.ndarray            # (n, 3)
+    sigma: np.ndarray        # (2n,) per-sample std [accel; gyro], SI
+    rate_hz: float
+    ref: np.ndarray          # (2n,) normalisation std, SI
+    criterion: str
+    encoder: EncoderModel | None
+    slew: object             # SlewTimeModel
+    start: np.ndarray        # (3,) rad
+    budget: float
+    min_dwell: float
+    fix_first: bool
+    min_sep: float = 0.0     # rad, smallest rotation between any two stops (0: no constraint)
+
+    @property
+    def n(self) -> int:
+        return self.H.shape[0]
+
+
+def _per_sensor(value, n, what):
+    a = np.asarray(value, dtype=float)
+    try:
+        a = np.broadcast_to(a, (n,)).astype(float)
+    except ValueError:
+        raise ConfigurationError(f"{what} has shape {a.shape}: give a scalar or one value per "
+                                 f"sensor ({n},)") from None
+    if not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ConfigurationError(f"{what}={value!r} must be finite and > 0")
+    return a
+
+
+def _noise(noise, n, earth):
+    if noise is None:
+        noise = (PAPER_SIGMA_F_G * earth.gravity, PAPER_SIGMA_W_DPH * DPH)
+    elif hasattr(noise, "accel_noise") and hasattr(noise, "gyro_noise"):
+        noise = (noise.accel_noise, noise.gyro_noise)
+    if not isinstance(noise, (tuple, list)) or len(noise) != 2:
+        raise ConfigurationError(
+            f"noise={noise!r}: give (sigma_f m/s^2, sigma_w rad/s), the per-sample white-noise "
+            "std at imu_rate_hz (scalars or one per sensor), a SensorErrors, or None (paper)")
+    return np.r_[_per_sensor(noise[0], n, "noise sigma_f"),
+                 _per_sensor(noise[1], n, "noise sigma_w")]
+
+
+def _reference(reference, sigma, n, rate, earth):
+    if isinstance(reference, str):
+        if reference == "noise":
+            return sigma / math.sqrt(REFERENCE_DWELL_S * rate)
+        if reference == "paper":
+            return np.r_[np.full(n, 1e-4 * earth.gravity), np.full(n, 0.01 * DPH)]
+        raise ConfigurationError(f"reference={reference!r} is not 'noise', 'paper' or a pair "
+                                 "(ref_accel m/s^2, ref_gyro rad/s)")
+    if not isinstance(reference, (tuple, list)) or len(reference) != 2:
+        raise ConfigurationError(f"reference={reference!r}: give 'noise', 'paper' or "
+                                 "(ref_accel m/s^2, ref_gyro rad/s)")
+    return np.r_[_per_sensor(reference[0], n, "reference accel"),
+                 _per_sensor(reference[1], n, "reference gyro")]
+
+
+def _isotropic(H, sigma, n):
+    HtH = H.T @ H
+    iso = np.allclose(HtH, np.trace(HtH) / 3.0 * np.eye(3), atol=1e-9 * np.trace(HtH))
+    return bool(iso and np.allclose(sigma[:n], sigma[0]) and np.allclose(sigma[n:], sigma[n]))
+
+
+def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encoder, slew_model,
+             start, reference, min_dwell_s, fix_first, min_separation_deg=0.0) -> _Problem:
+    if not isinstance(earth, Earth):
+        raise ConfigurationError(f"earth must be an rrins_mj.Earth, got {type(earth).__name__}")
+    if criterion not in CRITERIA:
+        raise ConfigurationError(f"criterion={criterion!r} is not one of {CRITERIA}")
+    layout = get_layout(axes)
+    n = layout.n
+    if not (np.isfinite(imu_rate_hz) and imu_rate_hz > 0):
+        raise ConfigurationError(f"imu_rate_hz={imu_rate_hz!r} must be > 0")
+    sigma = _noise(noise, n, earth)
+    if slew_model is None:
+        from .slewtime import SlewTimeModel
+
+        slew_model = SlewTimeModel.default()
+    st = np.radians(np.asarray(start, dtype=float))
+    if st.shape != (3,):
+        raise ConfigurationError(f"start={start!r} must be (roll_deg, pitch_deg, heading_deg)")
+    if abs(math.degrees(st[1])) > MAX_PITCH_DEG:
+        raise ConfigurationError(f"start pitch {math.degrees(st[1]):g} deg is outside "
+                                 f"+-{MAX_PITCH_DEG:g} deg")
+    if not (np.isfinite(min_dwell_s) and min_dwell_s > 0):
+        raise ConfigurationError(f"min_dwell_s={min_dwell_s!r} must be > 0")
+    enc = EncoderModel.coerce(encoder)
+    if fix_first is None:
+        fix_first = enc is None and criterion != "max-std" and _isotropic(layout.H, sigma, n)
+    return _Problem(earth=earth, H=layout.H, sigma=sigma, rate_hz=float(imu_rate_hz),
+                    ref=_reference(reference, sigma, n, float(imu_rate_hz), earth),
+                    criterion=criterion, encoder=enc, slew=slew_model, start=st,
+                    budget=float(time_budget_s), min_dwell=float(min_dwell_s),
+                    fix_first=bool(fix_first), min_sep=math.radians(float(min_separation_deg)))
+
+
+# ----------------------------------------------------------------------------- information
+def stop_information(dcm_bn, *, earth: Earth, axes=None, sigma) -> np.ndarray:
+    """Reduced bias information of one *sample* at each attitude (its attitude unknown).
+
+    For white noise and an unknown attitude per stop, the information of a stop of N samples
+    is exactly ``N`` times this (the Schur complement is linear in the weight), so the
+    information of any dwell split is a weighted sum of these matrices.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (..., 3, 3)
+        ``C_bn`` of each candidate stop.
+    earth : Earth
+    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
+    sigma : ndarray, shape (2n,)
+        Per-sample white-noise std [accel m/s^2; gyro rad/s].
+
+    Returns
+    -------
+    M : ndarray, shape (..., 2n, 2n)
+        ``W - W A (A^T W A)^-1 A^T W`` with ``W = diag(sigma^-2)`` and ``A`` the attitude
+        Jacobian (paper.md §6.4); units 1/(m/s^2)^2 and 1/(rad/s)^2.
+    """
+    return _stop_info(np.asarray(dcm_bn, float), earth, get_layout(axes).H, sigma)
+
+
+def _stop_info(dcm_bn, earth, H, sigma):
+    A = attitude_jacobian(dcm_bn, earth, H)                 # (..., 2n, 3)
+    W = 1.0 / np.asarray(sigma, float) ** 2                 # (2n,)
+    WA = W[:, None] * A
+    N = np.swapaxes(A, -1, -2) @ WA                         # (..., 3, 3)
+    X = np.linalg.solve(N, np.swapaxes(WA, -1, -2))         # (..., 3, 2n)
+    M = -WA @ X
+    idx = np.arange(W.size)
+    M[..., idx, idx] += W
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
+def schedule_information(dcm_bn, n_samples, *, earth: Earth, axes=None, sigma,
+                         encoder=None) -> np.ndarray:
+    """Reduced bias information of schedules, batched over candidates.
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (..., K, 3, 3)
+        ``C_bn`` of the K stops of each candidate.
+    n_samples : ndarray, shape (..., K)
+        Samples averaged at each stop (dwell_s * imu_rate_hz; need not be integers).
+    earth : Earth
+    axes : layout spec or None
+    sigma : ndarray, shape (2n,)
+        Per-sample white-noise std [accel; gyro], SI.
+    encoder : None, float (rad) or EncoderModel
+        As :func:`rrins_mj.estimation.bias_fisher`: None = an unknown attitude per stop;
+        otherwise one common unknown attitude plus encoder errors of that std.
+
+    Returns
+    -------
+    S : ndarray, shape (..., 2n, 2n)
+        Equal to ``bias_fisher(dcm_bn, noise=(sigma_f/sqrt(N_k), sigma_w/sqrt(N_k)))``; its
+        inverse is the CRLB.
+    """
+    return _schedule_info(np.asarray(dcm_bn, float), np.asarray(n_samples, float), earth,
+                          get_layout(axes).H, np.asarray(sigma, float),
+                          EncoderModel.coerce(encoder))
+
+
+def _schedule_info(C, Nk, earth, H, sigma, enc):
+    if enc is None:
+        M = _stop_info(C, earth, H, sigma)                             # (..., K, m, m)
+        return np.einsum("...k,...kij->...ij", Nk, M)
+    A = attitude_jacobian(C, earth, H)                                 # (..., K, m, 3)
+    AU = A @ gimbal_axes_n(C) if enc.per_axis else A
+    Sig = enc.sigma**2 * AU @ np.swapaxes(AU, -1, -2)
+    m = sigma.size
+    idx = np.arange(m)
+    Sig[..., idx, idx] += sigma**2 / Nk[..., None]
+    Wk = np.linalg.inv(Sig)
+    Jbb = Wk.sum(axis=-3)
+    WA = Wk @ A
+    Jbp = WA.sum(axis=-3)
+    Jpp = (np.swapaxes(A, -1, -2) @ WA).sum(axis=-3)
+    S = Jbb - Jbp @ np.linalg.solve(Jpp, np.swapaxes(Jbp, -1, -2))
+    return 0.5 * (S + np.swapaxes(S, -1, -2))
+
+
+def criterion_from_information(S, ref, criterion: str, *, bad=np.inf):
+    """Criterion value (normalised std, module docstring) of information matrices.
+
+    Parameters
+    ----------
+    S : ndarray, shape (..., 2n, 2n)
+        Reduced bias information, SI.
+    ref : ndarray, shape (2n,)
+        Normalisation std per bias, SI.
+    criterion : {"A", "D", "E", "max-std"}
+    bad : float
+        Value for unobservable schedules (information singular to 1e-10 relative).
+
+    Returns
+    -------
+    value : ndarray, shape (...)
+    """
+    ref = np.asarray(ref, float)
+    Sn = S * ref[:, None] * ref[None, :]
+    w, V = np.linalg.eigh(Sn)
+    singular = w[..., 0] <= _REL_EIG_TOL * np.abs(w[..., -1])
+    wpos = np.where(w > 0, w, 1.0)
+    inv = 1.0 / wpos
+    if criterion == "A":
+        val = np.sqrt(np.mean(inv, axis=-1))
+    elif criterion == "D":
+        val = np.exp(0.5 * np.mean(np.log(inv), axis=-1))
+    elif criterion == "E":
+        val = np.sqrt(inv[..., 0])
+    elif criterion == "max-std":
+        val = np.sqrt(np.max(np.einsum("...ij,...j->...i", V**2, inv), axis=-1))
+    else:
+        raise ConfigurationError(f"criterion={criterion!r} is not one of {CRITERIA}")
+    return np.where(singular, bad, val)
+
+
+def _search_criterion(S, ref, criterion):
+    """Fast criterion for the search: Cholesky-class factorisations of a ridged matrix.
+
+    A relative ridge of 1e-10 keeps unobservable candidates factorisable (their value becomes
+    huge instead of inf); the reported result is recomputed exactly
+    (:func:`criterion_from_information`).
+    """
+    Sn = S * ref[:, None] * ref[None, :]
+    m = Sn.shape[-1]
+    tr = np.trace(Sn, axis1=-2, axis2=-1) / m
+    Sr = Sn + (1e-10 * tr)[..., None, None] * np.eye(m)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if criterion == "D":
+            sign, logdet = np.linalg.slogdet(Sr)
+            val = np.exp(-logdet / (2.0 * m))
+            bad = sign <= 0
+        elif criterion == "E" and Sn[..., 0, 0].size < 2000:
+            w = np.linalg.eigvalsh(Sr)[..., 0]
+            val = 1.0 / np.sqrt(w)
+            bad = ~(w > 0)
+        elif criterion == "E":
+            # largest eigenvalue of the inverse by power iteration (Rayleigh quotient; 5x
+            # faster than eigvalsh on 8x8 batches, exact to 1e-8 relative here)
+            Ci = np.linalg.inv(Sr)
+            v = np.broadcast_to(_E_START[:m], Sn.shape[:-1]).copy()
+            for _ in range(40):
+                v = np.einsum("...ij,...j->...i", Ci, v)
+                v /= np.linalg.norm(v, axis=-1, keepdims=True)
+            lam = np.einsum("...i,...ij,...j->...", v, Ci, v)
+            val = np.sqrt(lam)
+            bad = ~(lam > 0)
+        else:
+            d = np.diagonal(np.linalg.inv(Sr), axis1=-2, axis2=-1)
+            val = np.sqrt(np.mean(d, axis=-1) if criterion == "A" else np.max(d, axis=-1))
+            bad = np.any(d <= 0, axis=-1)
+    return np.where(bad | ~np.isfinite(val) | (tr <= 0), _BAD, np.minimum(val, _BAD))
+
+
+def _covariance(S):
+    d = np.sqrt(np.abs(np.diagonal(S)))
+    d = np.where(d > 0, d, 1.0)
+    w, V = np.linalg.eigh(S / d[:, None] / d[None, :])
+    if w[0] <= _REL_EIG_TOL * abs(w[-1]):
+        return np.full_like(S, np.inf)
+    return (V / w) @ V.T / d[:, None] / d[None, :]
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass(frozen=True, eq=False)
+class ScheduleResult:
+    """An evaluated (or optimised) stop schedule.
+
+    Attributes
+    ----------
+    stops : tuple of Stop
+        Attitudes (deg) and dwells (s), in visiting order.
+    start_deg : tuple of 3 float
+        Attitude the schedule starts from, deg.
+    crlb : ndarray, shape (2n, 2n)
+        Bound on the bias covariance, [accel (m/s^2); gyro (rad/s)].
+    stds : ndarray, shape (2n,)
+        ``sqrt(diag(crlb))``, SI.
+    normalized_stds : ndarray, shape (2n,)
+        ``stds / reference``.
+    reference : ndarray, shape (2n,)
+        Normalisation std per bias, SI.
+    criterion : str
+    value : float
+        Criterion value (normalised std; inf if unobservable).
+    total_time_s : float
+        Slews plus dwells, s.
+    slew_times_s, dwell_times_s : ndarray, shape (K,)
+        Predicted slew into each stop and its dwell, s.
+    pair_d : float or None
+        ``D / cos^3 L`` (paper.md §6.2) for two stops, else None.
+    method : str
+        "grid+polish", "differential_evolution", "evaluate", "random".
+    evaluations : int
+        Candidate schedules evaluated.
+    wall_s : float
+        Optimiser wall time, s.
+    extra : dict
+        Details (grid size, DE result message...).
+    """
+
+    stops: tuple
+    start_deg: tuple
+    crlb: np.ndarray
+    stds: np.ndarray
+    normalized_stds: np.ndarray
+    reference: np.ndarray
+    criterion: str
+    value: float
+    total_time_s: float
+    slew_times_s: np.ndarray
+    dwell_times_s: np.ndarray
+    pair_d: float | None = None
+    method: str = "evaluate"
+    evaluations: int = 1
+    wall_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_stops(self) -> int:
+        return len(self.stops)
+
+    @property
+    def attitudes_deg(self) -> np.ndarray:
+        """(K, 3) (roll, pitch, heading), deg."""
+        return np.array([[s.roll_deg, s.pitch_deg, s.heading_deg] for s in self.stops])
+
+    def to_scenario(self, base: Scenario | None = None) -> Scenario:
+        """The schedule as a :class:`~rrins_mj.scenario.Scenario` (base's Earth, errors, rate).
+
+        Parameters
+        ----------
+        base : Scenario, optional
+            Supplies everything but the stops and the start (default: the paper's).
+        """
+        if base is None:
+            base = Scenario.paper(3)
+        return base.replace(stops=tuple(self.stops), start=tuple(self.start_deg),
+                            name=f"optimized-{self.n_stops}-stops-{self.criterion}")
+
+    def to_dict(self) -> dict:
+        """Plain numbers (SI, plus deg for the stops) for JSON."""
+        n = self.stds.size // 2
+        return {"criterion": self.criterion, "value": float(self.value),
+                "n_stops": self.n_stops, "stops": [s.to_dict() for s in self.stops],
+                "start_deg": list(self.start_deg), "total_time_s": self.total_time_s,
+                "slew_times_s": self.slew_times_s.tolist(),
+                "dwell_times_s": self.dwell_times_s.tolist(),
+                "accel_std_mps2": self.stds[:n].tolist(), "gyro_std_radps": self.stds[n:].tolist(),
+                "normalized_stds": self.normalized_stds.tolist(),
+                "pair_d_over_cos3L": self.pair_d, "method": self.method,
+                "evaluations": self.evaluations, "wall_s": self.wall_s}
+
+    def summary(self, g_unit: float = 9.8) -> str:
+        """A printable table of the schedule and its bound (accel in ug, gyro in deg/h)."""
+        n = self.stds.size // 2
+        lines = [f"{self.n_stops} stops, criterion {self.criterion} = {self.value:.4g} "
+                 f"(normalised std), total {self.total_time_s:.1f} s "
+                 f"(slews {self.slew_times_s.sum():.1f} s + dwells "
+                 f"{self.dwell_times_s.sum():.1f} s)"
+                 + (f", D/cos^3 L = {self.pair_d:+.4f}" if self.pair_d is not None else ""),
+                 f"{'stop':>4} {'roll':>8} {'pitch':>8} {'heading':>8} {'slew s':>7} "
+                 f"{'dwell s':>8}"]
+        for k, s in enumerate(self.stops):
+            lines.append(f"{k + 1:>4} {s.roll_deg:8.2f} {s.pitch_deg:8.2f} {s.heading_deg:8.2f} "
+                         f"{self.slew_times_s[k]:7.2f} {self.dwell_times_s[k]:8.2f}")
+        acc = " ".join(f"{x / (1e-6 * g_unit):8.4f}" for x in self.stds[:n])
+        gyr = " ".join(f"{x / DPH:8.2e}" for x in self.stds[n:])
+        lines.append(f"CRLB std accel (ug):   {acc}")
+        lines.append(f"CRLB std gyro (deg/h): {gyr}")
+        lines.append("normalised stds:       "
+                     + " ".join(f"{x:.3g}" for x in self.normalized_stds))
+        return "\n".join(lines)
+
+
+def _result(prob: _Problem, att_rad, dwells, *, method, evaluations=1, wall_s=0.0,
+            extra=None) -> ScheduleResult:
+    att_rad = np.asarray(att_rad, float).reshape(-1, 3)
+    dwells = np.asarray(dwells, float).reshape(-1)
+    slews = np.asarray(prob.slew.schedule_times(att_rad, prob.start), float)
+    C = attitude_to_dcm(att_rad[:, 0], att_rad[:, 1], att_rad[:, 2])
+    S = _schedule_info(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma, prob.encoder)
+    value = float(criterion_from_information(S, prob.ref, prob.criterion))
+    P = _covariance(S)
+    stds = np.sqrt(np.diag(P))
+    deg = np.degrees(att_rad)
+    stops = tuple(Stop(float(_wrap180(r)), float(p), float(np.mod(h, 360.0)), float(d),
+                       label=f"stop {k + 1}")
+                  for k, ((r, p, h), d) in enumerate(zip(deg, dwells, strict=True)))
+    pair_d = float(pair_observability(C[0], C[1])) if len(C) == 2 else None
+    return ScheduleResult(stops=stops, start_deg=tuple(float(x) for x in np.degrees(prob.start)),
+                          crlb=P, stds=stds, normalized_stds=stds / prob.ref,
+                          reference=prob.ref, criterion=prob.criterion, value=value,
+                          total_time_s=float(slews.sum() + dwells.sum()),
+                          slew_times_s=slews, dwell_times_s=dwells, pair_d=pair_d,
+                          method=method, evaluations=int(evaluations), wall_s=float(wall_s),
+                          extra=dict(extra or {}))
+
+
+def _wrap180(x):
+    return np.mod(np.asarray(x) + 180.0, 360.0) - 180.0
+
+
+# ----------------------------------------------------------------------------- objective
+def _decode(prob: _Problem, X, K):
+    """Decision vectors X (P, D) -> attitudes (P, K, 3) rad and dwells (P, K) s (or None)."""
+    X = np.atleast_2d(X)
+    P = X.shape[0]
+    n_free = K - 1 if prob.fix_first else K
+    att = X[:, : 3 * n_free].reshape(P, n_free, 3)
+    if prob.fix_first:
+        att = np.concatenate([np.broadcast_to(np.degrees(prob.start), (P, 1, 3)), att], axis=1)
+    att = np.radians(att)
+    u = X[:, 3 * n_free:]
+    if u.shape[1] == K - 1:  # 2-stop polish: one split variable in [0, 1]
+        u = np.concatenate([u, 1.0 - u], axis=1)
+    u = np.clip(u, 0.0, None) + 1e-12
+    w = u / u.sum(axis=1, keepdims=True)
+    slews = prob.slew.schedule_times(att, prob.start)           # (P, K)
+    free = prob.budget - slews.sum(axis=1) - K * prob.min_dwell   # (P,)
+    dwells = prob.min_dwell + np.clip(free, 0.0, None)[:, None] * w
+    return att, dwells, free
+
+
+def _objective(prob: _Problem, X, K):
+    att, dwells, free = _decode(prob, X, K)
+    C = attitude_to_dcm(att[..., 0], att[..., 1], att[..., 2])
+    S = _schedule_info(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma, prob.encoder)
+    val = _search_criterion(S, prob.ref, prob.criterion)
+    if prob.min_sep > 0:  # distinct stops: penalise pairs closer than min_sep
+        i, j = np.triu_indices(K, 1)
+        tr = np.einsum("pkab,pkab->pk", C[:, i], C[:, j])
+        ang = np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
+        deficit = np.clip(prob.min_sep - ang, 0.0, None).sum(axis=1)
+        val = val * (1.0 + 100.0 * deficit)
+    # infeasible (slews eat the budget): a penalty that still points the search back
+    return np.where(free < 0, _BAD * (1.0 + np.clip(-free, 0, None)), val)
+
+
+def _encode(prob: _Problem, result: ScheduleResult, K, bounds):
+    """Decision vector of a schedule (padded/truncated to K stops), inside the bounds."""
+    att = result.attitudes_deg
+    dw = result.dwell_times_s
+    if prob.fix_first:
+        if np.max(np.abs(_wrap180(att[0] - np.degrees(prob.start)))) > 1e-6:
+            att = np.vstack([np.degrees(prob.start), att])
+            dw = np.r_[prob.min_dwell, dw]
+    while len(att) < K:
+        att = np.vstack([att, att[-1]])
+        dw = np.r_[dw[:-1], dw[-1] / 2, dw[-1] / 2]
+    att, dw = att[:K], dw[:K]
+    free = att[1:] if prob.fix_first else att
+    free = np.column_stack([_wrap180(free[:, 0]), free[:, 1], _wrap180(free[:, 2])])
+    u = np.clip(dw - prob.min_dwell, 0.0, None)
+    u = u / max(u.max(), 1e-12)
+    x = np.r_[free.ravel(), u]
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    return np.clip(x, lo, hi)
+
+
+def _bounds(prob: _Problem, K, split_vars):
+    n_free = K - 1 if prob.fix_first else K
+    b = [(-180.0, 180.0), (-MAX_PITCH_DEG, MAX_PITCH_DEG), (-180.0, 180.0)] * n_free
+    return b + [(0.0, 1.0)] * split_vars
+
+
+# ----------------------------------------------------------------------------- public API
+def evaluate_schedule(attitudes_deg, dwells_s, *, earth: Earth, noise=None,
+                      imu_rate_hz: float = 100.0, criterion: str = "D", axes=None,
+                      encoder=None, slew_model=None, start=(0.0, 0.0, 0.0),
+                      reference="noise") -> ScheduleResult:
+    """Bound, criterion and time of a given schedule.
+
+    Parameters
+    ----------
+    attitudes_deg : array_like, shape (K, 3)
+        (roll, pitch, heading) of each stop, deg, in visiting order.
+    dwells_s : float or array_like, shape (K,)
+        Dwell of each stop, s.
+    earth, noise, imu_rate_hz, criterion, axes, encoder, slew_model, start, reference
+        As :func:`optimize_schedule`.
+
+    Returns
+    -------
+    ScheduleResult
+        ``total_time_s`` includes the predicted slews from ``start``.
+    """
+    att = np.radians(np.asarray(attitudes_deg, float).reshape(-1, 3))
+    dw = np.broadcast_to(np.asarray(dwells_s, float), (att.shape[0],))
+    prob = _problem(earth=earth, noise=noise, imu_rate_hz=imu_rate_hz, time_budget_s=np.inf,
+                    criterion=criterion, axes=axes, encoder=encoder, slew_model=slew_model,
+                    start=start, reference=reference, min_dwell_s=1.0, fix_first=False)
+    return _result(prob, att, dw, method="evaluate")
+
+
+def paper_group_results(dwell_s: float = 60.0, *, time_budget_s: float | None = None,
+                        **kw) -> dict:
+    """:func:`evaluate_schedule` of the paper's Tab. 2 groups 1-3, ``{group: ScheduleResult}``.
+
+    Parameters
+    ----------
+    dwell_s : float
+        Dwell of each of the two positions, s.
+    time_budget_s : float, optional
+        Instead of ``dwell_s``: split what the predicted slew leaves of this total equally.
+    **kw
+        As :func:`evaluate_schedule`; ``start`` defaults to each group's first position (as
+        in the paper's simulation, so only the slew between the two positions is counted).
+    """
+    out = {}
+    for g, (p1, p2) in PAPER_GROUPS.items():
+        kw_g = dict(kw)
+        kw_g.setdefault("start", p1)
+        dw = dwell_s
+        if time_budget_s is not None:
+            r = evaluate_schedule([p1, p2], 1.0, **kw_g)
+            dw = (time_budget_s - r.slew_times_s.sum()) / 2.0
+            if dw <= 0:
+                raise ConfigurationError(f"time_budget_s={time_budget_s:g} s does not cover "
+                                         f"group {g}'s slew")
+        out[g] = evaluate_schedule([p1, p2], dw, **kw_g)
+    return out
+
+
+def random_schedule(n_stops: int, *, rng: np.random.Generator, earth: Earth,
+                    time_budget_s: float, noise=None, imu_rate_hz: float = 100.0,
+                    criterion: str = "D", axes=None, encoder=None, slew_model=None,
+                    start=(0.0, 0.0, 0.0), reference="noise",
+                    min_dwell_s: float = 1.0) -> ScheduleResult:
+    """A random feasible schedule (uniform attitudes, equal dwells filling the budget).
+
+    Redraws (up to 100 times) until the slews leave at least ``min_dwell_s`` per stop.
+    """
+    prob = _problem(earth=earth, noise=noise, imu_rate_hz=imu_rate_hz,
+                    time_budget_s=time_budget_s, criterion=criterion, axes=axes,
+                    encoder=encoder, slew_model=slew_model, start=start, reference=reference,
+                    min_dwell_s=min_dwell_s, fix_first=False)
+    for _ in range(100):
+        att = np.column_stack([rng.uniform(-180, 180, n_stops),
+                               rng.uniform(-MAX_PITCH_DEG, MAX_PITCH_DEG, n_stops),
+                               rng.uniform(0, 360, n_stops)])
+        X = np.r_[att.ravel(), np.ones(n_stops)][None]
+        a, d, free = _decode(prob, X, n_stops)
+        if free[0] >= 0:
+            return _result(prob, a[0], d[0], method="random")
+    raise ConfigurationError(f"time_budget_s={time_budget_s:g} s leaves no time to dwell "
+                             f"after the slews of {n_stops} random stops; raise it")
+
+
+def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: float,
+                      criterion: str = "D", axes=None, encoder=None, slew_model=None,
+                      start=(0.0, 0.0, 0.0), grid_deg: float = 5.0, seed: int = 0,
+                      imu_rate_hz: float = 100.0, reference="noise", min_dwell_s: float = 1.0,
+                      fix_first: bool | None = None, maxiter: int = 300, popsize: int = 15,
+                      top_k: int = 6, init_from: ScheduleResult | None = None,
+                      min_separation_deg: float = 0.0) -> ScheduleResult:
+    """Best schedule of ``n_stops`` stops for a total time (module docstring).
+
+    Parameters
+    ----------
+    n_stops : int
+        Number of stops (>= 2).
+    earth : Earth
+    noise : (sigma_f, sigma_w), SensorErrors or None
+        Per-sample white-noise std at ``imu_rate_hz`` (m/s^2, rad/s; scalars or (n,)); None =
+        the paper's 5e-6 g and 5e-3 deg/h.
+    time_budget_s : float
+        Slews plus dwells, s.
+    criterion : {"A", "D", "E", "max-std"}
+        Module docstring. Default "D" (the D-optimal pair is the paper's |D| = 1 family).
+    axes : layout spec or None (tetrahedron)
+    encoder : None, float (rad) or EncoderModel
+        Encoder-aided bound (paper.md §6.4) instead of an unknown attitude per stop.
+    slew_model : SlewTimeModel or None
+        Default :meth:`SlewTimeModel.default` (fitted on the MuJoCo gimbal).
+    start : (roll, pitch, heading), deg
+        Where the gimbal is before the first slew.
+    grid_deg : float
+        Grid step of the two-stop exhaustive search, deg (5 deg: ~181 000 candidates).
+    seed : int
+        Seed of the differential evolution (and of nothing else: the grid is deterministic).
+    imu_rate_hz : float
+    reference : "noise", "paper" or (ref_accel, ref_gyro)
+        Normalisation of the criterion (module docstring).
+    min_dwell_s : float
+        Smallest dwell of any stop, s.
+    fix_first : bool or None
+        Put the first stop at ``start``; None = when that loses nothing (A/D/E, isotropic
+        layout, equal noise, no encoder).
+    maxiter, popsize : int
+        Differential-evolution settings (n_stops >= 3).
+    top_k : int
+        Grid candidates polished (two stops).
+    min_separation_deg : float
+        Smallest rotation between any two stops, deg (n_stops >= 3; 0 = none). Without it the
+        search may put two stops at one attitude (a free "stop", zero slew), which is how a
+        schedule of K stops reduces to fewer when extra slews do not pay.
+    init_from : ScheduleResult, optional
+        A schedule put into the initial population (n_stops >= 3): its stops, padded by
+        repeating the last one (or truncated), so the result is never worse than it.
+
+    Returns
+    -------
+    ScheduleResult
+
+    Raises
+    ------
+    ConfigurationError
+        Bad arguments, or a budget too small for the slews plus ``min_dwell_s`` per stop.
+    """
+    from scipy.optimize import differential_evolution, minimize
+
+    if isinstance(n_stops, bool) or int(n_stops) != n_stops or n_stops < 2:
+        raise ConfigurationError(f"n_stops={n_stops!r} must be an integer >= 2 (one stop "
+                                 "cannot separate biases from attitude)")
+    K = int(n_stops)
+    if not (np.isfinite(time_budget_s) and time_budget_s > K * min_dwell_s):
+        raise ConfigurationError(f"time_budget_s={time_budget_s!r} must exceed n_stops * "
+                                 f"min_dwell_s = {K * min_dwell_s:g} s plus the slews")
+    if not (0 < grid_deg <= 90):
+        raise ConfigurationError(f"grid_deg={grid_deg!r} must be in (0, 90] deg")
+    prob = _problem(earth=earth, noise=noise, imu_rate_hz=imu_rate_hz,
+                    time_budget_s=time_budget_s, criterion=criterion, axes=axes,
+                    encoder=encoder, slew_model=slew_model, start=start, reference=reference,
+                    min_dwell_s=min_dwell_s, fix_first=fix_first,
+                    min_separation_deg=min_separation_deg if K >= 3 else 0.0)
+    t0 = time.perf_counter()
+    if K == 2:
+        x, evals, extra = _two_stop(prob, grid_deg, top_k, minimize)
+    else:
+        n_free = K - 1 if prob.fix_first else K
+        bounds = _bounds(prob, K, K)
+
+        count = [0]
+
+        def f(X):
+            X = np.asarray(X, float)
+            if X.ndim == 1:
+                count[0] += 1
+                return float(_objective(prob, X[None], K)[0])
+            count[0] += X.shape[1]
+            return _objective(prob, X.T, K)
+
+        x0 = None if init_from is None else _encode(prob, init_from, K, bounds)
+        res = differential_evolution(f, bounds, rng=np.random.default_rng(seed),
+                                     maxiter=maxiter, popsize=popsize, tol=1e-8,
+                                     mutation=(0.5, 1.0), recombination=0.9, polish=True,
+                                     updating="deferred", vectorized=True, init="sobol",
+                                     x0=x0)
+        x, evals = res.x, count[0]
+        extra = {"de_message": str(res.message), "de_nit": int(res.nit),
+                 "n_free_stops": n_free}
+    att, dw, free = _decode(prob, np.asarray(x)[None], K)
+    if free[0] < 0:
+        raise ConfigurationError(
+            f"time_budget_s={time_budget_s:g} s is too small: the best schedule's slews leave "
+            f"no dwell; raise the budget or lower n_stops / min_dwell_s")
+    extra["fix_first"] = prob.fix_first
+    return _result(prob, att[0], dw[0], method="grid+polish" if K == 2 else
+                   "differential_evolution", evaluations=evals,
+                   wall_s=time.perf_counter() - t0, extra=extra)
+
+
+def _two_stop(prob: _Problem, grid_deg, top_k, minimize):
+    """Exhaustive grid over the second stop (first at start), then local polish."""
+    rolls = np.arange(-180.0, 180.0 - 1e-9, grid_deg)
+    pitches = np.arange(0.0, MAX_PITCH_DEG + 1e-9, grid_deg)
+    pitches = np.unique(np.r_[-pitches, pitches])
+    heads = np.arange(-180.0, 180.0 - 1e-9, grid_deg)
+    R, P, Hh = np.meshgrid(rolls, pitches, heads, indexing="ij")
+    cand = np.stack([R.ravel(), P.ravel(), Hh.ravel()], axis=-1)       # (G, 3) deg
+    G = cand.shape[0]
+    first = np.degrees(prob.start)
+    vals = np.empty(G)
+    chunk = 30000
+    st = prob.start
+    C0 = attitude_to_dcm(st[0], st[1], st[2])
+    M0 = _schedule_info(C0[None], np.ones(1), prob.earth, prob.H, prob.sigma, None) \
+        if prob.encoder is None else None
+    for i in range(0, G, chunk):
+        c = np.radians(cand[i:i + chunk])
+        att = np.concatenate([np.broadcast_to(st, (len(c), 1, 3)), c[:, None, :]], axis=1)
+        slews = prob.slew.schedule_times(att, st)
+        free = prob.budget - slews.sum(axis=1) - 2 * prob.min_dwell
+        dw = prob.min_dwell + 0.5 * np.clip(free, 0.0, None)
+        Nk = dw * prob.rate_hz
+        Cc = attitude_to_dcm(c[:, 0], c[:, 1], c[:, 2])
+        if M0 is not None:  # information is linear in the samples: reuse stop 1's
+            S = Nk[:, None, None] * (M0 + _stop_info(Cc, prob.earth, prob.H, prob.sigma))
+        else:
+            CC = np.concatenate([np.broadcast_to(C0, (len(c), 1, 3, 3)), Cc[:, None]], axis=1)
+            S = _schedule_info(CC, np.column_stack([Nk, Nk]), prob.earth, prob.H, prob.sigma,
+                               prob.encoder)
+        v = _search_criterion(S, prob.ref, prob.criterion)
+        vals[i:i + chunk] = np.where(free < 0, _BAD, v)
+    order = np.argsort(vals, kind="stable")
+    # distinct candidates (not grid neighbours of one another) for the polish
+    picked = []
+    for j in order:
+        if len(picked) >= top_k or vals[j] >= _BAD:
+            break
+        if all(np.max(np.abs(_wrap180(cand[j] - cand[p]))) > 2.5 * grid_deg for p in picked):
+            picked.append(j)
+    if not picked:
+        raise ConfigurationError("no observable two-stop schedule fits the time budget; "
+                                 "raise time_budget_s")
+    evals = G
+    best_x, best_v = None, np.inf
+    bounds = _bounds(prob, 2, 1)
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+
+    def f(x):
+        return float(_objective(prob, np.clip(x, lo, hi)[None], 2)[0])
+
+    for j in picked:
+        if prob.fix_first:
+            x0 = np.r_[cand[j], 0.5]
+        else:
+            x0 = np.r_[first, cand[j], 0.5]
+
+        simplex = np.array([x0] + [x0 + np.eye(x0.size)[i] * (0.6 * grid_deg if i < x0.size - 1
+                                                              else 0.05)
+                                   for i in range(x0.size)])
+        res = minimize(f, x0, method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-10,
+                                "maxiter": 1000, "maxfev": 1000})
+        evals += int(res.nfev)
+        xr = np.clip(res.x, lo, hi)
+        v = f(xr)
+        if v < best_v:
+            best_v, best_x = v, xr
+    return best_x, evals, {"grid_points": int(G), "grid_deg": float(grid_deg),
+                           "grid_best": float(vals[order[0]]), "polished": len(picked)}
+
+
+def compare_stop_counts(counts=(2, 3, 4, 6), *, time_budget_s: float, seed: int = 0,
+                        **kw) -> list[ScheduleResult]:
+    """Optimise schedules of each stop count for the same total time (what more stops buy).
+
+    Parameters
+    ----------
+    counts : sequence of int
+    time_budget_s : float
+        The common total time (slews + dwells), s.
+    seed : int
+    **kw
+        Passed to :func:`optimize_schedule`.
+
+    Returns
+    -------
+    list of ScheduleResult
+        One per count, in order. Each search of 3 or more stops is warm-started with the best
+        schedule found so far (padded by repeating its last stop), so a larger count is never
+        reported worse than a smaller one merely because the search is harder (unless
+        ``min_separation_deg`` forces distinct stops, when no warm start is used).
+    """
+    out = []
+    prev = None
+    for k in counts:
+        kw_k = dict(kw)
+        if int(k) >= 3 and prev is not None and not kw.get("min_separation_deg"):
+            kw_k.setdefault("init_from", prev)
+        r = optimize_schedule(int(k), time_budget_s=time_budget_s, seed=seed, **kw_k)
+        out.append(r)
+        if prev is None or r.value <= prev.value:
+            prev = r
+    return out
+
+
+def comparison_table(results, baselines: dict | None = None) -> str:
+    """Text table of optimised (and baseline) schedules: n, criterion, time split, worst stds."""
+    rows = [f"{'schedule':<22} {'stops':>5} {'crit':>7} {'value':>9} {'total s':>8} "
+            f"{'slews s':>8} {'max acc':>8} {'max gyro':>8} {'D/cos3L':>8}"]
+
+    def row(name, r):
+        n = r.normalized_stds.size // 2
+        d = f"{r.pair_d:+.3f}" if r.pair_d is not None else ""
+        return (f"{name:<22} {r.n_stops:>5} {r.criterion:>7} {r.value:9.4g} "
+                f"{r.total_time_s:8.1f} {r.slew_times_s.sum():8.1f} "
+                f"{r.normalized_stds[:n].max():8.3g} {r.normalized_stds[n:].max():8.3g} {d:>8}")
+
+    for r in results:
+        rows.append(row(f"optimised ({r.method[:4]})", r))
+    for name, r in (baselines or {}).items():
+        rows.append(row(name, r))
+    return "\n".join(rows)
+
+
+# ----------------------------------------------------------------------------- CLI
+def register_optimize(subparsers) -> argparse.ArgumentParser:
+    """Add the ``optimize`` sub-command to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser(
+        "optimize", help="optimise the stop schedule (CRLB + MuJoCo slew-time model)",
+        description="Find the stop schedule whose Cramér-Rao bound on the zero biases is "
+                    "smallest for a total time (slews predicted by the slew-time model fitted "
+                    "on the MuJoCo gimbal, plus dwells).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--stops", type=int, default=2, help="number of stops")
+    p.add_argument("--budget", type=float, default=130.0,
+                   help="total time, slews + dwells, s")
+    p.add_argument("--criterion", choices=CRITERIA, default="D")
+    p.add_argument("--reference", choices=("noise", "paper"), default="noise",
+                   help="normalisation of accel vs gyro stds")
+    p.add_argument("--grid-deg", type=float, default=5.0, help="two-stop grid step, deg")
+    p.add_argument("--seed", type=int, default=0, help="differential-evolution seed")
+    p.add_argument("--encoder-arcsec", type=float, default=None,
+                   help="encoder-aided bound with this encoder angle error (arcsec)")
+    p.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("ROLL", "PITCH", "HEADING"), help="initial attitude, deg")
+    p.add_argument("--scenario", type=str, default=None,
+                   help="take the Earth, noise, rate and layout from this scenario TOML")
+    p.add_argument("--compare", type=str, default=None,
+                   help="also optimise these stop counts for the same budget, e.g. 2,3,4,6")
+    p.add_argument("--out", type=str, default=None,
+                   help="write the schedule as a scenario TOML (Scenario.save_toml)")
+    p.set_defaults(func=cmd_optimize)
+    return p
+
+
+def cmd_optimize(args) -> int:
+    """Run the ``optimize`` sub-command (see :func:`register_optimize`)."""
+    from .scenario import load_scenario
+    from .units import ARCSEC
+
+    base = load_scenario(args.scenario) if args.scenario else Scenario.paper(3)
+    kw = dict(earth=base.earth, noise=(base.errors.accel_noise, base.errors.gyro_noise),
+              imu_rate_hz=base.imu_rate_hz, axes=base.layout, criterion=args.criterion,
+              reference=args.reference, start=tuple(args.start), grid_deg=args.grid_deg,
+              encoder=None if args.encoder_arcsec is None else args.encoder_arcsec * ARCSEC)
+    if np.any(np.asarray(base.errors.accel_noise) <= 0) or \
+            np.any(np.asarray(base.errors.gyro_noise) <= 0):
+        raise ConfigurationError("the scenario's white noise is zero: the bound needs "
+                                 "accel_noise_ug and gyro_noise_dph > 0")
+    res = optimize_schedule(args.stops, time_budget_s=args.budget, seed=args.seed, **kw)
+    print(res.summary(g_unit=base.earth.gravity))
+    print(f"({res.method}, {res.evaluations} evaluations, {res.wall_s:.2f} s)")
+    if args.compare:
+        try:
+            counts = [int(x) for x in args.compare.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigurationError(f"--compare {args.compare!r}: give stop counts like "
+                                     "2,3,4,6") from None
+        results = compare_stop_counts(counts, time_budget_s=args.budget, seed=args.seed, **kw)
+        kwp = {k: v for k, v in kw.items() if k not in ("grid_deg", "start")}
+        base_rows = {f"paper group {g}": r for g, r in
+                     paper_group_results(time_budget_s=args.budget, **kwp).items()}
+        print()
+        print(f"same total time {args.budget:g} s (paper groups: start at position 1, equal "
+              "dwells):")
+        print(comparison_table(results, base_rows))
+    if args.out:
+        path = res.to_scenario(base).save_toml(args.out)
+        print(f"wrote {path}")
+    return 0
