@@ -44,6 +44,8 @@ def _sig(v, digits=2):
 def _factor(v):
     if v is None or not math.isfinite(v):
         return "-"
+    if v >= 1e6:
+        return "> 1e6"     # exact compensation (noise off): the ratio is meaningless
     if v >= 1e4:
         return f"{v:.1e}"
     if v >= 100:
