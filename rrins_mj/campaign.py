@@ -28,9 +28,9 @@ Names of the per-run quantities (sensors 1..n, stops 1..K, as in reports)
 ``<method>.accel_bias_ug.i`` / ``.gyro_bias_dph.i``
     Estimate; ``<method>.accel_err_ug.i`` / ``.gyro_err_dph.i`` estimate minus truth;
     ``<method>.accel_std_ug.i`` / ``.gyro_std_dph.i`` the 1-sigma the estimator reports;
-    ``<method>.unobservable`` 1 when the method raised
+    ``<method>.unobservable`` 1 when the estimator raised
     :class:`~rrins_mj.exceptions.UnobservableScheduleError` (then ``<method>.message``);
-    ``<method>.warned`` 1 when it warned that the schedule is near-singular.
+    ``<method>.warned`` 1 when its observability check found the schedule near-singular.
 ``crlb.accel_std_ug.i`` / ``crlb.gyro_std_dph.i``
     Square root of the CRLB diagonal (stop attitudes unknown) at the true stop attitudes,
     with the noise of each stop's mean = per-sample noise / sqrt(samples).
@@ -60,7 +60,12 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .exceptions import ConfigurationError, RrinsError, UnobservableScheduleError
+from .exceptions import (
+    ConfigurationError,
+    RrinsError,
+    UnobservableScheduleError,
+    UnobservableScheduleWarning,
+)
 from .units import ARCSEC, DPH
 
 __all__ = ["CampaignResult", "evaluate_run", "register_montecarlo", "run_campaign",
@@ -183,20 +188,21 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
 
     _align_errors(values, "none", sm, earth, layout, None)
     for m in methods:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
+        try:
+            with warnings.catch_warnings():
+                # near-singular schedules warn once per run; the flag below records it
+                warnings.simplefilter("ignore", UnobservableScheduleWarning)
                 est = estimate_biases(sm, earth=earth, axes=layout, method=m)
-            except UnobservableScheduleError as exc:
-                values[f"{m}.unobservable"] = 1.0
-                values[f"{m}.message"] = str(exc)
-                continue
-            except RrinsError as exc:  # method does not apply (layout, missing encoders...)
-                values[f"{m}.message"] = f"{type(exc).__name__}: {exc}"
-                continue
+        except UnobservableScheduleError as exc:
+            values[f"{m}.unobservable"] = 1.0
+            values[f"{m}.message"] = str(exc)
+            continue
+        except RrinsError as exc:  # method does not apply (layout, missing encoders...)
+            values[f"{m}.message"] = f"{type(exc).__name__}: {exc}"
+            continue
         values[f"{m}.unobservable"] = 0.0
-        values[f"{m}.warned"] = float(any(issubclass(w.category, UserWarning)
-                                          for w in caught))
+        report = getattr(est, "observability", None)
+        values[f"{m}.warned"] = float(getattr(report, "status", "ok") == "warn")
         a, g = np.asarray(est.accel, float), np.asarray(est.gyro, float)
         _put_vec(values, f"{m}.accel_bias_ug", a / ug)
         _put_vec(values, f"{m}.gyro_bias_dph", g / DPH)
