@@ -97,3 +97,9 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(_LAZY))
+
+
+# Gymnasium registration on import (idempotent; imports gymnasium, not MuJoCo)
+from .envs import register_envs  # noqa: E402
+
+register_envs()

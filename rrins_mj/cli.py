@@ -157,6 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"rrins-mj {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
+    from .reproduce import register_reproduce
+
+    register_reproduce(sub)
+
     s = sub.add_parser("simulate", formatter_class=_Formatter,
                        help="simulate a scenario through the MuJoCo gimbal; write the log",
                        description="Slew the MuJoCo gimbal through the scenario's stops, apply "
@@ -191,6 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     e.set_defaults(func=cmd_estimate)
+
+    from .campaign import register_montecarlo
+    from .optimize import register_optimize
+    from .regress import register_regress
+
+    register_montecarlo(sub)
+    register_regress(sub)
+    register_optimize(sub)
     return p
 
 
