@@ -61,13 +61,6 @@ def _dcm_from_joints(q0: float, q1: float, q2: float) -> np.ndarray:
     ])
 
 
-def _joints(roll: float, pitch: float, heading: float) -> np.ndarray:
-    """Gimbal joints (outer, middle, inner) = (-heading, pitch, roll), outer in (-pi, pi]."""
-    outer = -heading
-    outer = (outer + math.pi) % _TWO_PI - math.pi
-    return np.array([outer, pitch, roll])
-
-
 def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
     """The 24 axis-aligned orientations of the IMU (rotations of the cube) as gimbal attitudes.
 
@@ -369,9 +362,10 @@ class StopScheduleEnv(gym.Env):
     simulation by the measured slew-time model (``rrins_mj.slewtime.SlewTimeModel``), reaches
     the commanded attitude exactly, and draws each stop's means directly from their exact
     distribution for constant bias plus white noise, ``mean ~ N(H_true C_nb v_n (1 + s) + b,
-    sigma^2 / N)``, and the sample std from ``sigma^2 chi2(N-1)/(N-1)``; bias instability,
-    random walks and quantisation are not modelled in that mode (scale factor and
-    misalignment are). It is ~100x faster and meant for training.
+    sigma^2 / N)``, and the sample variance from ``sigma^2 chi2(N-1) / (N-1)``; bias
+    instability, random walks and quantisation are not modelled in that mode (the scale
+    factor and misalignment of ``base_errors`` are). It is several hundred times faster and
+    meant for training; the two modes give the same bounds to ~2 % (tests/test_env.py).
 
     Action Space
     ------------
@@ -418,7 +412,12 @@ class StopScheduleEnv(gym.Env):
 
     - ``reward_mode="rate"`` (default): ``reward_info = dP * reward_time_scale_s / dt``, the
       progress per ``reward_time_scale_s`` (default 60 s) of time spent;
-    - ``reward_mode="penalty"``: ``reward_info = dP - dt / time_budget_s``.
+    - ``reward_mode="penalty"``: ``reward_info = dP - dt / time_budget_s`` (the return is then
+      the total progress minus the fraction of the budget used: no incentive to split stops).
+
+    With ``"rate"`` a sum of per-step rates is not the episode's rate: many short stops can
+    collect more reward than fewer long ones for the same progress; ``dwell_min_s`` and the
+    settling time after every slew bound this, and the terminal term rewards the result.
 
     When the episode ends (either way) a terminal term ``reward_terminal = terminal_weight *
     (-log10 rms_i u_i)`` is added: the final normalised RMS Cramér-Rao bound, 0 at the target,
@@ -443,6 +442,18 @@ class StopScheduleEnv(gym.Env):
     biases and, when ``final_estimate`` names an estimator and the schedule is observable, the
     estimate and its true normalised error (evaluation only: never in the observation).
 
+    Info
+    ----
+    Every step: ``slew_time_s``, ``settle_time_s`` (physics; 0 in model mode, where the model's
+    time includes settling), ``dwell_s``, ``step_time_s``, ``elapsed_s``, ``n_stops``,
+    ``stop_collected``, ``command_deg``, ``encoder_rad``, ``norm_std`` (u, 2n), ``crlb_std``
+    (SI), ``progress``, ``info_gain``, ``reward_info``, ``reward_terminal``. At the end also
+    ``final_norm_rms_std``, ``target_reached``, ``settling_failed``, ``schedule_deg``,
+    ``accel_bias_true``, ``gyro_bias_true``, ``accel_noise_true``, ``gyro_noise_true``,
+    ``estimate_accel``, ``estimate_gyro``, ``estimate_norm_error`` ((b_est - b_true) / target),
+    ``estimate_norm_rms_error`` and ``estimate_error`` (None, or why there is no estimate).
+    :meth:`stop_means` returns the episode's :class:`~rrins_mj.stopmeans.StopMeans`.
+
     Arguments
     ---------
     action_type : {"continuous", "discrete"}
@@ -460,13 +471,16 @@ class StopScheduleEnv(gym.Env):
     target_accel_std_ug, target_gyro_std_dph : float, default 5 ug, 1e-4 deg/h (the paper's
         Group 3 with 60 s dwells reaches about 1.1 and 0.9 of them)
     prior_accel_std_ug, prior_gyro_std_dph : float, default 1000 ug, 1 deg/h
-    encoder_std_arcsec : float or None, default None (joint bound: attitude per stop unknown)
+    encoder_std_arcsec : float or None, default None (joint bound: attitude per stop unknown);
+        a number: one common unknown attitude and an isotropic error of that std about each
+        axis of every stop's encoder attitude (``EncoderModel(per_axis=False)``)
     accel_bias_ug, gyro_bias_dph : (low, high), default (-500, 500) ug, (-0.05, 0.05) deg/h
     accel_noise_ug, gyro_noise_dph : (low, high), default (4, 6) ug, (0.004, 0.006) deg/h
     init_roll_deg, init_pitch_deg, init_heading_deg : (low, high), default (-180, 180),
         (-60, 60), (0, 360)
-    base_errors : SensorErrors or None, the other error terms (default SensorErrors.ideal()
-        with the drawn biases and noise; physics mode only uses terms beyond bias and noise)
+    base_errors : SensorErrors or None, the error terms other than the drawn biases and
+        white noise (default none); physics mode applies all of them, model mode only the
+        scale factors and misalignments
     reward_mode : {"rate", "penalty"}; criterion : {"worst", "mean"}
     reward_time_scale_s : float, default 60; terminal_weight : float, default 1
     final_estimate : str or None, default "linear": the estimate reported at the end, "linear"
