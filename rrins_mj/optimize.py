@@ -102,6 +102,7 @@ class _Problem:
     min_dwell: float
     fix_first: bool
     min_sep: float = 0.0     # rad, smallest rotation between any two stops (0: no constraint)
+    pitch_limit: float = MAX_PITCH_DEG  # deg
 
     @property
     def n(self) -> int:
@@ -155,7 +156,8 @@ def _isotropic(H, sigma, n):
 
 
 def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encoder, slew_model,
-             start, reference, min_dwell_s, fix_first, min_separation_deg=0.0) -> _Problem:
+             start, reference, min_dwell_s, fix_first, min_separation_deg=0.0,
+             pitch_limit_deg=MAX_PITCH_DEG) -> _Problem:
     if not isinstance(earth, Earth):
         raise ConfigurationError(f"earth must be an rrins_mj.Earth, got {type(earth).__name__}")
     if criterion not in CRITERIA:
@@ -177,6 +179,9 @@ def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encod
                                  f"+-{MAX_PITCH_DEG:g} deg")
     if not (np.isfinite(min_dwell_s) and min_dwell_s > 0):
         raise ConfigurationError(f"min_dwell_s={min_dwell_s!r} must be > 0")
+    if not (0 < pitch_limit_deg <= MAX_PITCH_DEG):
+        raise ConfigurationError(f"pitch_limit_deg={pitch_limit_deg!r} must be in (0, "
+                                 f"{MAX_PITCH_DEG:g}] deg (the gimbal's middle joint range)")
     enc = EncoderModel.coerce(encoder)
     if fix_first is None:
         fix_first = enc is None and criterion != "max-std" and _isotropic(layout.H, sigma, n)
@@ -184,7 +189,8 @@ def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encod
                     ref=_reference(reference, sigma, n, float(imu_rate_hz), earth),
                     criterion=criterion, encoder=enc, slew=slew_model, start=st,
                     budget=float(time_budget_s), min_dwell=float(min_dwell_s),
-                    fix_first=bool(fix_first), min_sep=math.radians(float(min_separation_deg)))
+                    fix_first=bool(fix_first), min_sep=math.radians(float(min_separation_deg)),
+                    pitch_limit=float(pitch_limit_deg))
 
 
 # ----------------------------------------------------------------------------- information
@@ -556,7 +562,7 @@ def _encode(prob: _Problem, result: ScheduleResult, K, bounds):
 
 def _bounds(prob: _Problem, K, split_vars):
     n_free = K - 1 if prob.fix_first else K
-    b = [(-180.0, 180.0), (-MAX_PITCH_DEG, MAX_PITCH_DEG), (-180.0, 180.0)] * n_free
+    b = [(-180.0, 180.0), (-prob.pitch_limit, prob.pitch_limit), (-180.0, 180.0)] * n_free
     return b + [(0.0, 1.0)] * split_vars
 
 
@@ -649,7 +655,8 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
                       imu_rate_hz: float = 100.0, reference="noise", min_dwell_s: float = 1.0,
                       fix_first: bool | None = None, maxiter: int = 300, popsize: int = 15,
                       top_k: int = 6, init_from: ScheduleResult | None = None,
-                      min_separation_deg: float = 0.0) -> ScheduleResult:
+                      min_separation_deg: float = 0.0,
+                      pitch_limit_deg: float = MAX_PITCH_DEG) -> ScheduleResult:
     """Best schedule of ``n_stops`` stops for a total time (module docstring).
 
     Parameters
@@ -691,6 +698,9 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
         Smallest rotation between any two stops, deg (n_stops >= 3; 0 = none). Without it the
         search may put two stops at one attitude (a free "stop", zero slew), which is how a
         schedule of K stops reduces to fewer when extra slews do not pay.
+    pitch_limit_deg : float
+        Largest |pitch| of any stop, deg (default the gimbal's 85 deg; the Gymnasium
+        environment's actions stop at 80 deg).
     init_from : ScheduleResult, optional
         A schedule put into the initial population (n_stops >= 3): its stops, padded by
         repeating the last one (or truncated), so the result is never worse than it.
@@ -719,7 +729,8 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
                     time_budget_s=time_budget_s, criterion=criterion, axes=axes,
                     encoder=encoder, slew_model=slew_model, start=start, reference=reference,
                     min_dwell_s=min_dwell_s, fix_first=fix_first,
-                    min_separation_deg=min_separation_deg if K >= 3 else 0.0)
+                    min_separation_deg=min_separation_deg if K >= 3 else 0.0,
+                    pitch_limit_deg=pitch_limit_deg)
     t0 = time.perf_counter()
     if K == 2:
         x, evals, extra = _two_stop(prob, grid_deg, top_k, minimize)
@@ -760,7 +771,7 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
 def _two_stop(prob: _Problem, grid_deg, top_k, minimize):
     """Exhaustive grid over the second stop (first at start), then local polish."""
     rolls = np.arange(-180.0, 180.0 - 1e-9, grid_deg)
-    pitches = np.arange(0.0, MAX_PITCH_DEG + 1e-9, grid_deg)
+    pitches = np.arange(0.0, prob.pitch_limit + 1e-9, grid_deg)
     pitches = np.unique(np.r_[-pitches, pitches])
     heads = np.arange(-180.0, 180.0 - 1e-9, grid_deg)
     R, P, Hh = np.meshgrid(rolls, pitches, heads, indexing="ij")

@@ -1,0 +1,303 @@
+"""Train a PPO stop-scheduling policy and compare it with the paper's groups, random schedules
+and the CRLB schedule optimiser, on the same episode seeds.
+
+    pip install -e ".[rl]"     # stable-baselines3 (torch CPU)
+    python scripts/train_schedule.py --timesteps 50000 --seed 0 --out runs/ppo
+
+Environment: ``rrins_mj/StopSchedule-v0`` with ``slew_mode="model"`` (the slew-time model
+fitted on the MuJoCo gimbal; ~2500 steps/s), continuous actions, the episode's biases and
+noise drawn per seed, the gimbal starting level at heading 0 (so that every baseline, the
+optimiser's schedules included, starts from the same attitude). An episode ends when every
+bias's Cramér-Rao std is below its target (terminated) or the time budget is spent.
+
+Baselines, each played on the same evaluation seeds:
+
+* ``paper group g``: the group's two positions, 60 s each, repeated until the episode ends;
+* ``random``: uniform random actions (seeded);
+* ``optimiser (K stops)``: :func:`rrins_mj.optimize.optimize_schedule` with the env's
+  criterion (largest std / target: ``criterion="max-std"``, ``reference`` = the env's
+  targets) at the mean sensor noise, for the shortest total time whose bound is below
+  ``--opt-margin`` of the targets (bisection on the budget), repeated until the episode ends.
+
+Writes ``<out>/results.json``, ``<out>/comparison.png`` and ``<out>/ppo_policy.zip`` and
+prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+ENV_ID = "rrins_mj/StopSchedule-v0"
+
+
+def env_kwargs(budget_s: float = 300.0, max_stops: int = 8) -> dict:
+    """The environment configuration used for training and for every evaluation."""
+    return dict(slew_mode="model", action_type="continuous", time_budget_s=budget_s,
+                max_stops=max_stops, init_roll_deg=(0.0, 0.0), init_pitch_deg=(0.0, 0.0),
+                init_heading_deg=(0.0, 0.0))
+
+
+def make_env(**kw):
+    import gymnasium as gym
+
+    from rrins_mj.envs import register_envs
+
+    register_envs()
+    return gym.make(ENV_ID, **kw)
+
+
+# ------------------------------------------------------------------------------ policies
+class CyclePolicy:
+    """Play a fixed list of stops (roll, pitch, heading deg; dwell s), cyclically."""
+
+    def __init__(self, name, stops):
+        self.name = name
+        self.stops = [tuple(float(x) for x in s) for s in stops]
+
+    def reset(self, env, seed):
+        self.k = 0
+
+    def act(self, env, obs):
+        base = env.unwrapped
+        r, p, h, d = self.stops[self.k % len(self.stops)]
+        self.k += 1
+        d = min(max(d, base.dwell_min_s), base.dwell_max_s)
+        p = max(-base.pitch_limit_deg, min(base.pitch_limit_deg, p))
+        return base.encode_action(r, p, h, d)
+
+
+class RandomPolicy:
+    name = "random"
+
+    def reset(self, env, seed):
+        self.rng = np.random.default_rng(seed + 7919)
+
+    def act(self, env, obs):
+        return self.rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+
+
+class SB3Policy:
+    def __init__(self, name, model):
+        self.name = name
+        self.model = model
+
+    def reset(self, env, seed):
+        pass
+
+    def act(self, env, obs):
+        action, _ = self.model.predict(obs, deterministic=True)
+        return action
+
+
+def run_episode(env, policy, seed):
+    obs, info = env.reset(seed=int(seed))
+    policy.reset(env, int(seed))
+    ret, done = 0.0, False
+    while not done:
+        obs, r, term, trunc, info = env.step(policy.act(env, obs))
+        ret += float(r)
+        done = term or trunc
+    err = info.get("estimate_norm_rms_error")
+    return {"return": ret, "elapsed_s": float(info["elapsed_s"]),
+            "target_reached": bool(info["target_reached"]), "n_stops": int(info["n_stops"]),
+            "final_max_norm_std": float(np.max(info["norm_std"])),
+            "estimate_norm_rms_error": None if err is None else float(err),
+            "schedule_deg": np.asarray(info["schedule_deg"]).round(2).tolist()}
+
+
+def evaluate(env, policy, seeds):
+    rows = [run_episode(env, policy, s) for s in seeds]
+
+    def mean(key):
+        vals = [r[key] for r in rows if r[key] is not None]
+        return float(np.mean(vals)) if vals else float("nan")
+
+    reached = [r["elapsed_s"] for r in rows if r["target_reached"]]
+    return {"policy": policy.name, "episodes": len(rows), "return_mean": mean("return"),
+            "return_std": float(np.std([r["return"] for r in rows])),
+            "success_rate": float(np.mean([r["target_reached"] for r in rows])),
+            "time_to_target_s": float(np.mean(reached)) if reached else float("nan"),
+            "elapsed_mean_s": mean("elapsed_s"), "stops_mean": mean("n_stops"),
+            "final_max_norm_std": mean("final_max_norm_std"),
+            "estimate_norm_rms_error": mean("estimate_norm_rms_error"),
+            "first_schedule_deg": rows[0]["schedule_deg"], "per_episode": rows}
+
+
+# ------------------------------------------------------------------------------ optimiser
+def optimiser_policy(env, n_stops: int, *, margin: float, seed: int):
+    """Shortest-time optimised schedule whose bound is below ``margin`` of the env targets."""
+    from rrins_mj.optimize import optimize_schedule
+
+    base = env.unwrapped
+    n = base.layout.n
+    ts = np.asarray(base.target_std, float)
+    # the env's per-episode noise ranges (SI; not public API): their mean
+    rng_f, rng_w = base._ranges["accel_noise"], base._ranges["gyro_noise"]
+    kw = dict(earth=base.earth, noise=(float(np.mean(rng_f)), float(np.mean(rng_w))),
+              imu_rate_hz=base.imu_rate_hz, axes=base.layout, criterion="max-std",
+              reference=(ts[:n], ts[n:]), start=(0.0, 0.0, 0.0),
+              pitch_limit_deg=base.pitch_limit_deg,
+              min_dwell_s=base.dwell_min_s, seed=seed, maxiter=80, popsize=10, grid_deg=10.0)
+    lo_t, hi_t = n_stops * (base.dwell_min_s + 1.0), base.time_budget_s
+    best = None
+    for _ in range(7):  # bisection on the total time
+        mid = 0.5 * (lo_t + hi_t)
+        try:
+            r = optimize_schedule(n_stops, time_budget_s=mid, **kw)
+        except Exception:  # budget below the slews: too short
+            lo_t = mid
+            continue
+        if r.value <= margin:
+            best, hi_t = r, mid
+        else:
+            lo_t = mid
+    if best is None:
+        best = optimize_schedule(n_stops, time_budget_s=base.time_budget_s, **kw)
+    stops = [(s.roll_deg, s.pitch_deg, s.heading_deg, s.dwell_s) for s in best.stops]
+    return CyclePolicy(f"optimiser ({n_stops} stops)", stops), best
+
+
+# ------------------------------------------------------------------------------ main
+def train(timesteps: int, seed: int, kw: dict, n_envs: int = 4, log=None):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_vec_env(lambda: make_env(**kw), n_envs=n_envs, seed=seed)
+    n_steps = int(max(16, min(256, timesteps // n_envs)))
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=min(64, n_steps * n_envs),
+                learning_rate=3e-4, gamma=0.99, ent_coef=0.0, seed=seed, verbose=0,
+                device="cpu", policy_kwargs={"net_arch": [64, 64]})
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=int(timesteps))
+    wall = time.perf_counter() - t0
+    curve = []
+    for e in venv.envs:  # Monitor wrappers hold the training episode returns
+        curve += list(zip(np.cumsum(e.get_episode_lengths()).tolist(),
+                          e.get_episode_rewards(), strict=True))
+    venv.close()
+    return model, wall, curve
+
+
+def plot(results, curve, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["policy"] for r in results]
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    y = np.arange(len(names))
+    ax[0].barh(y, [r["return_mean"] for r in results], xerr=[r["return_std"] for r in results],
+               color="tab:blue")
+    ax[0].set_yticks(y, names)
+    ax[0].set_xlabel("mean episode return")
+    ax[0].invert_yaxis()
+    ax[1].barh(y, [r["elapsed_mean_s"] for r in results], color="tab:orange")
+    for i, r in enumerate(results):
+        ax[1].text(r["elapsed_mean_s"], i, f" {100 * r['success_rate']:.0f} %", va="center")
+    ax[1].set_yticks(y, [])
+    ax[1].set_xlabel("mean episode time, s (label: target reached)")
+    ax[1].invert_yaxis()
+    if curve:
+        curve = sorted(curve)
+        r = np.array([c[1] for c in curve])
+        k = max(1, len(r) // 50)
+        smooth = np.convolve(r, np.ones(k) / k, mode="valid")
+        ax[2].plot(np.arange(len(smooth)), smooth)
+    ax[2].set_xlabel("training episode")
+    ax[2].set_ylabel("return (moving mean)")
+    ax[2].set_title("PPO training")
+    fig.suptitle("StopSchedule-v0 (slew-time model): PPO vs baselines on the same seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(results) -> str:
+    lines = [f"{'policy':<22} {'return':>14} {'success':>8} {'t_target s':>10} {'time s':>8} "
+             f"{'stops':>6} {'max u':>7} {'est err':>8}"]
+    for r in results:
+        lines.append(f"{r['policy']:<22} {r['return_mean']:7.3f} ±{r['return_std']:5.2f} "
+                     f"{100 * r['success_rate']:7.0f}% {r['time_to_target_s']:10.1f} "
+                     f"{r['elapsed_mean_s']:8.1f} {r['stops_mean']:6.2f} "
+                     f"{r['final_max_norm_std']:7.3f} {r['estimate_norm_rms_error']:8.3f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--timesteps", type=int, default=50000, help="PPO training timesteps")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("runs/train_schedule"))
+    ap.add_argument("--eval-episodes", type=int, default=20)
+    ap.add_argument("--budget", type=float, default=300.0, help="episode time budget, s")
+    ap.add_argument("--n-envs", type=int, default=4)
+    ap.add_argument("--opt-stops", type=str, default="2,3",
+                    help="stop counts of the optimiser baselines")
+    ap.add_argument("--opt-margin", type=float, default=0.8,
+                    help="optimiser: bound / target to reach at the mean noise")
+    ap.add_argument("--no-plot", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        raise SystemExit("train_schedule.py needs stable-baselines3: pip install -e '.[rl]'") \
+            from None
+    from rrins_mj.scenario import PAPER_GROUPS
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    kw = env_kwargs(args.budget)
+    model, wall, curve = train(args.timesteps, args.seed, kw, n_envs=args.n_envs)
+    model.save(args.out / "ppo_policy.zip")
+    print(f"PPO: {args.timesteps} timesteps in {wall:.1f} s "
+          f"({args.timesteps / max(wall, 1e-9):.0f} steps/s), {len(curve)} training episodes")
+
+    env = make_env(**kw)
+    seeds = [10_000 + args.seed * 1000 + i for i in range(args.eval_episodes)]
+    policies = [SB3Policy("ppo", model)]
+    policies += [CyclePolicy(f"paper group {g}", [(*p, 60.0) for p in PAPER_GROUPS[g]])
+                 for g in sorted(PAPER_GROUPS)]
+    policies.append(RandomPolicy())
+    opt_info = {}
+    for k in [int(x) for x in args.opt_stops.split(",") if x.strip()]:
+        t0 = time.perf_counter()
+        pol, res = optimiser_policy(env, k, margin=args.opt_margin, seed=args.seed)
+        policies.append(pol)
+        opt_info[pol.name] = {"schedule": res.to_dict(),
+                              "search_wall_s": time.perf_counter() - t0}
+    results = [evaluate(env, p, seeds) for p in policies]
+    env.close()
+    print(table(results))
+    out = {"timesteps": args.timesteps, "seed": args.seed, "train_wall_s": wall,
+           "env_kwargs": {k: list(v) if isinstance(v, tuple) else v for k, v in kw.items()},
+           "eval_seeds": seeds, "results": results, "optimiser": opt_info,
+           "training_curve": curve}
+    (args.out / "results.json").write_text(json.dumps(out, indent=1, default=_json))
+    if not args.no_plot:
+        plot(results, curve, args.out / "comparison.png")
+        print(f"wrote {args.out / 'comparison.png'}")
+    print(f"wrote {args.out / 'results.json'}, {args.out / 'ppo_policy.zip'}")
+    return 0
+
+
+def _json(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return str(x)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
