@@ -33,9 +33,10 @@ CRITERIA = ("worst", "mean")
 PITCH_LIMIT_DEG = 80.0
 _TWO_PI = 2.0 * math.pi
 _STOP_KEYS = ("mean", "std", "count", "dcm_true", "encoder", "duration", "command")
-#: ``platform_kwargs`` that trade physics fidelity for speed: a 5 ms MuJoCo step (the 1 ms
-#: default's slew times are reproduced to ~0.2 s) and settling detected at 1 urad instead of
-#: 10 nrad, which shortens the settling phase from ~4 s to ~1.4 s of simulated time.
+#: ``platform_kwargs`` that trade physics fidelity for speed (~6x fewer CPU seconds per
+#: step): a 5 ms MuJoCo step (slew + settle within ~0.3 s of a 1 ms step with the same
+#: tolerances) and settling detected at 1 urad / 1 urad/s / 1e-6 m/s^2 instead of the
+#: Platform's 10 nrad, which shortens every stop by ~2.6 s of simulated settling.
 FAST_PLATFORM = {"timestep": 0.005, "settle_tol_rad": 1e-6, "settle_rate_tol": 1e-6,
                  "settle_accel_tol": 1e-6}
 
@@ -290,10 +291,10 @@ class BiasInformation:
         Y = C_bn.T @ self._F2                                   # (3, 8): C_nb [Ff Fw f w]
         D = self._Hblk @ np.concatenate((Y[:, 0:3], Y[:, 3:6]))  # d m / d phi, (2n, 3)
         w = inv_var
-        wD = w[:, None] * D                                     # R^-1 D
-        M = D.T @ wD                                            # (3, 3) (+ prior on delta_k)
+        tw = self.t * w
+        M = (D.T * w) @ D                                       # (3, 3) (+ prior on delta_k)
         Mi = _inv3(M, self._delta_info)
-        Bu = self.t[:, None] * wD                               # (2n, 3): u x delta_k
+        Bu = tw[:, None] * D                                    # (2n, 3): u x delta_k
         J = self.J
         if self.encoder:                                        # [u | phi_c] x delta_k
             B = np.concatenate((Bu, M))                         # (p, 3)
@@ -305,12 +306,12 @@ class BiasInformation:
         else:
             MiBt = Mi @ Bu.T
             J -= Bu @ MiBt
-        J.flat[self._diag_u] += w * self._t2
+        J.flat[self._diag_u] += tw * self.t
         if means is not None:
-            Wr = w * (means - self._Hblk @ Y[:, 6:8].T.ravel())
-            DtWr = D.T @ Wr
+            r = means - self._Hblk @ Y[:, 6:8].T.ravel()
+            DtWr = D.T @ (w * r)
             g = self.g
-            g[:n2] += self.t * Wr
+            g[:n2] += tw * r
             if self.encoder:
                 g[n2:] += DtWr
             g -= MiBt.T @ DtWr
@@ -492,7 +493,7 @@ class StopScheduleEnv(gym.Env):
     dwell_mode : {"closed", "physics"} (physics slews: how the dwell is generated)
     timestep_s, max_slew_s : MuJoCo timestep and settling give-up time (physics)
     platform_kwargs : dict or None, more :class:`~rrins_mj.platform.Platform` arguments, e.g.
-        :data:`FAST_PLATFORM` (coarser timestep, looser settling: ~4x faster physics steps)
+        :data:`FAST_PLATFORM` (coarser timestep, looser settling: ~6x faster physics steps)
     render_width, render_height : int, default 480, 360
 
     Version History
@@ -918,7 +919,10 @@ class StopScheduleEnv(gym.Env):
         if n_samp < 2:
             return None, slew_s, settle_s, dwell_s
         seg = self._platform.dwell(dwell_s, mode=self.dwell_mode)
-        out = self._error_model.apply(seg.f_b, seg.omega_b, n_samples=len(seg.t))
+        if seg.stationary:  # identical samples: the error model takes one, repeated N times
+            out = self._error_model.apply(seg.f_b[:1], seg.omega_b[:1], n_samples=len(seg.t))
+        else:
+            out = self._error_model.apply(seg.f_b, seg.omega_b, n_samples=len(seg.t))
         accel = np.asarray(out.accel)
         gyro = np.asarray(out.gyro)
         cnt = accel.shape[0]
@@ -988,12 +992,11 @@ class StopScheduleEnv(gym.Env):
         return out
 
     def _observation(self) -> np.ndarray:
-        q = self._encoder
+        q0, q1, q2 = self._encoder.tolist()
         obs = self._obs_buf
-        obs[0] = min(1.0, self._elapsed / self.time_budget_s)
-        obs[1:4] = np.sin(q)
-        obs[4:7] = np.cos(q)
-        obs[7] = len(self._stops["count"]) / self.max_stops
+        sin, cos = math.sin, math.cos
+        obs[:8] = (min(1.0, self._elapsed / self.time_budget_s), sin(q0), sin(q1), sin(q2),
+                   cos(q0), cos(q1), cos(q2), len(self._stops["count"]) / self.max_stops)
         obs[8:] = self._log10_u
         # only the log-stds can leave the box (below -3; above is impossible: prior)
         return np.maximum(obs, self._obs_low)
