@@ -778,8 +778,6 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     -------
     CampaignResult
     """
-    from .simulate import simulate_ideal
-
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ConfigurationError(f"runs must be a positive integer, got {runs!r}")
     runs = int(runs)
@@ -790,8 +788,44 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     t_start = time.perf_counter()
     out = None if out is None else Path(out)
     done: dict[int, dict] = {}
+    lock = None
     if out is not None:
-        done = _prepare_out(out, scenario, runs, evaluate, resume)
+        lock = _lock(out)
+        try:
+            done = _prepare_out(out, scenario, runs, evaluate, resume)
+        except BaseException:
+            lock.close()
+            raise
+    try:
+        return _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal,
+                         plots, t_start)
+    finally:
+        if lock is not None:
+            lock.close()
+
+
+def _lock(out: Path):
+    """Hold ``out/.lock`` for the campaign: two campaigns must not append to one file."""
+    out.mkdir(parents=True, exist_ok=True)
+    fh = (out / ".lock").open("a")
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        return fh
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise ConfigurationError(f"another campaign is running in {out} (its lock "
+                                 f"{out / '.lock'} is held); wait for it to finish or use "
+                                 "another output directory") from None
+    return fh
+
+
+def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, plots,
+              t_start) -> CampaignResult:
+    from .simulate import simulate_ideal
+
     todo = [i for i in range(runs) if i not in done]
     resumed = sum(1 for i in done if i < runs)
 

@@ -216,3 +216,31 @@ def test_cli_montecarlo(scenario, tmp_path, capsys):
                               "--no-plots"])
     assert args.func(args) == 0
     assert "(3 resumed)" in capsys.readouterr().out
+
+
+def test_concurrent_campaign_in_same_directory_refused(scenario, ideal, tmp_path):
+    held = campaign._lock(tmp_path)
+    try:
+        with pytest.raises(ConfigurationError, match="another campaign is running"):
+            run_campaign(scenario, 2, jobs=1, out=tmp_path, progress=False, ideal=ideal)
+    finally:
+        held.close()
+    res = run_campaign(scenario, 2, jobs=1, out=tmp_path, progress=False, ideal=ideal,
+                       plots=False)
+    assert len(res.records) == 2
+
+
+def test_cli_main_wiring_and_user_errors(scenario, tmp_path, capsys):
+    from rrins_mj.cli import main
+
+    path = scenario.save_toml(tmp_path / "sc.toml")
+    out = tmp_path / "mc"
+    assert main(["montecarlo", str(path), "--runs", "2", "--jobs", "1", "--out", str(out),
+                 "--quiet", "--no-plots"]) == 0
+    other = scenario.replace(seed=1).save_toml(tmp_path / "other.toml")
+    with pytest.raises(SystemExit) as exc:
+        main(["montecarlo", str(other), "--runs", "3", "--jobs", "1", "--out", str(out),
+              "--quiet", "--resume"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rrins-mj: error: cannot resume") and "seed" in err

@@ -163,3 +163,21 @@ def test_examples_load_and_paper_ones_equal_the_preset():
     errs = load_scenario(REGRESS_DIR.parents[2] / "examples" / "sensor-errors.toml").errors
     assert errs.accel_bias_instability.max() > 0 and errs.gyro_quantum.max() > 0
     assert abs(errs.accel_misalignment).max() > 0
+
+
+def test_cli_main_exit_status(regress_copy, capsys):
+    from rrins_mj.cli import main
+
+    d, name = regress_copy
+    assert main(["regress", name, "--dir", str(d), "--quiet"]) == 0
+    path = d / f"{name}.golden.json"
+    golden = json.loads(path.read_text())
+    golden["quantities"]["physics.stop2.slew_time_s"]["value"] += 0.001
+    path.write_text(json.dumps(golden))
+    assert main(["regress", name, "--dir", str(d), "--quiet", "--json",
+                 str(d / "report.json")]) == 1
+    report = json.loads((d / "report.json").read_text())
+    assert not report["ok"]
+    assert [c["quantity"] for c in report["checks"] if c["status"] != "ok"] == \
+        ["physics.stop2.slew_time_s"]
+    capsys.readouterr()
