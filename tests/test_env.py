@@ -366,3 +366,17 @@ def test_invalid_arguments_name_the_field():
                       ({"render_mode": "human"}, "render_mode")]:
         with pytest.raises(ConfigurationError, match=field):
             StopScheduleEnv(slew_mode="model", **kw)
+
+
+def test_the_best_pair_earns_the_most():
+    """Group 3 (|D|/cos^3 L = 1, paper.md §6.2) beats the paper's other pairs in the env."""
+    env = StopScheduleEnv(slew_mode="model", max_stops=2)
+    ret, worst = {}, {}
+    for g, pair in PAPER_GROUPS.items():
+        trace = _run(env, 0, [(*att, 60.0) for att in pair])
+        ret[g] = sum(t[1] for t in trace[1:])
+        worst[g] = trace[-1][4]["norm_std"].max()
+    assert ret[3] > max(ret[1], ret[2]) and worst[3] < min(worst[1], worst[2])
+    # the same two stops in one place teach nothing about the accelerometers: prior-limited
+    trace = _run(env, 0, [(0, 0, 0, 60.0), (0, 0, 0, 60.0)])
+    assert trace[-1][4]["progress"] < 0.05 and trace[-1][4]["reward_terminal"] < -1
