@@ -888,7 +888,8 @@ def comparison_table(results, baselines: dict | None = None) -> str:
                 f"{r.normalized_stds[:n].max():8.3g} {r.normalized_stds[n:].max():8.3g} {d:>8}")
 
     for r in results:
-        rows.append(row(f"optimised ({r.method[:4]})", r))
+        label = "optimised (grid)" if r.method.startswith("grid") else "optimised (DE)"
+        rows.append(row(label, r))
     for name, r in (baselines or {}).items():
         rows.append(row(name, r))
     return "\n".join(rows)
@@ -919,6 +920,8 @@ def register_optimize(subparsers) -> argparse.ArgumentParser:
                    help="take the Earth, noise, rate and layout from this scenario TOML")
     p.add_argument("--compare", type=str, default=None,
                    help="also optimise these stop counts for the same budget, e.g. 2,3,4,6")
+    p.add_argument("--min-separation-deg", type=float, default=0.0,
+                   help="3+ stops: smallest rotation between any two stops, deg")
     p.add_argument("--out", type=str, default=None,
                    help="write the schedule as a scenario TOML (Scenario.save_toml)")
     p.set_defaults(func=cmd_optimize)
@@ -934,7 +937,8 @@ def cmd_optimize(args) -> int:
     kw = dict(earth=base.earth, noise=(base.errors.accel_noise, base.errors.gyro_noise),
               imu_rate_hz=base.imu_rate_hz, axes=base.layout, criterion=args.criterion,
               reference=args.reference, start=tuple(args.start), grid_deg=args.grid_deg,
-              encoder=None if args.encoder_arcsec is None else args.encoder_arcsec * ARCSEC)
+              encoder=None if args.encoder_arcsec is None else args.encoder_arcsec * ARCSEC,
+              min_separation_deg=args.min_separation_deg)
     if np.any(np.asarray(base.errors.accel_noise) <= 0) or \
             np.any(np.asarray(base.errors.gyro_noise) <= 0):
         raise ConfigurationError("the scenario's white noise is zero: the bound needs "
@@ -949,7 +953,8 @@ def cmd_optimize(args) -> int:
             raise ConfigurationError(f"--compare {args.compare!r}: give stop counts like "
                                      "2,3,4,6") from None
         results = compare_stop_counts(counts, time_budget_s=args.budget, seed=args.seed, **kw)
-        kwp = {k: v for k, v in kw.items() if k not in ("grid_deg", "start")}
+        kwp = {k: v for k, v in kw.items()
+               if k not in ("grid_deg", "start", "min_separation_deg")}
         base_rows = {f"paper group {g}": r for g, r in
                      paper_group_results(time_budget_s=args.budget, **kwp).items()}
         print()

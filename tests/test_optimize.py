@@ -199,3 +199,34 @@ def test_cli_optimize(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "D/cos^3 L" in text and "wrote" in text
     assert len(load_scenario(out).stops) == 2
+
+
+def test_optimised_three_stops_beat_group3_end_to_end():
+    """MuJoCo slews + sensor errors + the joint estimator: the 3-stop optimum's accelerometer
+    errors match its bound and are far below Group 3's for the same total time."""
+    import warnings
+
+    from rrins_mj.estimation import estimate_biases
+    from rrins_mj.simulate import scenario_rng, simulate
+
+    r3 = optimize_schedule(3, earth=EARTH, time_budget_s=BUDGET, criterion="D", maxiter=60,
+                           popsize=10, seed=0)
+    g3 = paper_group_results(time_budget_s=BUDGET, earth=EARTH, criterion="D")[3]
+    runs = 6
+    rms = {}
+    for name, res in (("opt", r3), ("g3", g3)):
+        sc = res.to_scenario(Scenario.paper(3))
+        err = []
+        for run in range(runs):
+            log = simulate(sc, rng=scenario_rng(sc, run))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                est = estimate_biases(log.stop_means(), earth=EARTH, method="joint")
+            err.append(np.r_[est.accel - sc.errors.accel_bias, est.gyro - sc.errors.gyro_bias])
+        rms[name] = np.sqrt(np.mean(np.square(err), axis=0))
+        # Monte-Carlo rms within a factor 2 of the bound (6 runs: chi scatter ~ +-30 %)
+        ratio = rms[name] / res.stds
+        assert np.all(ratio < 2.0), (name, ratio)
+    g = EARTH.gravity * 1e-6
+    assert rms["opt"][:4].max() < 0.3 * g              # all four accelerometers < 0.3 ug
+    assert rms["g3"][2:4].min() > 2.0 * g              # Group 3: sensors 3, 4 > 2 ug
