@@ -230,3 +230,20 @@ def test_optimised_three_stops_beat_group3_end_to_end():
     g = EARTH.gravity * 1e-6
     assert rms["opt"][:4].max() < 0.3 * g              # all four accelerometers < 0.3 ug
     assert rms["g3"][2:4].min() > 2.0 * g              # Group 3: sensors 3, 4 > 2 ug
+
+
+def test_criteria_invariant_under_common_body_rotation():
+    """Why the first stop may sit at the start: A, D, E depend only on the relative rotations
+    of the stops (isotropic tetrahedron, equal noise); max-std does not."""
+    rng = np.random.default_rng(4)
+    C = _random_dcms(rng, (3,))
+    R = _random_dcms(rng, (1,))[0]
+    N = np.array([3000.0, 5000.0, 4000.0])
+    S1 = schedule_information(C, N, earth=EARTH, sigma=SIGMA)
+    S2 = schedule_information(C @ R, N, earth=EARTH, sigma=SIGMA)
+    ref = SIGMA / math.sqrt(6000)
+    for c in ("A", "D", "E"):
+        assert criterion_from_information(S2, ref, c) == pytest.approx(
+            criterion_from_information(S1, ref, c), rel=1e-8), c
+    assert criterion_from_information(S2, ref, "max-std") != pytest.approx(
+        criterion_from_information(S1, ref, "max-std"), rel=1e-3)
