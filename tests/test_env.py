@@ -353,6 +353,13 @@ def test_render_rgb_array():
         pytest.skip(f"no headless OpenGL: {exc}")
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and img.std() > 1
     env.close()
+    register_envs()      # check_env's render checks need the env's spec (gym.make)
+    made = gym.make(STOP_SCHEDULE_ID, slew_mode="model", render_mode="rgb_array",
+                    render_width=64, render_height=48)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(made.unwrapped)
+    made.close()
 
 
 def test_invalid_arguments_name_the_field():
