@@ -48,13 +48,15 @@ def bench_env(quick: bool = False) -> dict:
     dict
         ``model_steps_per_s`` (slew-time model, raw env), ``model_gym_make_steps_per_s``
         (through ``gym.make``'s wrappers), ``model_no_estimate_steps_per_s`` (without the
-        end-of-episode estimate), ``physics_steps_per_s`` (MuJoCo slews, default fidelity),
-        ``physics_fast_steps_per_s`` (``FAST_PLATFORM``), the targets, and details.
+        end-of-episode estimate), ``physics_steps_per_s`` (MuJoCo slews, default fidelity:
+        1 ms step, 10 nrad settling), ``physics_fast_steps_per_s`` (``FAST_PLATFORM``: 5 ms,
+        1 urad), ``physics_coarse_steps_per_s`` (``COARSE_PLATFORM``: 10 ms, 1 urad), the
+        targets, and details. ``physics_meets_target`` is judged on the default fidelity.
     """
     import gymnasium as gym
 
     from rrins_mj.envs import STOP_SCHEDULE_ID, register_envs
-    from rrins_mj.envs.stop_schedule import FAST_PLATFORM, StopScheduleEnv
+    from rrins_mj.envs.stop_schedule import COARSE_PLATFORM, FAST_PLATFORM, StopScheduleEnv
 
     register_envs()
     n_model = 3000 if quick else 30000
@@ -73,7 +75,8 @@ def bench_env(quick: bool = False) -> dict:
     out["model_gym_make_steps_per_s"] = details["model_gym_make"]["steps_per_s"]
     env.close()
 
-    for key, kw in (("physics", {}), ("physics_fast", {"platform_kwargs": FAST_PLATFORM})):
+    for key, kw in (("physics", {}), ("physics_fast", {"platform_kwargs": FAST_PLATFORM}),
+                    ("physics_coarse", {"platform_kwargs": COARSE_PLATFORM})):
         env = StopScheduleEnv(slew_mode="physics", **kw)
         details[key] = _run(env, n_phys)
         out[f"{key}_steps_per_s"] = details[key]["steps_per_s"]

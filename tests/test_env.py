@@ -12,6 +12,8 @@ from gymnasium.utils.env_checker import check_env
 import rrins_mj as rm
 from rrins_mj.envs import STOP_SCHEDULE_ID, register_envs
 from rrins_mj.envs.stop_schedule import (
+    COARSE_PLATFORM,
+    FAST_PLATFORM,
     BiasInformation,
     StopScheduleEnv,
     _dcm_from_joints,
@@ -387,3 +389,15 @@ def test_the_best_pair_earns_the_most():
     # the same two stops in one place teach nothing about the accelerometers: prior-limited
     trace = _run(env, 0, [(0, 0, 0, 60.0), (0, 0, 0, 60.0)])
     assert trace[-1][4]["progress"] < 0.05 and trace[-1][4]["reward_terminal"] < -1
+
+
+@pytest.mark.parametrize("preset", [FAST_PLATFORM, COARSE_PLATFORM])
+def test_faster_platform_presets_keep_the_bounds(preset):
+    stops = G3 + [(30, 75, 90, 30)]
+    fast = _run(StopScheduleEnv(slew_mode="physics", platform_kwargs=preset), 4, stops)
+    model = _run(StopScheduleEnv(slew_mode="model"), 4, stops)
+    assert len(fast) == len(model) == 4
+    for f, m in zip(fast[1:], model[1:], strict=True):
+        assert not f[4].get("settling_failed", False)
+        np.testing.assert_allclose(f[4]["norm_std"], m[4]["norm_std"], rtol=0.05)
+        assert f[4]["slew_time_s"] + f[4]["settle_time_s"] < m[4]["slew_time_s"] + 1.0

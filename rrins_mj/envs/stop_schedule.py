@@ -39,6 +39,10 @@ _STOP_KEYS = ("mean", "std", "count", "dcm_true", "encoder", "duration", "comman
 #: Platform's 10 nrad, which shortens every stop by ~2.6 s of simulated settling.
 FAST_PLATFORM = {"timestep": 0.005, "settle_tol_rad": 1e-6, "settle_rate_tol": 1e-6,
                  "settle_accel_tol": 1e-6}
+#: As :data:`FAST_PLATFORM` with a 10 ms MuJoCo step (one step per IMU sample): ~10x fewer CPU
+#: seconds per env step than the default; slew + settle times unbiased on average but up to
+#: ~0.6 s (~15 %) off the 1 ms simulation for single moves. For training, not for the numbers.
+COARSE_PLATFORM = {**FAST_PLATFORM, "timestep": 0.01}
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -493,7 +497,8 @@ class StopScheduleEnv(gym.Env):
     dwell_mode : {"closed", "physics"} (physics slews: how the dwell is generated)
     timestep_s, max_slew_s : MuJoCo timestep and settling give-up time (physics)
     platform_kwargs : dict or None, more :class:`~rrins_mj.platform.Platform` arguments, e.g.
-        :data:`FAST_PLATFORM` (coarser timestep, looser settling: ~6x faster physics steps)
+        :data:`FAST_PLATFORM` (5 ms step, looser settling: ~6x faster physics steps) or
+        :data:`COARSE_PLATFORM` (10 ms: ~10x)
     render_width, render_height : int, default 480, 360
 
     Version History
