@@ -401,3 +401,20 @@ def test_faster_platform_presets_keep_the_bounds(preset):
         assert not f[4].get("settling_failed", False)
         np.testing.assert_allclose(f[4]["norm_std"], m[4]["norm_std"], rtol=0.05)
         assert f[4]["slew_time_s"] + f[4]["settle_time_s"] < m[4]["slew_time_s"] + 1.0
+
+
+def test_reset_options_and_a_budget_spent_on_the_slew():
+    env = StopScheduleEnv(slew_mode="model", time_budget_s=3.0)
+    obs, info = env.reset(seed=0, options={"initial_attitude_deg": [0, 0, 0]})
+    np.testing.assert_allclose(obs[1:7], [0, 0, 0, 1, 1, 1], atol=1e-7)
+    obs, r, term, trunc, info = env.step(env.encode_action(90, 0, 90, 60))
+    assert trunc and not info["stop_collected"] and info["dwell_s"] == 0
+    assert info["n_stops"] == 0 and info["reward_terminal"] < -2
+    with pytest.raises(ConfigurationError, match="initial_attitude_deg"):
+        env.reset(options={"initial_attitude_deg": [0, 89, 0]})
+    # the same seed with and without the override: same biases and noise
+    a = StopScheduleEnv(slew_mode="model", max_stops=2)
+    one = _run(a, 3, G3, options={"initial_attitude_deg": [0, 0, 0]})[-1][4]
+    two = _run(a, 3, G3)[-1][4]
+    np.testing.assert_array_equal(one["accel_bias_true"], two["accel_bias_true"])
+    assert one["slew_time_s"] == two["slew_time_s"] and one["elapsed_s"] < two["elapsed_s"]

@@ -433,9 +433,11 @@ class StopScheduleEnv(gym.Env):
     Per episode, through ``self.np_random``: each sensor's bias uniform in
     ``accel_bias_ug`` / ``gyro_bias_dph``, each sensor's white noise (per-sample std) uniform
     in ``accel_noise_ug`` / ``gyro_noise_dph``, the initial attitude uniform in
-    ``init_roll_deg``, ``init_pitch_deg``, ``init_heading_deg``; the gimbal rests there and no
-    stop has been made. The sensor noise stream is seeded from ``self.np_random`` too, so
-    ``reset(seed=s)`` reproduces an episode exactly.
+    ``init_roll_deg``, ``init_pitch_deg``, ``init_heading_deg`` (or
+    ``reset(options={"initial_attitude_deg": [roll, pitch, heading]})``, e.g. to start a paper
+    schedule on its first stop; the draws are made anyway, so the rest of the episode is the
+    same); the gimbal rests there and no stop has been made. The sensor noise stream is seeded
+    from ``self.np_random`` too, so ``reset(seed=s)`` reproduces an episode exactly.
 
     Episode End
     -----------
@@ -785,6 +787,14 @@ class StopScheduleEnv(gym.Env):
         self._bias = x[:2 * n]
         self._sigma = x[2 * n:4 * n]
         roll, pitch, heading = x[4 * n:].tolist()
+        if options and options.get("initial_attitude_deg") is not None:
+            att = np.asarray(options["initial_attitude_deg"], dtype=float)
+            if att.shape != (3,) or not np.all(np.isfinite(att)) \
+                    or abs(att[1]) > self.pitch_limit_deg:
+                raise ConfigurationError(
+                    f"reset options initial_attitude_deg={options['initial_attitude_deg']!r}: "
+                    f"give [roll, pitch, heading] deg with |pitch| <= {self.pitch_limit_deg:g}")
+            roll, pitch, heading = np.radians(att).tolist()
         heading %= _TWO_PI
         self._init_attitude = (roll, pitch, heading)
         if self._platform is not None:
