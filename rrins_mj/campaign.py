@@ -34,8 +34,11 @@ Names of the per-run quantities (sensors 1..n, stops 1..K, as in reports)
 ``crlb.accel_std_ug.i`` / ``crlb.gyro_std_dph.i``
     Square root of the CRLB diagonal (stop attitudes unknown) at the true stop attitudes,
     with the noise of each stop's mean = per-sample noise / sqrt(samples).
-    ``crlb_encoder.*``: the same with encoder-known relative rotations (bound of the
-    ``encoder`` method).
+    ``crlb_encoder.*``: the same with encoder-known relative rotations, with the 1 arcsec
+    encoder error the ``encoder`` method assumes (its bound as configured; the RMS/CRLB of
+    the encoder method refers to it). ``crlb_encoder_exact.*``: with exact encoders, which
+    is what the simulation has (MuJoCo joint angles): the encoder method can beat
+    ``crlb_encoder`` (its data are better than it assumes) but not this one.
 ``align.<comp>.stop<k>.E_arcsec`` (``N``, ``U``)
     Analytic alignment error at stop k (``rrins_mj.estimation.align``, small angles of
     ``rrins_mj.frames.attitude_error``), arcsec, with ``<comp>`` = ``none`` (uncompensated)
@@ -176,7 +179,10 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     methods = tuple(METHODS if methods is None else methods)
     bounds = {"crlb": None}
     if "encoder" in methods:
+        from .estimation.observability import EncoderModel
+
         bounds["crlb_encoder"] = _encoder_spec(sm)
+        bounds["crlb_encoder_exact"] = EncoderModel(sigma=0.0)
     for name, enc in bounds.items():
         try:
             std = _crlb_std(dcm_true, earth, layout, noise, enc)
@@ -305,6 +311,9 @@ def _one_run(ideal, index: int, evaluate) -> dict:
     t0 = time.perf_counter()
     log = apply_errors(ideal, run_rng(ideal.scenario, index))
     values = evaluate(log, ideal.scenario)
+    # JSON has no inf/nan (an unobservable direction has an infinite bound): store null
+    values = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+              for k, v in values.items()}
     return {"run": int(index), "values": values, "elapsed_s": time.perf_counter() - t0}
 
 
@@ -441,7 +450,8 @@ def summarize(values: dict[str, np.ndarray]) -> dict:
     -------
     dict
         ``name -> {n, mean, std (ddof=1), rms, min, max}``; for bias errors also ``crlb``
-        (the bound's 1-sigma) and ``rms_over_crlb``.
+        (the bound's 1-sigma) and ``rms_over_crlb``; for the encoder method also
+        ``crlb_exact_encoders`` and ``rms_over_crlb_exact_encoders``.
     """
     stats = {}
     for name, x in values.items():
@@ -459,7 +469,12 @@ def summarize(values: dict[str, np.ndarray]) -> dict:
         if ck is not None and ck in stats:
             crlb = stats[ck]["mean"]
             s["crlb"] = crlb
-            s["rms_over_crlb"] = s["rms"] / crlb if crlb > 0 else math.inf
+            s["rms_over_crlb"] = s["rms"] / crlb if crlb > 0 else None
+        if ck is not None and ck.startswith("crlb_encoder."):
+            ex = ck.replace("crlb_encoder.", "crlb_encoder_exact.", 1)
+            if ex in stats and stats[ex]["mean"] > 0:
+                s["crlb_exact_encoders"] = stats[ex]["mean"]
+                s["rms_over_crlb_exact_encoders"] = s["rms"] / stats[ex]["mean"]
     return stats
 
 
@@ -467,7 +482,7 @@ def _value_arrays(records: list[dict]) -> dict[str, np.ndarray]:
     keys: dict[str, None] = {}
     for r in records:
         for k, v in r["values"].items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
                 keys.setdefault(k, None)
     out = {}
     for k in keys:
@@ -489,7 +504,8 @@ class CampaignResult:
     records : list of dict
         One per run, sorted by index: ``{"run", "values", "elapsed_s"}``.
     values : dict of str -> ndarray, shape (runs,)
-        Every numeric quantity by run (NaN where a run lacks it).
+        Every numeric quantity by run (NaN where a run lacks it or it is not finite, e.g.
+        the infinite bound of an unobservable direction, stored as JSON null).
     summary : dict
         :func:`summarize` of ``values``.
     out : Path or None
@@ -574,6 +590,9 @@ def format_summary(summary: dict, *, n_runs: int | None = None, scenario=None) -
                 i += 1
         if unobs.get(m):
             lines.append(f"  {m:<8} unobservable in {100 * unobs[m]:.1f} % of the runs")
+        if m == "encoder" and f"{m}.accel_err_ug.1" in summary:
+            lines.append("  (encoder: CRLB with the 1 arcsec encoder error it assumes; the "
+                         "simulated encoders are exact, see crlb_encoder_exact in summary.json)")
     comps = ["none"] + methods
     stops = sorted({int(k.split(".")[2][4:]) for k in summary
                     if k.startswith("align.") and k.count(".") == 3})
@@ -596,7 +615,7 @@ def format_summary(summary: dict, *, n_runs: int | None = None, scenario=None) -
 def _figure_legend(fig, ax):
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8,
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 8), fontsize=8,
                    frameon=False)
 
 
@@ -640,14 +659,16 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
                         d = d[np.isfinite(d)]
                         ax.hist(np.clip(d, bins[0], bins[-1]), bins=bins, histtype="step",
                                 lw=1.4, color=colors[m], label=m)
-                    for bname, style in (("crlb", "--"), ("crlb_encoder", ":")):
+                    for bname, style, blabel in (
+                            ("crlb", "--", "±1σ CRLB"),
+                            ("crlb_encoder", ":", "±1σ CRLB, encoders 1″"),
+                            ("crlb_encoder_exact", "-.", "±1σ CRLB, exact encoders")):
                         c = summ.get(f"{bname}.{skind}.{i + 1}", {}).get("mean")
                         if c is not None and np.isfinite(c):
                             c = fac * c
                             for sgn in (-1, 1):
                                 ax.axvline(sgn * c, color="k", ls=style, lw=1,
-                                           label=("±1σ CRLB" if bname == "crlb" else
-                                                  "±1σ CRLB (encoder)") if sgn > 0 else None)
+                                           label=blabel if sgn > 0 else None)
                 ax.set_title(f"{title} {i + 1}")
                 ax.set_xlabel(f"bias error ({unit})")
                 ax.set_ylabel("runs")
@@ -874,16 +895,10 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
         (out / SUMMARY_FILE).write_text(json.dumps(
             {"runs": runs, "completed": len(recs), "seed": int(scenario.seed),
              "version": __version__, "units": _manifest(scenario, runs, evaluate)["units"],
-             "statistics": summary}, indent=1, allow_nan=False, default=_json_default))
+             "statistics": summary}, indent=1, allow_nan=False))
         if plots:
             result.plots.extend(write_plots(result, out))
     return result
-
-
-def _json_default(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    raise TypeError(type(x).__name__)
 
 
 def _run_pool(jobs, blob, todo, evaluate, finished):

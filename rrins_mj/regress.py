@@ -353,7 +353,9 @@ def _write_golden(path: Path, name: str, scenario, quantities: dict, old: dict |
         prev = old_q.get(q, {})
         rtol = float(prev.get("rtol", rtol))  # a reviewer's looser tolerance survives
         atol = float(prev.get("atol", atol))
-        table[q] = {"value": quantities[q], "unit": unit_of(q), "rtol": rtol, "atol": atol}
+        v = quantities[q]
+        table[q] = {"value": v if math.isfinite(v) else None,  # JSON has no inf: null
+                    "unit": unit_of(q), "rtol": rtol, "atol": atol}
     doc = {
         "name": name, "scenario_file": f"{name}.toml", "package": "rrins-mj",
         "package_version": __version__,

@@ -153,10 +153,15 @@ def test_joint_errors_sit_at_the_crlb(straight10):
         assert none > 10 * joint
 
 
-def test_unobservable_schedule_is_recorded(ideal):
+def test_unobservable_schedule_is_recorded(tmp_path):
     sc = Scenario(stops=(Stop(0, 0, 0, dwell_s=3.0), Stop(0, 0, 90, dwell_s=3.0)),
                   seed=3, layout="tetrahedron", name="heading-only")
-    res = run_campaign(sc, 2, jobs=1, progress=False)
+    res = run_campaign(sc, 2, jobs=1, progress=False, out=tmp_path, plots=False)
+    # the bound of an unobservable bias is infinite: stored as JSON null, read back as NaN
+    rec = json.loads((tmp_path / RUNS_FILE).read_text().splitlines()[0])
+    assert rec["values"]["crlb.gyro_std_dph.1"] is None
+    assert np.isnan(res.values["crlb.gyro_std_dph.1"]).all()
+    assert json.loads((tmp_path / "summary.json").read_text())["completed"] == 2
     for m in ("paper", "exact", "joint"):
         assert np.all(res.values[f"{m}.unobservable"] == 1.0)
         assert "message" not in res.summary  # messages are not statistics
