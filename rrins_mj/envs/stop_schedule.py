@@ -258,7 +258,6 @@ class BiasInformation:
         self._w_n = np.asarray(earth.omega_ie_n, dtype=float)
         self._F2 = np.column_stack((-skew(self._f_n), -skew(self._w_n), self._f_n, self._w_n))
         self.p = 2 * n + (3 if self.encoder else 0)
-        self._diag_u = np.arange(2 * n) * (self.p + 1)          # flat indices of J[i, i], i < 2n
         self._t2 = self.t * self.t
         self._Hblk = np.zeros((2 * n, 6))                       # blockdiag(H, H)
         self._Hblk[:n, :3] = self.H
@@ -275,7 +274,13 @@ class BiasInformation:
                 J0[m:, m:] = np.eye(3) * self._att_info
             self._J0 = J0
         self.g = np.zeros(self.p)
-        self.J = self._J0.copy()
+        if not hasattr(self, "J"):
+            self.J = self._J0.copy()
+            # writable view of J[i, i], i < 2n (J is only ever updated in place)
+            self._J_diag_u = np.lib.stride_tricks.as_strided(
+                self.J, shape=(2 * self.n,), strides=((self.p + 1) * self.J.itemsize,))
+        else:
+            self.J[...] = self._J0
         self.n_stops = 0
 
     def add_stop(self, C_bn, inv_var, means=None):
@@ -291,34 +296,36 @@ class BiasInformation:
             The stop's means [accel (m/s^2); gyro (rad/s)]: their residual from the stationary
             model at ``C_bn`` feeds the linearised estimate (:meth:`estimate`).
         """
+        # (``a.dot(b)`` rather than ``a @ b``: half the call overhead on these tiny arrays)
         n2 = 2 * self.n
-        Y = C_bn.T @ self._F2                                   # (3, 8): C_nb [Ff Fw f w]
-        D = self._Hblk @ np.concatenate((Y[:, 0:3], Y[:, 3:6]))  # d m / d phi, (2n, 3)
+        Y = C_bn.T.dot(self._F2)                                # (3, 8): C_nb [Ff Fw f w]
+        D = self._Hblk.dot(np.concatenate((Y[:, 0:3], Y[:, 3:6])))  # d m / d phi, (2n, 3)
         w = inv_var
         tw = self.t * w
-        M = (D.T * w) @ D                                       # (3, 3) (+ prior on delta_k)
+        Dt = D.T
+        M = (Dt * w).dot(D)                                     # (3, 3) (+ prior on delta_k)
         Mi = _inv3(M, self._delta_info)
         Bu = tw[:, None] * D                                    # (2n, 3): u x delta_k
         J = self.J
         if self.encoder:                                        # [u | phi_c] x delta_k
             B = np.concatenate((Bu, M))                         # (p, 3)
-            MiBt = Mi @ B.T                                     # (3, p)
-            J -= B @ MiBt
+            MiBt = Mi.dot(B.T)                                  # (3, p)
+            J -= B.dot(MiBt)
             J[:n2, n2:] += Bu
             J[n2:, :n2] += Bu.T
             J[n2:, n2:] += M
         else:
-            MiBt = Mi @ Bu.T
-            J -= Bu @ MiBt
-        J.flat[self._diag_u] += tw * self.t
+            MiBt = Mi.dot(Bu.T)
+            J -= Bu.dot(MiBt)
+        self._J_diag_u += tw * self.t
         if means is not None:
-            r = means - self._Hblk @ Y[:, 6:8].T.ravel()
-            DtWr = D.T @ (w * r)
+            r = means - self._Hblk.dot(Y[:, 6:8].T.ravel())
+            DtWr = Dt.dot(w * r)
             g = self.g
             g[:n2] += tw * r
             if self.encoder:
                 g[n2:] += DtWr
-            g -= MiBt.T @ DtWr
+            g -= MiBt.T.dot(DtWr)
         self.n_stops += 1
 
     def covariance(self) -> np.ndarray:
@@ -913,7 +920,7 @@ class StopScheduleEnv(gym.Env):
         """Stop means drawn from their exact Gaussian distribution (white noise, constant bias)."""
         C_bn = _dcm_from_joints(q[0], q[1], q[2])
         # ideal readings [H_acc C_nb f_n; H_gyr C_nb omega_n]: one (2n, 3) @ (3, 2) product
-        ideal = (self._m_H2 @ (C_bn.T @ self._fw_n)).ravel()[self._pick]
+        ideal = self._m_H2.dot(C_bn.T.dot(self._fw_n)).ravel()[self._pick]
         k = len(self._stops["count"])
         z = self._z[k]
         chi = self.np_random.chisquare(n_samp - 1, size=self._n2)
