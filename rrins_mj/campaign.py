@@ -125,19 +125,39 @@ def _put_vec(values: dict, prefix: str, vec):
         values[f"{prefix}.{i + 1}"] = float(v)
 
 
-def _align_errors(values, comp, sm, earth, layout, bias):
+def _align_errors(values, comps, sm, earth, layout):
+    """Alignment error at every stop for every compensation, in one vectorised call.
+
+    ``comps`` maps a name to the (accel, gyro) biases subtracted from the means (zeros for
+    "none"). The means are compensated here and aligned as one (C K, n) stack; should that
+    fail (one compensation so wrong that the means no longer look stationary), each
+    compensation is aligned on its own so that the others are still reported.
+    """
     from .estimation import align
     from .frames import attitude_error
 
+    names = list(comps)
+    K = sm.n_stops
+    f = np.concatenate([sm.accel - comps[c][0] for c in names])
+    w = np.concatenate([sm.gyro - comps[c][1] for c in names])
+    true = np.concatenate([sm.dcm_true] * len(names))
     try:
-        al = align(sm.accel, sm.gyro, earth=earth, axes=layout, bias=bias)
-    except RrinsError as exc:  # e.g. compensated means no longer stationary-looking
-        values[f"align.{comp}.message"] = str(exc)
-        return
-    phi = np.atleast_2d(attitude_error(al.dcm, sm.dcm_true)) / ARCSEC  # (K, 3)
-    for k in range(phi.shape[0]):
-        for j, axis in enumerate(_ENU):
-            values[f"align.{comp}.stop{k + 1}.{axis}_arcsec"] = float(phi[k, j])
+        phi = attitude_error(align(f, w, earth=earth, axes=layout).dcm, true) / ARCSEC
+        blocks = {c: phi[i * K:(i + 1) * K] for i, c in enumerate(names)}
+    except RrinsError:
+        blocks = {}
+        for i, c in enumerate(names):
+            sl = slice(i * K, (i + 1) * K)
+            try:
+                al = align(f[sl], w[sl], earth=earth, axes=layout)
+            except RrinsError as exc:
+                values[f"align.{c}.message"] = str(exc)
+                continue
+            blocks[c] = attitude_error(al.dcm, sm.dcm_true) / ARCSEC
+    for c, phi_c in blocks.items():
+        for k in range(K):
+            for j, axis in enumerate(_ENU):
+                values[f"align.{c}.stop{k + 1}.{axis}_arcsec"] = float(phi_c[k, j])
 
 
 def evaluate_run(log, scenario, *, methods=None) -> dict:
@@ -164,6 +184,10 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     n = layout.n
     ug = _ug(earth)
     sm = log.stop_means()
+    if "accel_bias_true" not in sm.meta or "gyro_bias_true" not in sm.meta:
+        raise ConfigurationError("evaluate_run needs a simulated log that carries the true "
+                                 "biases (ImuLog from rrins_mj.simulate); for a recorded log "
+                                 "use rrins_mj.estimation.estimate_biases directly")
     values: dict = {}
     truth_a = np.asarray(sm.meta["accel_bias_true"], dtype=float).mean(axis=0)
     truth_g = np.asarray(sm.meta["gyro_bias_true"], dtype=float).mean(axis=0)
@@ -192,7 +216,8 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
         _put_vec(values, f"{name}.accel_std_ug", std[:n] / ug)
         _put_vec(values, f"{name}.gyro_std_dph", std[n:] / DPH)
 
-    _align_errors(values, "none", sm, earth, layout, None)
+    zeros = np.zeros(n)
+    comps = {"none": (zeros, zeros)}
     for m in methods:
         try:
             with warnings.catch_warnings():
@@ -218,7 +243,8 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
             s = np.sqrt(np.clip(np.diag(np.asarray(est.covariance, float)), 0.0, None))
             _put_vec(values, f"{m}.accel_std_ug", s[:n] / ug)
             _put_vec(values, f"{m}.gyro_std_dph", s[n:] / DPH)
-        _align_errors(values, m, sm, earth, layout, (a, g))
+        comps[m] = (a, g)
+    _align_errors(values, comps, sm, earth, layout)
     return values
 
 
@@ -308,13 +334,14 @@ def _init_worker(blob: bytes, evaluate):
 def _one_run(ideal, index: int, evaluate) -> dict:
     from .simulate import apply_errors
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     log = apply_errors(ideal, run_rng(ideal.scenario, index))
     values = evaluate(log, ideal.scenario)
     # JSON has no inf/nan (an unobservable direction has an infinite bound): store null
     values = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
               for k, v in values.items()}
-    return {"run": int(index), "values": values, "elapsed_s": time.perf_counter() - t0}
+    return {"run": int(index), "values": values, "elapsed_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0}
 
 
 def _pool_run(index: int) -> dict:
@@ -502,7 +529,8 @@ class CampaignResult:
     runs : int
         Runs requested (indices ``0 .. runs-1``).
     records : list of dict
-        One per run, sorted by index: ``{"run", "values", "elapsed_s"}``.
+        One per run, sorted by index: ``{"run", "values", "elapsed_s", "cpu_s"}`` (wall and
+        CPU time of the run in its worker, s).
     values : dict of str -> ndarray, shape (runs,)
         Every numeric quantity by run (NaN where a run lacks it or it is not finite, e.g.
         the infinite bound of an unobservable direction, stored as JSON null).

@@ -14,7 +14,9 @@ directory (plots off: they are a fixed cost of a few seconds, timed separately a
 
 * ``wall_s``: the whole campaign (MuJoCo physics once, worker start-up, every run, summary);
 * ``ideal_s``: the deterministic physics (slews and dwells), computed once per campaign;
-* ``per_run_ms``: mean time of one run inside a worker (apply errors + evaluate);
+* ``per_run_ms`` / ``per_run_cpu_ms``: mean wall / CPU time of one run inside a worker
+  (apply errors + evaluate); the two differ when other processes load the machine, which
+  ``load_average_1min_before`` shows (the wall time then exceeds the idle-machine figure);
 * ``runs_per_s`` and ``target_s`` (60 s, for 1000 runs; scaled down in quick mode);
 * ``plots_s``: the PNG plots of the finished campaign.
 """
@@ -36,6 +38,7 @@ def bench_campaign(quick: bool = False, *, runs: int | None = None, jobs: int = 
 
     runs = runs or (200 if quick else 1000)
     scenario = Scenario.paper(3, dwell_s=60.0, seed=2026)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
         t0 = time.perf_counter()
         res = run_campaign(scenario, runs, jobs=jobs, out=Path(tmp) / "mc", progress=False,
@@ -45,12 +48,15 @@ def bench_campaign(quick: bool = False, *, runs: int | None = None, jobs: int = 
         write_plots(res, Path(tmp) / "mc")
         plots = time.perf_counter() - t1
     per_run = [r["elapsed_s"] for r in res.records]
+    cpu = [r.get("cpu_s", float("nan")) for r in res.records]
     joint = res.summary.get("joint.accel_err_ug.3", {})
     return {
         "scenario": f"{scenario.name}, 2 stops x 60 s at {scenario.imu_rate_hz:g} Hz",
         "runs": runs, "jobs": jobs, "cpu_count": os.cpu_count(),
         "wall_s": wall, "ideal_s": res.ideal_s,
         "per_run_ms": 1e3 * sum(per_run) / len(per_run),
+        "per_run_cpu_ms": 1e3 * sum(cpu) / len(cpu),
+        "load_average_1min_before": load,
         "runs_per_s": runs / wall,
         "target_s": 60.0 * runs / 1000, "within_target": wall < 60.0 * runs / 1000,
         "plots_s": plots,
