@@ -796,8 +796,9 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
 
     Parameters
     ----------
-    scenario : Scenario
-        What to simulate; ``scenario.seed`` is the campaign seed.
+    scenario : Scenario or path
+        What to simulate (a path is read with :func:`rrins_mj.scenario.load_scenario`);
+        ``scenario.seed`` is the campaign seed.
     runs : int
         Number of runs (indices 0 .. runs-1; run i's draws come from :func:`run_rng`).
     jobs : int, optional
@@ -827,6 +828,10 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     -------
     CampaignResult
     """
+    if isinstance(scenario, (str, os.PathLike)):
+        from .scenario import load_scenario
+
+        scenario = load_scenario(scenario)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ConfigurationError(f"runs must be a positive integer, got {runs!r}")
     runs = int(runs)
