@@ -6,12 +6,15 @@ Statistics are checked against the design values with Monte-Carlo tolerances (fi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 import scipy.stats
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rrins_mj import Earth, SensorLayout, attitude_to_dcm, dodecahedron, tetrahedron
 from rrins_mj.earth import DEG_PER_HOUR
@@ -529,3 +532,86 @@ def test_validation_messages():
     # a generic 5-sensor layout isolates by parity too
     L5 = SensorLayout(dodecahedron().H[:5])
     assert fdi.parity_directions(L5).shape == (2, 5)
+
+
+# ------------------------------------------------------------------------------ end to end
+@pytest.mark.filterwarnings("ignore::rrins_mj.UnobservableScheduleWarning")
+def test_mujoco_log_fault_detected_isolated_and_excluded():
+    """A MuJoCo-simulated log (paper Group 3): no alarm on the healthy dwells; the slews
+    disturb only the accelerometer parity (lever arms of the off-centre sites), not the
+    gyros'; a gyro step fault in the second dwell is detected by parity, isolated by the
+    invariants with the calibration, and the 3 healthy IDGs still give the biases."""
+    import rrins_mj as rm
+    from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+
+    sc = rm.Scenario.paper(3, seed=5)
+    log = apply_errors(simulate_ideal(sc), scenario_rng(sc))
+    e = sc.errors
+    kw = {"noise": (e.accel_noise, e.gyro_noise), "window_s": 5.0,
+          "bias": (e.accel_bias, e.gyro_bias)}
+    rep = fdi.detect_faults(log, **kw)
+    assert not rep.any_detected
+    rep = fdi.detect_faults(log, mask=np.ones(log.n_samples, bool), **kw)
+    assert rep.accel.detected and not rep.gyro.detected
+    dwell2 = [s for s in log.segments() if s["name"] == "dwell"][1]
+    start = dwell2["start"] + 2000
+    j, mu = 1, 0.005 * DEG_PER_HOUR          # half the smallest gyro bias, 1 sigma per sample
+    faulty = dataclasses.replace(log, gyro=fdi.inject_step_fault(log.gyro, j, mu, start))
+    rep = fdi.detect_faults(faulty, **kw)
+    assert rep.gyro.detected and not rep.accel.detected and rep.gyro.isolated is None
+    assert start <= rep.gyro.first_alarm_index < start + 500
+    # size std 2 sigma / sqrt(500) at a full window (+ selection of the peak window)
+    np.testing.assert_allclose(rep.gyro.size_by_sensor, mu,
+                               atol=5 * 2 * e.gyro_noise[0] / math.sqrt(500))
+    sm = faulty.stop_means()
+    res = fdi.isolate_by_invariants(sm, earth=sc.earth, bias=(e.accel_bias, e.gyro_bias))
+    assert res.detected and res.sensor == j
+    assert res.consistent[sc.layout.combinations.index((0, 2, 3))]
+    # Group 3's second stop [90, 0, 90] puts h_3 - h_4 (code 2, 3) along east: a gyro fault in
+    # sensor 2 is exactly blind there in the combination without 3, so 2 and 3 stay ambiguous
+    # (a third stop would separate them)
+    other = dataclasses.replace(log, gyro=fdi.inject_step_fault(log.gyro, 2, mu, start))
+    res2 = fdi.isolate_by_invariants(other.stop_means(), earth=sc.earth,
+                                     bias=(e.accel_bias, e.gyro_bias))
+    assert res2.detected and res2.sensor is None and res2.candidates == (2, 3)
+    sm3, L3 = fdi.exclude_sensor(sm, j)
+    est = rm.estimate_biases(sm3, earth=sc.earth)
+    keep = [0, 2, 3]
+    z = np.r_[est.accel - e.accel_bias[keep], est.gyro - e.gyro_bias[keep]] / est.stds
+    assert np.max(np.abs(z)) < 4.5
+
+
+# ------------------------------------------------------------------------------ properties
+@settings(max_examples=15, deadline=None)
+@given(n=st.integers(4, 7), seed=st.integers(0, 2**31 - 1))
+def test_random_layouts_parity_properties(n, seed):
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((n, 3))
+    layout = SensorLayout(H)
+    if np.min(np.linalg.svd(layout.H, compute_uv=False)) < 0.2:
+        return
+    sigma = rng.uniform(0.5, 2.0, n)
+    # motion cancels: any body vectors, any bias
+    x = rng.standard_normal((20, 3))
+    b = rng.standard_normal(n)
+    np.testing.assert_allclose(fdi.parity_residuals(x @ layout.H.T + b, layout, b), 0.0,
+                               atol=1e-12)
+    # whitening: the whitened directions have covariance I
+    U = fdi.parity_directions(layout, sigma)
+    np.testing.assert_allclose((U * sigma**2) @ U.T, np.eye(n - 3), atol=1e-10)
+    pfa = 1e-3
+    h = fdi.parity_threshold(pfa, layout, sigma)
+    assert scipy.stats.chi2.isf(pfa, 1) * (1 - 1e-6) <= h
+    assert h <= scipy.stats.chi2.isf(pfa / n, 1) * (1 + 1e-9)
+    # a fault far above the noise in sensor j: detected, and isolated when the layout can
+    j = int(rng.integers(n))
+    m = rng.standard_normal((400, n)) * sigma + x[:1] @ layout.H.T
+    m = fdi.inject_step_fault(m, j, 40.0 * sigma[j] / max(np.linalg.norm(U[:, j] * sigma[j]),
+                                                          0.05), 200)
+    rep = fdi.detect_faults(m, m, layout=layout, noise=(sigma, sigma), rate_hz=RATE,
+                            window_s=0.5, false_alarm=1e-9)
+    assert rep.accel.detected and rep.accel.first_alarm_index >= 200
+    Uh = U / np.linalg.norm(U, axis=0)
+    cos = np.abs(Uh.T @ Uh)[j]
+    if rep.accel.isolable and np.max(np.delete(cos, j)) < math.cos(math.radians(10)):
+        assert rep.accel.isolated == j

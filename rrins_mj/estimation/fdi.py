@@ -96,8 +96,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize
+import scipy.special
 import scipy.stats
 
 from ..earth import Earth
@@ -119,11 +119,17 @@ _PARALLEL_TOL = 1e-9
 
 
 # ------------------------------------------------------------------------------ helpers
+_REFERENCE_LAYOUTS: list = []
+
+
 def _get_layout(layout) -> SensorLayout:
+    if isinstance(layout, SensorLayout) and layout.name != "custom":
+        return layout
     out = get_layout(layout)
     if out.name == "custom":  # bare axes (a log's or StopMeans'): recover a known name
-        for make in LAYOUTS.values():
-            ref = make()
+        if not _REFERENCE_LAYOUTS:
+            _REFERENCE_LAYOUTS.extend(make() for make in LAYOUTS.values())
+        for ref in _REFERENCE_LAYOUTS:
             if ref.H.shape == out.H.shape and np.allclose(ref.H, out.H, atol=1e-12):
                 return ref
     return out
@@ -223,7 +229,7 @@ def parity_directions(layout, sigma=1.0) -> np.ndarray:
     layout = _get_layout(layout)
     _require_redundant(layout, "parity_directions")
     Lc = np.linalg.cholesky(parity_covariance(layout, sigma))
-    return scipy.linalg.solve_triangular(Lc, layout.V, lower=True)
+    return np.linalg.inv(Lc) @ layout.V   # d x d: faster than a LAPACK triangular solve
 
 
 def _ambiguity(U) -> np.ndarray:
@@ -245,7 +251,7 @@ def _sphere_points(d):
         phi = np.pi * (1.0 + 5**0.5) * k
         r = np.sqrt(1.0 - z * z)
         return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-    x = np.random.default_rng(20261213).standard_normal((100000, d))  # fixed, local
+    x = np.random.default_rng(20261213).standard_normal((50000, d))  # fixed, local
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
 
@@ -279,13 +285,13 @@ def glr_false_alarm(threshold, layout=None, sigma=1.0) -> float:
         Per-sample noise std (only its ratios between sensors matter).
     """
     U = parity_directions(layout, sigma)
-    d = U.shape[0]
-    h = float(threshold)
-    if d == 1:
-        return float(scipy.stats.chi2.sf(h, 1))
-    Uh = U / np.linalg.norm(U, axis=0)
-    c = _max_proj2(Uh)
-    return float(np.mean(scipy.stats.chi2.sf(h / c, d)))
+    if U.shape[0] == 1:
+        return float(scipy.stats.chi2.sf(float(threshold), 1))
+    return _glr_pfa(float(threshold), _max_proj2(U / np.linalg.norm(U, axis=0)), U.shape[0])
+
+
+def _glr_pfa(h, c, d):
+    return float(np.mean(scipy.special.chdtrc(d, h / c)))
 
 
 def parity_threshold(false_alarm, layout=None, sigma=1.0, method="glr") -> float:
@@ -320,9 +326,11 @@ _H_CACHE: dict = {}
 def _glr_threshold(pfa, layout, sigma):
     lo = float(scipy.stats.chi2.isf(pfa, 1))
     hi = float(scipy.stats.chi2.isf(pfa / layout.n, 1))
+    U = parity_directions(layout, sigma)
+    c, d = _max_proj2(U / np.linalg.norm(U, axis=0)), U.shape[0]
 
     def fun(h):
-        return math.log(glr_false_alarm(h, layout, sigma)) - math.log(pfa)
+        return math.log(_glr_pfa(h, c, d)) - math.log(pfa)
 
     if fun(hi) >= 0:  # quadrature at its accuracy limit: the (conservative) Bonferroni value
         return hi
