@@ -327,6 +327,24 @@ def test_registration_and_make():
     env2.close()
 
 
+def test_sync_vector_env_with_ragged_episodes():
+    """Episodes of different lengths end in different envs: the infos must stack."""
+    register_envs()
+    envs = gym.make_vec(STOP_SCHEDULE_ID, num_envs=3, vectorization_mode="sync",
+                        slew_mode="model")
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    ends, shapes = 0, set()
+    for _ in range(60):
+        obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
+        ends += int(np.sum(term | trunc))
+        assert obs.shape == (3, 16) and np.all(np.isfinite(rew))
+        if "schedule_deg" in info:
+            shapes.add(info["schedule_deg"].shape)
+    assert ends > 10 and shapes == {(3, 8, 3)}
+    envs.close()
+
+
 def test_async_vector_env_spawn():
     register_envs()
     envs = gym.make_vec(STOP_SCHEDULE_ID, num_envs=2, vectorization_mode="async",

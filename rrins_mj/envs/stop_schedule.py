@@ -462,7 +462,8 @@ class StopScheduleEnv(gym.Env):
     time includes settling), ``dwell_s``, ``step_time_s``, ``elapsed_s``, ``n_stops``,
     ``stop_collected``, ``command_deg``, ``encoder_rad``, ``norm_std`` (u, 2n), ``crlb_std``
     (SI), ``progress``, ``info_gain``, ``reward_info``, ``reward_terminal``. At the end also
-    ``final_norm_rms_std``, ``target_reached``, ``settling_failed``, ``schedule_deg``,
+    ``final_norm_rms_std``, ``target_reached``, ``settling_failed``, ``schedule_deg``
+    ((max_stops, 3) commanded stops, NaN-padded: every info array has a fixed shape),
     ``accel_bias_true``, ``gyro_bias_true``, ``accel_noise_true``, ``gyro_noise_true``,
     ``estimate_accel``, ``estimate_gyro``, ``estimate_norm_error`` ((b_est - b_true) / target),
     ``estimate_norm_rms_error`` and ``estimate_error`` (None, or why there is no estimate).
@@ -982,8 +983,12 @@ class StopScheduleEnv(gym.Env):
     def _evaluation(self) -> dict:
         """End-of-episode truth and, when observable, a real estimate and its true error."""
         out = dict(self._truth())
-        out["schedule_deg"] = (np.degrees(np.array(self._stops["command"]))
-                               if self._stops["command"] else np.zeros((0, 3)))
+        # fixed shape (max_stops, 3), NaN after the last stop: vector envs stack infos
+        sched = np.full((self.max_stops, 3), np.nan)
+        if self._stops["command"]:
+            cmd = np.degrees(np.array(self._stops["command"]))
+            sched[:len(cmd)] = cmd
+        out["schedule_deg"] = sched
         out["estimate_error"] = None
         if self.final_estimate is None:
             return out
