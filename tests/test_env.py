@@ -49,7 +49,9 @@ def _same(a, b):
     if isinstance(a, (tuple, list)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return np.array_equal(np.asarray(a), np.asarray(b))
+        a, b = np.asarray(a), np.asarray(b)
+        nan_ok = a.dtype.kind == "f" and b.dtype.kind == "f"
+        return np.array_equal(a, b, equal_nan=nan_ok)
     return a == b
 
 
