@@ -70,10 +70,17 @@ spot: a fault whose effect ``mu d`` is orthogonal to f (the magnitude test; exac
 for the dot product when ``d`` points east, orthogonal to f and omega_ie, and in practice blind
 for an accelerometer fault whenever ``d`` is orthogonal to f, because the dot product carries
 about ``g sigma_w / (omega_ie sigma_f)`` = 60 times less signal-to-noise with the paper's
-noise). Level is such an attitude for the paper's tetrahedron (sensors 2, 3, 4 all read
-g/3). It cannot hold at every attitude: a second stop at another attitude (the rotating
-gimbal) makes ``(h_j - h_k)`` non-orthogonal to f there and isolates the sensor; the K-stop
-statistic sums the stops. The invariant test needs the biases compensated (a calibration
+noise). Examples (tested; sensors 1-based here): level, the tetrahedron's sensors 2, 3, 4
+read g/3, so an accelerometer fault in sensor 2 is invisible to |f| in the combinations
+without 3 and without 4 (candidates 2, 3, 4); the paper's Group 3 second stop [90, 0, 90]
+puts ``h_3 - h_4`` along east, so a gyro fault in sensor 3 or 4 cannot be told from the
+other there. (To second order a fault shows anyway, ``r1 = mu^2 |d|^2``, but only above
+``~ sqrt(2 g sigma_f)`` with sigma_f of a stop mean: a few 1e-4 g with the paper's noise.)
+The blind spot cannot hold at every attitude (it needs f, and omega_ie, orthogonal to a
+fixed body vector): a second stop at another attitude (the rotating gimbal) makes
+``(h_j - h_k)`` non-orthogonal to f there and isolates the sensor, since the K-stop
+statistic sums the stops; :func:`invariant_sensitivity` says which stops see which
+(combination, sensor). The invariant test needs the biases compensated (a calibration
 made before the fault): an uncompensated bias looks like a fault.
 
 Excluding a sensor
