@@ -374,6 +374,10 @@ def test_render_rgb_array():
     except Exception as exc:  # no OpenGL on this machine
         pytest.skip(f"no headless OpenGL: {exc}")
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and img.std() > 1
+    # rendering poses a platform but the env stays in model mode
+    info = env.step(env.encode_action(0, 0, 0, 10))[4]
+    assert info["settle_time_s"] == 0.0 and env.slew_mode == "model"
+    assert not np.array_equal(env.render(), img)
     env.close()
     register_envs()      # check_env's render checks need the env's spec (gym.make)
     made = gym.make(STOP_SCHEDULE_ID, slew_mode="model", render_mode="rgb_array",

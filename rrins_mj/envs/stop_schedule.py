@@ -680,7 +680,8 @@ class StopScheduleEnv(gym.Env):
 
         if render_mode == "rgb_array":
             os.environ.setdefault("MUJOCO_GL", "egl")  # before the first mujoco import
-        self._platform = None
+        self._platform = None          # physics mode only
+        self._render_platform = None   # model mode: built on the first render()
         self._slew_model = slew_time_model
         if slew_mode == "physics":
             self._platform = self._make_platform()
@@ -1032,17 +1033,18 @@ class StopScheduleEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        if self._platform is None:  # model mode: a platform only to pose and draw the gimbal
-            self._platform = self._make_platform()
-            self._posed_only = True
         p = self._platform
-        if getattr(self, "_posed_only", False):
+        if p is None:  # model mode: a platform only to pose and draw the gimbal
+            if self._render_platform is None:
+                self._render_platform = self._make_platform()
+            p = self._render_platform
             q = self._encoder
             p.reset(float(q[2]), float(q[1]), float(-q[0]))
         return np.array(p.render(camera="gimbal_view", width=self.render_width,
                                  height=self.render_height))
 
     def close(self):
-        if self._platform is not None:
-            self._platform.close()
+        for p in (self._platform, self._render_platform):
+            if p is not None:
+                p.close()
         super().close()
