@@ -236,6 +236,17 @@ def test_rewards_terms_and_episode_ends():
         env.step(env.encode_action(0, 0, 0, 60))
 
 
+@pytest.mark.parametrize("criterion", ["worst", "mean"])
+def test_progress_definition(criterion):
+    env = StopScheduleEnv(slew_mode="model", criterion=criterion)
+    u0 = env.prior_std / env.target_std
+    for _obs, _r, _te, _tr, info in _run(env, 1, G3 + [(30, 75, 90, 30)])[1:]:
+        p = np.clip(1 - np.log(info["norm_std"]) / np.log(u0), 0, 1)
+        want = p.min() if criterion == "worst" else p.mean()
+        assert info["progress"] == pytest.approx(want, abs=1e-12)
+        np.testing.assert_allclose(info["crlb_std"], info["norm_std"] * env.target_std)
+
+
 def test_observation_holds_no_truth():
     """Different true biases, same seed: identical observations and rewards."""
     kw = dict(slew_mode="model", accel_noise_ug=(5, 5), gyro_noise_dph=(5e-3, 5e-3),
