@@ -615,3 +615,30 @@ def test_random_layouts_parity_properties(n, seed):
     cos = np.abs(Uh.T @ Uh)[j]
     if rep.accel.isolable and np.max(np.delete(cos, j)) < math.cos(math.radians(10)):
         assert rep.accel.isolated == j
+
+
+def test_best_isolating_stop_resolves_the_level_ambiguity():
+    """Level leaves accelerometer candidates (1, 2, 3); pick the gimbal's next stop among the
+    paper's Tab. 4 positions by invariant sensitivity: it isolates, a blind one does not."""
+    from rrins_mj.estimation.alignment import TAB4_POSITIONS_DEG
+
+    T = tetrahedron()
+    rng = np.random.default_rng(29)
+    C0 = attitude_to_dcm(0.0, 0.0, 0.3)
+    mu = 300 * SEM[0]
+    f0, w0 = _fault_free_stop(C0[None], T, rng)
+    f0[:, 1] += mu
+    res = fdi.isolate_by_invariants(f0, w0, earth=EARTH, layout=T, noise=SEM)
+    assert res.candidates == (1, 2, 3)
+    Cs = attitude_to_dcm(*np.radians(TAB4_POSITIONS_DEG).T)
+    best, merit = fdi.best_isolating_stop(Cs, res.candidates, earth=EARTH, layout=T,
+                                          noise=SEM, kind="accel")
+    assert merit.shape == (8,) and merit[best] == merit.max()
+    # Tab. 4 positions 3 and 8 are level: no better than the first stop
+    assert merit[2] * SEM[0] < 0.05 and merit[7] * SEM[0] < 0.05
+    for k, expect in ((best, 1), (7, None)):
+        f1, w1 = _fault_free_stop(Cs[k:k + 1], T, rng)
+        f1[:, 1] += mu
+        res2 = fdi.isolate_by_invariants(np.vstack([f0, f1]), np.vstack([w0, w1]),
+                                         earth=EARTH, layout=T, noise=SEM)
+        assert res2.sensor == expect, (k, res2)

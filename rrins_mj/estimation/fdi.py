@@ -112,7 +112,8 @@ from ..exceptions import ConfigurationError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
 
 __all__ = [
-    "FDI_METHODS", "FaultReport", "InvariantIsolation", "KindReport", "detect_faults",
+    "FDI_METHODS", "FaultReport", "InvariantIsolation", "KindReport", "best_isolating_stop",
+    "detect_faults",
     "detection_probability", "exclude_sensor", "glr_false_alarm", "inject_ramp_fault",
     "inject_step_fault", "inject_stuck_fault", "invariant_sensitivity", "isolate_by_invariants",
     "parity_covariance", "parity_directions", "parity_residuals", "parity_threshold",
@@ -893,6 +894,55 @@ def invariant_sensitivity(dcm_bn, *, earth: Earth, layout=None, noise,
         X = np.linalg.solve(cov, J)
         out[kind] = np.sqrt(np.maximum(np.einsum("kcmn,kcmn->kcn", J, X), 0.0))
     return out
+
+
+def best_isolating_stop(dcm_bn, candidates, *, earth: Earth, layout=None, noise,
+                        kind="accel", residuals=("f", "w", "fw")) -> tuple[int, np.ndarray]:
+    """Which of several possible stops best separates the candidate sensors.
+
+    After an ambiguous isolation (``InvariantIsolation.candidates`` with more than one
+    sensor) the gimbal can turn to another attitude. For a fault in candidate j, stop k
+    separates j from the others when every combination that contains j and leaves out
+    another candidate sees it; the figure of merit is the smallest such sensitivity over
+    the candidates (per unit fault, from :func:`invariant_sensitivity`).
+
+    Parameters
+    ----------
+    dcm_bn : ndarray, shape (K, 3, 3)
+        Attitudes the gimbal could go to.
+    candidates : sequence of int
+        The ambiguous sensors (0-based).
+    kind : {"accel", "gyro"}
+        The kind of the fault (parity tells which kind alarmed).
+
+    Returns
+    -------
+    best : int
+        Index of the best attitude.
+    merit : ndarray, shape (K,)
+        The figure of merit of every attitude (1/(m/s^2) or 1/(rad/s)); 0 = still blind.
+    """
+    if kind not in _KINDS:
+        raise ConfigurationError(f"kind={kind!r}; allowed: {_KINDS}")
+    layout = _get_layout(layout)
+    cand = [int(c) for c in candidates]
+    if len(cand) < 2:
+        raise ConfigurationError(f"candidates={candidates!r}: give at least 2 sensors to "
+                                 "separate")
+    sens = invariant_sensitivity(dcm_bn, earth=earth, layout=layout, noise=noise,
+                                 residuals=residuals)
+    S = sens[kind]                                             # (K, C, n)
+    combos = sens["combinations"]
+    merit = np.full(S.shape[0], np.inf)
+    for j in cand:
+        for i in cand:
+            if i == j:
+                continue
+            rows = [c for c, cb in enumerate(combos) if j in cb and i not in cb]
+            if rows:
+                merit = np.minimum(merit, np.max(S[:, rows, j], axis=1))
+    merit = np.where(np.isfinite(merit), merit, 0.0)
+    return int(np.argmax(merit)), merit
 
 
 # ------------------------------------------------------------------------------ exclusion
