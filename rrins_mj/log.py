@@ -213,12 +213,14 @@ class ImuLog:
         from .frames import dcm_to_attitude
 
         r, p, h = dcm_to_attitude(sm.dcm_true)
+        heading_deg = np.degrees(h)
+        heading_deg = np.where(heading_deg >= 360.0 - 5e-7, heading_deg - 360.0, heading_deg)
         stops = []
         for k in range(self.n_stops):
             stops.append({
                 "stop": k + 1,
                 "roll_deg": float(np.degrees(r[k])), "pitch_deg": float(np.degrees(p[k])),
-                "heading_deg": float(np.degrees(h[k])),
+                "heading_deg": float(heading_deg[k]),
                 "slew_time_s": float(self.slew_time_s[k]),
                 "settle_time_s": float(self.settle_time_s[k]),
                 "dwell_s": float(sm.duration[k]), "samples": int(sm.count[k]),
