@@ -76,6 +76,13 @@ _LAZY = {
     "Alignment": "estimation",
     "fine_align": "estimation",
     "predicted_alignment_error": "estimation",
+    "detect_faults": "estimation",
+    "FaultReport": "estimation",
+    "isolate_by_invariants": "estimation",
+    "InvariantIsolation": "estimation",
+    "exclude_sensor": "estimation",
+    "parity_residuals": "estimation",
+    "inject_step_fault": "estimation",
 }
 
 __all__ = [

@@ -24,7 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 AREAS = ["physics", "errors", "simulate", "estimation", "alignment", "env", "optimize",
-         "campaign", "reproduce"]
+         "campaign", "reproduce", "fdi"]
 
 
 def _load(area):

@@ -9,8 +9,30 @@ from .alignment import (
     predicted_alignment_error,
 )
 from .bias import METHODS, BiasEstimate, estimate_biases
+from .fdi import (
+    FDI_METHODS,
+    FaultReport,
+    InvariantIsolation,
+    KindReport,
+    best_isolating_stop,
+    detect_faults,
+    detection_probability,
+    exclude_sensor,
+    inject_ramp_fault,
+    inject_step_fault,
+    inject_stuck_fault,
+    invariant_sensitivity,
+    isolate_by_invariants,
+    parity_residuals,
+    parity_threshold,
+)
 from .observability import bias_crlb, check_observability, pair_observability
 
-__all__ = ["METHODS", "Alignment", "BiasEstimate", "align", "alignment_sensitivity", "bias_crlb",
-           "check_observability", "compensation_improvement", "estimate_biases", "fine_align",
-           "pair_observability", "predicted_alignment_error"]
+__all__ = [
+    "FDI_METHODS", "METHODS", "Alignment", "BiasEstimate", "FaultReport", "InvariantIsolation",
+    "KindReport", "align", "alignment_sensitivity", "best_isolating_stop", "bias_crlb",
+    "check_observability", "compensation_improvement", "detect_faults", "detection_probability",
+    "estimate_biases", "exclude_sensor", "fine_align", "inject_ramp_fault", "inject_step_fault",
+    "inject_stuck_fault", "invariant_sensitivity", "isolate_by_invariants", "pair_observability",
+    "parity_residuals", "parity_threshold", "predicted_alignment_error",
+]
