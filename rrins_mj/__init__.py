@@ -83,6 +83,11 @@ _LAZY = {
     "exclude_sensor": "estimation",
     "parity_residuals": "estimation",
     "inject_step_fault": "estimation",
+    "StopScheduleEnv": "envs",
+    "optimize_schedule": "optimize",
+    "SlewTimeModel": "slewtime",
+    "run_campaign": "campaign",
+    "run_regression": "regress",
 }
 
 __all__ = [
