@@ -25,9 +25,9 @@ TOML schema (units at the edge, in the key names; every field optional except ``
     accel_noise_ug = 5.0            # white noise, per-sample std at imu_rate_hz, micro-g
     gyro_noise_dph = 0.005          # white noise, per-sample std, deg/h
     accel_bias_instability_ug = 0.0 # Gauss-Markov steady-state std, micro-g
-    accel_bias_tau_s = 3600.0       # Gauss-Markov correlation time, s
+    accel_bias_tau_s = 100.0        # Gauss-Markov correlation time, s
     gyro_bias_instability_dph = 0.0
-    gyro_bias_tau_s = 3600.0
+    gyro_bias_tau_s = 100.0
     accel_rrw_ug_per_sqrt_s = 0.0   # acceleration random walk, micro-g / sqrt(s)
     gyro_rrw_dph_per_sqrt_h = 0.0   # rate random walk, deg/h / sqrt(h)
     accel_scale_ppm = 0.0           # scale-factor error, ppm
