@@ -38,11 +38,19 @@ encoders) the polish moves the first stop too. More stops: :func:`scipy.optimize
 differential_evolution` (seeded, vectorised over the population) over every attitude and the
 dwell split, with the same first-stop rule.
 
-Findings (paper noise, 40 deg latitude; ``python scripts/bench_optimize.py``): the D-optimal
-two-stop pair has ``|D|/cos^3 L = 1`` (the paper's Group 3 family: the determinant of the
-Fisher matrix is a function of the §6.2 D), while the A/E/max-std optima are different pairs
-(near a 180 deg turn about a near-vertical axis), because with the paper's noise the gyros fix
-each stop's tilt well enough that the worst-determined accelerometer bias, not D, limits them.
+Findings (paper noise, 40 deg latitude, 130 s total; ``python scripts/bench_optimize.py``):
+
+* The D-optimal two-stop pair has ``|D|/cos^3 L = 0.995`` (the paper's Group 3 family, |D| = 1,
+  is D-optimal at equal dwells; the optimum trades a little D for a shorter slew). The A/E/
+  max-std optima are other pairs (near a 180 deg turn about a near-vertical axis): with two
+  stops one accelerometer direction is known only through each stop's gyro-derived tilt, and
+  that, not D, limits the worst std (normalised ~50-100: Group 3's sensors 3 and 4).
+* Three stops make all eight biases observable at the noise level (largest normalised std
+  1.16 against 99 for the best pair; D criterion 0.954 against 1.583), for the same total time.
+  Confirmed end to end on MuJoCo data with the joint estimator (tests/test_optimize.py).
+* Four and six stops buy nothing more: the search collapses them onto the three-stop schedule
+  (repeated attitudes, no slew), because each distinct stop costs ~4.5 s of settling plus the
+  move; forced >= 20 deg apart they are slightly worse (0.975, 1.014).
 """
 
 from __future__ import annotations
