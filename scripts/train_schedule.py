@@ -36,11 +36,17 @@ import numpy as np
 ENV_ID = "rrins_mj/StopSchedule-v0"
 
 
-def env_kwargs(budget_s: float = 300.0, max_stops: int = 8) -> dict:
-    """The environment configuration used for training and for every evaluation."""
+def env_kwargs(budget_s: float = 300.0, max_stops: int = 8, reward_mode: str = "penalty") -> dict:
+    """The environment configuration used for training and for every evaluation.
+
+    ``reward_mode="penalty"`` (progress minus time used / budget) is the default here: with the
+    env's default ``"rate"`` reward (progress per second of each step) PPO learns to make many
+    short stops that maximise the summed rates and ends on ``max_stops`` without reaching the
+    target (measured: return 6.1 vs 2.4 for the optimiser, 0 % success, 300k steps).
+    """
     return dict(slew_mode="model", action_type="continuous", time_budget_s=budget_s,
                 max_stops=max_stops, init_roll_deg=(0.0, 0.0), init_pitch_deg=(0.0, 0.0),
-                init_heading_deg=(0.0, 0.0))
+                init_heading_deg=(0.0, 0.0), reward_mode=reward_mode)
 
 
 def make_env(**kw):
@@ -211,8 +217,8 @@ def plot(results, curve, path):
         r = np.array([c[1] for c in curve])
         k = max(1, len(r) // 50)
         smooth = np.convolve(r, np.ones(k) / k, mode="valid")
-        ax[2].plot(np.arange(len(smooth)), smooth)
-    ax[2].set_xlabel("training episode")
+        ax[2].plot(np.arange(len(smooth)) / 1000.0, smooth)
+    ax[2].set_xlabel("training episode (thousands)")
     ax[2].set_ylabel("return (moving mean)")
     ax[2].set_title("PPO training")
     fig.suptitle("StopSchedule-v0 (slew-time model): PPO vs baselines on the same seeds")
@@ -241,6 +247,9 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-episodes", type=int, default=20)
     ap.add_argument("--budget", type=float, default=300.0, help="episode time budget, s")
     ap.add_argument("--n-envs", type=int, default=4)
+    ap.add_argument("--reward-mode", choices=("penalty", "rate"), default="penalty",
+                    help="the env's reward (see env_kwargs)")
+    ap.add_argument("--max-stops", type=int, default=8)
     ap.add_argument("--opt-stops", type=str, default="2,3",
                     help="stop counts of the optimiser baselines")
     ap.add_argument("--opt-margin", type=float, default=0.8,
@@ -255,7 +264,7 @@ def main(argv=None) -> int:
     from rrins_mj.scenario import PAPER_GROUPS
 
     args.out.mkdir(parents=True, exist_ok=True)
-    kw = env_kwargs(args.budget)
+    kw = env_kwargs(args.budget, args.max_stops, args.reward_mode)
     model, wall, curve = train(args.timesteps, args.seed, kw, n_envs=args.n_envs)
     model.save(args.out / "ppo_policy.zip")
     print(f"PPO: {args.timesteps} timesteps in {wall:.1f} s "
