@@ -1003,10 +1003,8 @@ def _cmd_montecarlo(args) -> int:
 def register_montecarlo(subparsers) -> None:
     """Add ``rrins-mj montecarlo SCENARIO.toml --runs N --jobs J --out DIR [--resume]
     [--dask ADDR]`` to an argparse sub-parser set."""
-    import argparse
 
-    fmt = type("F", (argparse.RawDescriptionHelpFormatter,
-                     argparse.ArgumentDefaultsHelpFormatter), {})
+    from .cli import HelpFormatter as fmt
     p = subparsers.add_parser(
         "montecarlo", formatter_class=fmt,
         help="Monte Carlo campaign of a scenario (parallel; resumable; optional Dask)",

@@ -18,8 +18,8 @@ from .exceptions import ConfigurationError, RrinsError
 G_UG = 1e-6  # micro-g, times the g unit
 
 
-class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    pass
+class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """Keeps the descriptions' line breaks and shows every option's default."""
 
 
 def _fail(message: str, status: int = 2):
@@ -149,7 +149,7 @@ def cmd_estimate(args) -> int:
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="rrins-mj", formatter_class=_Formatter,
+        prog="rrins-mj", formatter_class=HelpFormatter,
         description="Redundant rotating INS on a MuJoCo gimbal: simulate the sensors through a "
                     "schedule of stops, estimate the zero biases, align.",
         epilog="Scenario files are TOML; their schema is in `python -m pydoc "
@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_reproduce(sub)
 
-    s = sub.add_parser("simulate", formatter_class=_Formatter,
+    s = sub.add_parser("simulate", formatter_class=HelpFormatter,
                        help="simulate a scenario through the MuJoCo gimbal; write the log",
                        description="Slew the MuJoCo gimbal through the scenario's stops, apply "
                                    "the sensor errors, write DIR/log.npz (arrays + JSON "
@@ -174,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)
 
-    r = sub.add_parser("render", formatter_class=_Formatter,
+    r = sub.add_parser("render", formatter_class=HelpFormatter,
                        help="render the gimbal through the schedule (PNG sheet or GIF)",
                        description="Headless rendering (MUJOCO_GL=egl) of the gimbal at each "
                                    "stop: a PNG contact sheet, or an animated GIF of the slews.")
@@ -184,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=int, default=360, help="frame height, pixels")
     r.set_defaults(func=cmd_render)
 
-    e = sub.add_parser("estimate", formatter_class=_Formatter,
+    e = sub.add_parser("estimate", formatter_class=HelpFormatter,
                        help="estimate the sensor biases from a log",
                        description="Per-stop means of a log -> bias estimates with the chosen "
                                    "method; prints a table (truth when the log has it, estimate, "

@@ -699,11 +699,8 @@ def cmd_reproduce(args) -> int:
 
 def register_reproduce(subparsers):
     """Add the ``reproduce`` sub-command to an argparse sub-parsers object."""
-    import argparse
 
-    class _Formatter(argparse.RawDescriptionHelpFormatter,
-                     argparse.ArgumentDefaultsHelpFormatter):
-        pass
+    from .cli import HelpFormatter as _Formatter
 
     p = subparsers.add_parser(
         "reproduce", formatter_class=_Formatter,
