@@ -249,7 +249,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n-envs", type=int, default=4)
     ap.add_argument("--reward-mode", choices=("penalty", "rate"), default="penalty",
                     help="the env's reward (see env_kwargs)")
-    ap.add_argument("--max-stops", type=int, default=8)
+    ap.add_argument("--max-stops", type=int, default=16,
+                    help="episode stop limit (8 truncates the learned many-short-stops phase)")
     ap.add_argument("--opt-stops", type=str, default="2,3",
                     help="stop counts of the optimiser baselines")
     ap.add_argument("--opt-margin", type=float, default=0.8,
