@@ -680,14 +680,14 @@ class Platform:
             if band_sample is None and in_band.any():
                 i_step = int(np.argmax(in_band.ravel()))
                 band_sample = done_samples + i_step / k + 1.0 / k  # fractional samples
-            # runs of OK samples across chunks
-            run = ok_run
-            for i, ok in enumerate(sample_ok):
-                run = run + 1 if ok else 0
-                if run >= hold:
-                    settled_at = i + 1
-                    break
-            ok_run = run
+            # length of the run of OK samples ending at each sample, carried across chunks
+            idx = np.arange(nsamp)
+            last_bad = np.maximum.accumulate(np.where(sample_ok, -1, idx))
+            run = np.where(last_bad >= 0, idx - last_bad, idx + 1 + ok_run)
+            hits = np.flatnonzero(run >= hold)
+            if hits.size:
+                settled_at = int(hits[0]) + 1
+            ok_run = int(run[-1]) if nsamp else ok_run
             keep = nsamp if settled_at is None else settled_at
             parts.append((f_b[:keep], omega_b[:keep], enc[:keep], C_bn[:keep]))
             state0 = state[keep * k - 1].copy()
