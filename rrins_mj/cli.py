@@ -118,15 +118,12 @@ def _print_rows(rows, title):
 def cmd_estimate(args) -> int:
     import numpy as np
 
-    from .earth import Earth
     from .estimation import METHODS, estimate_biases
     from .log import ImuLog
 
     log = ImuLog.load(args.log)
     sm = log.stop_means()
-    earth_d = log.meta.get("earth")
-    earth = Earth(earth_d["latitude_rad"], earth_d["gravity_mps2"], earth_d["rate_radps"],
-                  name=earth_d.get("name", "log")) if earth_d else Earth.paper()
+    earth = _log_earth(log)
     methods = list(METHODS) if args.method == "all" else [args.method]
     truth_a = truth_g = None
     if "accel_bias_true" in sm.meta:
@@ -140,6 +137,145 @@ def cmd_estimate(args) -> int:
         _print_rows(rows, f"method {m}  (accel in ug, 1 g = {g_unit:g} m/s^2; gyro in deg/h)")
         result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2, default=float))
+        print(f"wrote {args.json}")
+    return 0
+
+
+# ---------------------------------------------------------------------- detect
+def _log_noise(log, sm):
+    """Per-sample white-noise std (sigma_f (n,), sigma_w (n,)) and where it came from."""
+    import numpy as np
+
+    err = log.meta.get("errors") or {}
+    try:
+        sf = np.broadcast_to(np.asarray(err["accel_noise"], float), (log.n_sensors,))
+        sw = np.broadcast_to(np.asarray(err["gyro_noise"], float), (log.n_sensors,))
+        if np.all(sf > 0) and np.all(sw > 0):
+            return (sf, sw), "log metadata (simulated white noise)"
+    except (KeyError, TypeError, ValueError):
+        pass
+    if sm.accel_std is None or sm.n_stops == 0:
+        raise ConfigurationError(f"{_log_name(log)}: the log states no sensor noise and has "
+                                 "no dwell data to measure it from")
+    sf = np.median(sm.accel_std, axis=0)
+    sw = np.median(sm.gyro_std, axis=0)
+    if not (np.all(sf > 0) and np.all(sw > 0)):
+        raise ConfigurationError("the log's dwell samples have zero spread (a noise-free "
+                                 "simulation?): parity detection needs sensor noise")
+    return (sf, sw), "measured (median dwell sample std)"
+
+
+def _log_name(log) -> str:
+    return str(log.meta.get("scenario", {}).get("name", "log"))
+
+
+def _log_earth(log):
+    from .earth import Earth
+
+    earth_d = log.meta.get("earth")
+    return Earth(earth_d["latitude_rad"], earth_d["gravity_mps2"], earth_d["rate_radps"],
+                 name=earth_d.get("name", "log")) if earth_d else Earth.paper()
+
+
+def _invariant_isolation(log, sm, earth, alarm_t, window_s, false_alarm):
+    """Isolate by the Earth invariants with biases calibrated on the stops before the alarm.
+
+    The stops whose dwell ends at least one window before the alarm calibrate the biases
+    (joint method); the others are tested, with the calibration's standard deviations added
+    in quadrature to the standard errors of their means. Returns (InvariantIsolation or None,
+    note).
+    """
+    import numpy as np
+
+    from .estimation import estimate_biases
+    from .estimation.fdi import isolate_by_invariants
+
+    dwell = np.asarray(log.label) == 2
+    stops = np.unique(np.asarray(log.stop_index)[dwell])
+    t_end = np.array([log.t[dwell & (log.stop_index == k)][-1] for k in stops])
+    before = np.flatnonzero(t_end <= alarm_t - window_s)
+    after = np.flatnonzero(t_end > alarm_t - window_s)
+    if before.size < 2:
+        return None, (f"invariant test not run: it needs >= 2 fault-free stops before the alarm "
+                      f"for the bias calibration, the log has {before.size}")
+    try:
+        est = estimate_biases(sm.select(before), earth=earth, method="joint")
+    except RrinsError as exc:
+        return None, f"invariant test not run: calibration on the stops before the alarm: {exc}"
+    test = sm.select(after)
+    n = log.n_sensors
+    noise = (test.accel_sem, test.gyro_sem)
+    if est.covariance is not None:  # the calibration's own error, in quadrature (conservative)
+        sd = np.sqrt(np.diag(est.covariance))
+        noise = (np.hypot(noise[0], sd[:n]), np.hypot(noise[1], sd[n:]))
+    iso = isolate_by_invariants(test, earth=earth, bias=est, noise=noise,
+                                false_alarm=false_alarm)
+    cands = ", ".join(str(c + 1) for c in iso.candidates) or "none"
+    note = (f"invariants (calibrated on stops {', '.join(str(k + 1) for k in before)}; tested "
+            f"on stops {', '.join(str(k + 1) for k in after)}): "
+            f"{'inconsistent' if iso.detected else 'consistent'}, candidates {cands}")
+    return iso, note
+
+
+def cmd_detect(args) -> int:
+    import numpy as np
+
+    from .estimation.fdi import detect_faults
+    from .log import ImuLog
+    from .units import DPH
+
+    log = ImuLog.load(args.log)
+    sm = log.stop_means()
+    earth = _log_earth(log)
+    noise, noise_src = _log_noise(log, sm)
+    rep = detect_faults(log, noise=noise, window_s=args.window_s,
+                        false_alarm=args.false_alarm, baseline_s=args.baseline_s)
+    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
+    scale = {"accel": (G_UG * g_unit, "ug"), "gyro": (DPH, "deg/h")}
+    rows, inv = [], {}
+    for kind in ("accel", "gyro"):
+        kr = getattr(rep, kind)
+        sensor, how, size, note = kr.isolated, None, None, ""
+        if kr.detected:
+            if kr.size_by_sensor is not None:
+                j = kr.isolated if kr.isolated is not None else int(np.argmax(kr.scores))
+                size = float(kr.size_by_sensor[j]) / scale[kind][0]
+            if sensor is not None:
+                how = "parity"
+            else:
+                note = (f"detected, not isolable by parity with {log.n_sensors} sensors"
+                        if not kr.isolable else "detected, parity ambiguous")
+                iso, inv_note = _invariant_isolation(log, sm, earth, kr.first_alarm_time,
+                                                     rep.window / rep.rate_hz,
+                                                     args.false_alarm)
+                note = f"{note}; {inv_note}"
+                inv[kind] = None if iso is None else iso.to_dict()
+                if iso is not None and iso.sensor is not None:
+                    sensor, how = iso.sensor, "invariants"
+        rows.append({"kind": kind, "detected": bool(kr.detected),
+                     "first_alarm_time_s": kr.first_alarm_time,
+                     "isolated_sensor": None if sensor is None else sensor + 1,
+                     "isolated_by": how, "size": size, "unit": scale[kind][1],
+                     "threshold": float(kr.threshold), "note": note})
+    print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test, "
+          f"window {rep.window / rep.rate_hz:g} s, P_fa {rep.false_alarm:g} per window, "
+          f"noise {noise_src}")
+    print(f"  {'kind':<6} {'detected':<8} {'alarm s':>9} {'sensor':>6} {'by':<10} "
+          f"{'size':>11} {'unit':<6} {'threshold':>9}")
+    for r in rows:
+        t = "-" if r["first_alarm_time_s"] is None else f"{r['first_alarm_time_s']:9.2f}"
+        sz = "-" if r["size"] is None else f"{r['size']:+11.5f}"
+        sensor = "-" if r["isolated_sensor"] is None else str(r["isolated_sensor"])
+        print(f"  {r['kind']:<6} {'yes' if r['detected'] else 'no':<8} {t:>9} {sensor:>6} "
+              f"{r['isolated_by'] or '-':<10} {sz:>11} {r['unit']:<6} {r['threshold']:9.3f}")
+        if r["note"]:
+            print(f"    {r['kind']}: {r['note']}")
+    if args.json:
+        result = {"log": str(args.log), "noise_source": noise_src,
+                  "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,
+                  "report": rep.to_dict(), "invariants": inv}
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2, default=float))
         print(f"wrote {args.json}")
@@ -195,6 +331,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     e.set_defaults(func=cmd_estimate)
+
+    d = sub.add_parser("detect", formatter_class=HelpFormatter,
+                       help="detect (and isolate) a sensor fault in a log",
+                       description="Parity test (GLR) on the log's dwell samples. Prints, per "
+                                   "kind: detected, first alarm time,\nisolated sensor "
+                                   "(1-based), estimated size (ug, deg/h), threshold.\n\n"
+                                   "The parity offset of the uncompensated biases is removed "
+                                   "with the first --baseline-s of\ndwell data (assumed "
+                                   "fault-free). When parity cannot isolate (the tetrahedron: "
+                                   "4 sensors,\none parity equation), the Earth invariants "
+                                   "are tested on the stops from the alarm on, with\nbiases "
+                                   "estimated (joint method) on the stops before it.")
+    d.add_argument("log", help="log.npz written by `rrins-mj simulate`")
+    d.add_argument("--false-alarm", type=float, default=1e-6, metavar="P",
+                   help="design false-alarm probability per tested window")
+    d.add_argument("--window-s", type=float, default=1.0, metavar="W",
+                   help="moving-window length, s")
+    d.add_argument("--baseline-s", type=float, default=10.0, metavar="B",
+                   help="fault-free dwell data at the start used as the parity reference, s")
+    d.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    d.set_defaults(func=cmd_detect)
 
     from .campaign import register_montecarlo
     from .optimize import register_optimize

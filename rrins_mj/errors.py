@@ -20,7 +20,9 @@ the body frame, averaged over the sample interval, and
 - ``r_ik`` rate random walk: ``r_{k+1} = r_k + K sqrt(dt) w''_k``, ``r_0 = 0``;
 - ``sigma_i w_ik`` white noise, ``sigma_i`` the per-sample standard deviation at the output rate.
 
-The increments ``y * dt`` (delta-v in m/s, delta-theta in rad) are then quantised to the LSB
+Sensor faults (:class:`SensorFault`: step, ramp or stuck, from a given time since the start
+of the run, counted with the model's sample counter) then act on ``y``. The increments
+``y * dt`` (delta-v in m/s, delta-theta in rad) are then quantised to the LSB
 with the residual carried over, so the running sum of the output increments stays within half
 an LSB of the running sum of the true increments forever; the output rates are the
 increments divided by ``dt``.
@@ -62,8 +64,11 @@ from .exceptions import ConfigurationError
 
 __all__ = [
     "DEG_PER_HOUR",
+    "FAULT_KINDS",
+    "FAULT_TYPES",
     "ImuSamples",
     "SensorErrorModel",
+    "SensorFault",
     "SensorErrors",
     "allan_deviation",
     "arw_from_deg_per_rt_h",
@@ -167,6 +172,108 @@ _ALLOWED = {
 }
 
 
+#: Sensor kinds and fault types of :class:`SensorFault`.
+FAULT_KINDS = ("accel", "gyro")
+FAULT_TYPES = ("step", "ramp", "stuck")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A fault of one sensor, applied by :class:`SensorErrorModel` (SI units).
+
+    The fault is active on the samples ``k`` (0-based, sample ``k`` averaging the interval
+    ``[k dt, (k + 1) dt)`` since the start of the run) with ``k0 <= k < k1``, ``k0 =
+    round(start_s / dt)`` and ``k1 = k0 + round(duration_s / dt)`` (no end for None). It acts
+    on the reading before quantisation:
+
+    - ``"step"``: adds ``size`` (m/s^2 or rad/s);
+    - ``"ramp"``: adds ``size * (k - k0 + 1/2) dt`` (``size`` in m/s^2/s or rad/s/s; the
+      interval average of a ramp that starts at ``k0 dt``);
+    - ``"stuck"``: the output holds the (pre-quantisation) reading of the last sample before
+      the fault (sample 0's own reading when ``k0 = 0``); ``size`` is ignored.
+
+    When the fault ends the sensor reads normally again (a step or ramp disappears).
+
+    Parameters
+    ----------
+    kind : {"accel", "gyro"}
+    sensor : int
+        Sensor index, 0-based (reports and TOML count from 1).
+    type : {"step", "ramp", "stuck"}
+    start_s : float
+        Onset, s since the start of the run (>= 0).
+    size : float
+        Step size (m/s^2, rad/s) or ramp rate (m/s^2/s, rad/s/s); ignored for "stuck".
+    duration_s : float or None
+        How long the fault lasts, s (> 0); None = to the end of the run.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the field, the value and what is allowed.
+    """
+
+    kind: str
+    sensor: int
+    type: str = "step"
+    start_s: float = 0.0
+    size: float = 0.0
+    duration_s: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in FAULT_KINDS:
+            raise ConfigurationError(f"SensorFault.kind = {self.kind!r} is not allowed: use one "
+                                     f"of {FAULT_KINDS}")
+        if isinstance(self.sensor, bool) or not isinstance(self.sensor, (int, np.integer)) \
+                or self.sensor < 0:
+            raise ConfigurationError(f"SensorFault.sensor = {self.sensor!r} is not allowed: "
+                                     "give a 0-based sensor index (integer >= 0)")
+        object.__setattr__(self, "sensor", int(self.sensor))
+        if self.type not in FAULT_TYPES:
+            raise ConfigurationError(f"SensorFault.type = {self.type!r} is not allowed: use one "
+                                     f"of {FAULT_TYPES}")
+        for name, lo in (("start_s", 0.0), ("size", -math.inf)):
+            v = getattr(self, name)
+            ok = not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
+            if not ok or not math.isfinite(float(v)) or float(v) < lo:
+                allowed = "a finite number >= 0 s" if lo == 0.0 else "a finite number (SI)"
+                raise ConfigurationError(f"SensorFault.{name} = {v!r} is not allowed: {name} "
+                                         f"takes {allowed}")
+            object.__setattr__(self, name, float(v))
+        d = self.duration_s
+        if d is not None:
+            ok = not isinstance(d, bool) and isinstance(d, (int, float, np.floating, np.integer))
+            if not ok or not math.isfinite(float(d)) or float(d) <= 0:
+                raise ConfigurationError(f"SensorFault.duration_s = {d!r} is not allowed: give "
+                                         "a finite number > 0 s, or None (to the end)")
+            object.__setattr__(self, "duration_s", float(d))
+
+    def sample_range(self, dt: float) -> tuple[int, int | None]:
+        """First faulty sample ``k0`` and the end ``k1`` (exclusive; None = no end)."""
+        k0 = int(round(self.start_s / dt))
+        k1 = None if self.duration_s is None else k0 + int(round(self.duration_s / dt))
+        return k0, k1
+
+    def to_dict(self) -> dict:
+        """Plain (JSON-ready) fields, SI units, sensor 0-based."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SensorFault:
+        """Inverse of :meth:`to_dict`."""
+        if isinstance(d, SensorFault):
+            return d
+        if not isinstance(d, dict):
+            raise ConfigurationError(f"SensorFault.from_dict expects a dict, got "
+                                     f"{type(d).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ConfigurationError(f"SensorFault.from_dict: unknown field(s) {unknown}; "
+                                     f"allowed: {sorted(known)}")
+        return cls(**d)
+
+
 @dataclass(frozen=True, eq=False)
 class SensorErrors:
     """Error parameters of ``n`` accelerometers and ``n`` gyros, SI units, one value per sensor.
@@ -205,6 +312,9 @@ class SensorErrors:
         Delta-v LSB, m/s (0 = no quantisation).
     gyro_quantum : array_like, shape (n,)
         Delta-theta LSB, rad (0 = no quantisation).
+    faults : tuple of SensorFault
+        Sensor faults (step, ramp, stuck) applied in order after the other errors, before
+        quantisation; default none. Dicts (:meth:`SensorFault.to_dict`) are accepted.
 
     Raises
     ------
@@ -229,12 +339,13 @@ class SensorErrors:
     gyro_misalignment: np.ndarray = 0.0
     accel_quantum: np.ndarray = 0.0
     gyro_quantum: np.ndarray = 0.0
+    faults: tuple = ()
     _n: int = field(init=False, repr=False)
 
     def __post_init__(self):
         raw = {}
         for f in dataclasses.fields(self):
-            if not f.init:
+            if not f.init or f.name == "faults":
                 continue
             value = getattr(self, f.name)
             try:
@@ -279,6 +390,25 @@ class SensorErrors:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "_n", n)
+        self._check_faults(n)
+
+    def _check_faults(self, n):
+        faults = self.faults
+        if isinstance(faults, (SensorFault, dict)) or not isinstance(faults, (tuple, list)):
+            raise ConfigurationError(f"SensorErrors.faults must be a sequence of SensorFault, "
+                                     f"got {type(faults).__name__}")
+        out = []
+        for i, flt in enumerate(faults):
+            try:
+                flt = SensorFault.from_dict(flt)
+            except ConfigurationError as exc:
+                raise ConfigurationError(f"SensorErrors.faults[{i}]: {exc}") from None
+            if flt.sensor >= n:
+                raise ConfigurationError(
+                    f"SensorErrors.faults[{i}].sensor = {flt.sensor} is not allowed: the IMU "
+                    f"has {n} sensors of each kind (0-based index 0..{n - 1})")
+            out.append(flt)
+        object.__setattr__(self, "faults", tuple(out))
 
     @staticmethod
     def _check(name, arr, kind):
@@ -339,9 +469,12 @@ class SensorErrors:
         return cls(**d)
 
     def to_dict(self) -> dict:
-        """All fields as plain (JSON-ready) lists, SI units."""
-        return {f.name: getattr(self, f.name).tolist()
-                for f in dataclasses.fields(self) if f.init}
+        """All fields as plain (JSON-ready) lists, SI units (``faults`` only when there are)."""
+        out = {f.name: getattr(self, f.name).tolist()
+               for f in dataclasses.fields(self) if f.init and f.name != "faults"}
+        if self.faults:
+            out["faults"] = [flt.to_dict() for flt in self.faults]
+        return out
 
     def with_(self, **changes) -> SensorErrors:
         """A copy with some fields changed (``dataclasses.replace``)."""
@@ -378,8 +511,9 @@ class SensorErrors:
     def __eq__(self, other):
         if not isinstance(other, SensorErrors):
             return NotImplemented
-        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name))
-                   for f in dataclasses.fields(self) if f.init)
+        return self.faults == other.faults and all(
+            np.array_equal(getattr(self, f.name), getattr(other, f.name))
+            for f in dataclasses.fields(self) if f.init and f.name != "faults")
 
     __hash__ = None
 
@@ -427,10 +561,12 @@ class ImuSamples:
     dtheta : ndarray, shape (N, n)
         Quantised angle increments, rad.
     accel_bias_true : ndarray, shape (N, n), or None
-        Total accelerometer bias (constant + Gauss-Markov + rate random walk) at each sample,
-        m/s^2; None when it is constant (then it is ``SensorErrors.accel_bias``).
+        Total accelerometer bias (constant + Gauss-Markov + rate random walk + the offsets of
+        step and ramp faults) at each sample, m/s^2; None when it is constant (then it is
+        ``SensorErrors.accel_bias``). A stuck fault is not a bias and does not show here.
     gyro_bias_true : ndarray, shape (N, n), or None
-        Total gyro bias at each sample, rad/s; None when constant (``SensorErrors.gyro_bias``).
+        Total gyro bias at each sample, rad/s (likewise); None when constant
+        (``SensorErrors.gyro_bias``).
     """
 
     accel: np.ndarray
@@ -536,6 +672,14 @@ class SensorErrorModel:
         self._U = np.empty((self._gm_idx.size, _CHUNK + 1))
         self._V = np.empty((self._rrw_idx.size, _CHUNK + 1))
         self._S = np.empty((self._q_idx.size, _CHUNK + 1))
+        # faults: (channel, fault) pairs; step/ramp as additive offsets, stuck as held values
+        self._faults = tuple(
+            (flt.sensor + (0 if flt.kind == "accel" else n), flt) + flt.sample_range(dt)
+            for flt in e.faults)
+        self._additive = tuple(x for x in self._faults if x[1].type != "stuck")
+        self._stuck = tuple(x for x in self._faults if x[1].type == "stuck")
+        self._fault_bias = (any(x[0] < n for x in self._additive),
+                            any(x[0] >= n for x in self._additive))
         self._entropy = self._draw_entropy(rng)
         self._start()
 
@@ -565,6 +709,7 @@ class SensorErrorModel:
         self._gm_x = np.array([g.standard_normal() for g in self._gen_gm]) * self._gm_sigma
         self._rrw_x = np.zeros(self._rrw_idx.size)
         self._q_resid = np.zeros(self._q_idx.size)
+        self._held = [None] * len(self._stuck)  # held reading of each stuck fault
         self._count = 0
 
     def reset(self, rng=None):
@@ -657,17 +802,54 @@ class SensorErrorModel:
         rate = np.empty((ch, N))
         incr = np.empty((ch, N))
         bias = np.empty((ch, N)) if any(self._dyn) else None
+        F = self._fault_offsets(N) if self._additive else None
         for k0 in range(0, N, _CHUNK):
             k1 = min(N, k0 + _CHUNK)
             self._block(k0, k1, P if P.shape[1] == 1 else P[:, k0:k1],
                         rate[:, k0:k1], incr[:, k0:k1],
-                        None if bias is None else bias[:, k0:k1])
+                        None if bias is None else bias[:, k0:k1],
+                        None if F is None else F[:, k0:k1])
         self._count += N
+        bias_true = [bias[:n] if self._dyn[0] else None, bias[n:] if self._dyn[1] else None]
+        for i, sl in enumerate((slice(0, n), slice(n, ch))):
+            if self._fault_bias[i]:  # step/ramp faults are part of the true bias
+                base = bias[sl] if self._dyn[i] else self._const[sl, None]
+                bias_true[i] = base + F[sl]
         return ImuSamples(
             accel=rate[:n].T, gyro=rate[n:].T, dvel=incr[:n].T, dtheta=incr[n:].T,
-            accel_bias_true=bias[:n].T if self._dyn[0] else None,
-            gyro_bias_true=bias[n:].T if self._dyn[1] else None,
+            accel_bias_true=None if bias_true[0] is None else bias_true[0].T,
+            gyro_bias_true=None if bias_true[1] is None else bias_true[1].T,
         )
+
+    def _fault_offsets(self, N) -> np.ndarray:
+        """Step and ramp offsets of this call's N samples, (ch, N), SI."""
+        F = np.zeros((2 * self._n, N))
+        c0 = self._count
+        for c, flt, k0, k1 in self._additive:
+            lo = max(k0 - c0, 0)
+            hi = N if k1 is None else min(k1 - c0, N)
+            if lo >= hi:
+                continue
+            if flt.type == "step":
+                F[c, lo:hi] += flt.size
+            else:  # ramp: interval average of size * (t - k0 dt)
+                F[c, lo:hi] += flt.size * self._dt * (np.arange(c0 + lo, c0 + hi) - k0 + 0.5)
+        return F
+
+    def _apply_stuck(self, kabs, R):
+        """Hold the stuck channels of one block (R (ch, r) starts at absolute sample kabs)."""
+        r = R.shape[1]
+        for i, (c, _, k0, k1) in enumerate(self._stuck):
+            if self._held[i] is None:
+                k_src = max(k0 - 1, 0)
+                if kabs <= k_src < kabs + r:
+                    self._held[i] = float(R[c, k_src - kabs])
+                else:
+                    continue
+            lo = max(k0 - kabs, 0)
+            hi = r if k1 is None else min(k1 - kabs, r)
+            if lo < hi:
+                R[c, lo:hi] = self._held[i]
 
     def _input(self, v, name) -> np.ndarray:
         a = np.asarray(v, dtype=float)
@@ -699,8 +881,8 @@ class SensorErrorModel:
                 f"({nf}, {nw}); leave n_samples out for full inputs")
         return n_samples
 
-    def _block(self, k0, k1, P, R, D, B):
-        """One block of r = k1 - k0 samples; R, D, B are (ch, r) views of the outputs."""
+    def _block(self, k0, k1, P, R, D, B, F=None):
+        """One block of r = k1 - k0 samples; R, D, B (and the fault offsets F) are (ch, r)."""
         r = k1 - k0
         # --- total bias (constant + Gauss-Markov + rate random walk) into B
         if B is not None:
@@ -747,6 +929,11 @@ class SensorErrorModel:
             np.add(P, B, out=R)
         else:
             np.add(P, self._const[:, None], out=R)
+        # --- faults (none: nothing touched)
+        if F is not None:
+            np.add(R, F, out=R)
+        if self._stuck:
+            self._apply_stuck(self._count + k0, R)
         # --- increments, quantised with the residual carried over
         nq = self._q_idx.size
         if nq == 0:

@@ -37,6 +37,16 @@ TOML schema (units at the edge, in the key names; every field optional except ``
     accel_quantum_mps = 0.0         # LSB of the velocity increment, m/s (0 = off)
     gyro_quantum_arcsec = 0.0       # LSB of the angle increment, arcsec (0 = off)
 
+    [[errors.faults]]               # optional, one table per sensor fault (default: none)
+    kind = "gyro"                   # "accel" | "gyro"
+    sensor = 3                      # 1-based, as in the reports (code: SensorFault.sensor 0-based)
+    type = "step"                   # "step" | "ramp" | "stuck" (default "step")
+    start_s = 150.0                 # onset, s since the start of the run (slews included)
+    duration_s = 30.0               # optional: how long it lasts, s (default: to the end)
+    size_dph = 0.05                 # gyro step, deg/h    (accel step: size_ug, micro-g)
+    # rate_dph_per_s = 1e-3         # gyro ramp, deg/h/s  (accel ramp: rate_ug_per_s, ug/s)
+    #                               # a stuck sensor takes no size: it holds its last reading
+
     [platform]
     timestep_s = 0.001              # MuJoCo timestep, s (the IMU period must be a multiple)
     max_slew_s = 60.0               # give up (SettlingError) if a slew has not settled by then
@@ -95,6 +105,15 @@ _TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", 
 _EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
 _PLATFORM_KEYS = {"timestep_s", "max_slew_s"}
 _STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
+# (kind, type) -> (TOML size key, SI factor: number or "ug"); stuck takes no size
+_FAULT_SIZE_KEYS = {
+    ("accel", "step"): ("size_ug", "ug"),
+    ("gyro", "step"): ("size_dph", units.DPH),
+    ("accel", "ramp"): ("rate_ug_per_s", "ug"),
+    ("gyro", "ramp"): ("rate_dph_per_s", units.DPH),
+}
+_FAULT_KEYS = {"kind", "sensor", "type", "start_s", "duration_s"} | {
+    k for k, _ in _FAULT_SIZE_KEYS.values()}
 
 
 def _number(value, where, *, lo=-math.inf, hi=math.inf, lo_open=False, what="a number"):
@@ -288,6 +307,9 @@ class Scenario:
             value = np.asarray(getattr(self.errors, fname), dtype=float)
             scale = 1e-6 * g_unit if factor == "ug" else factor
             err[key] = (value / scale).tolist()
+        faults = [_fault_to_dict(flt, g_unit) for flt in getattr(self.errors, "faults", ())]
+        if faults:
+            err["faults"] = faults
         d = {"name": self.name, "seed": int(self.seed), "imu_rate_hz": self.imu_rate_hz,
              "dwell": self.dwell_mode}
         if self.layout.name in LAYOUTS and get_layout(self.layout.name) == self.layout:
@@ -352,10 +374,64 @@ def _earth_from(d: dict) -> Earth:
     raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
 
 
+def _fault_to_dict(flt, g_unit: float) -> dict:
+    """A SensorFault in the TOML schema (edge units, sensor 1-based)."""
+    out = {"kind": flt.kind, "sensor": flt.sensor + 1, "type": flt.type, "start_s": flt.start_s}
+    if flt.duration_s is not None:
+        out["duration_s"] = flt.duration_s
+    if (flt.kind, flt.type) in _FAULT_SIZE_KEYS:
+        key, factor = _FAULT_SIZE_KEYS[(flt.kind, flt.type)]
+        out[key] = flt.size / (1e-6 * g_unit if factor == "ug" else factor)
+    return out
+
+
+def _faults_from(raw, n: int, g_unit: float) -> tuple:
+    from .errors import FAULT_KINDS, FAULT_TYPES, SensorFault
+
+    if not isinstance(raw, list):
+        raise ScenarioError("errors.faults", "must be an array of tables ([[errors.faults]])")
+    out = []
+    for i, t in enumerate(raw):
+        where = f"errors.faults[{i}]"
+        _check_keys(t, _FAULT_KEYS, where)
+        for req in ("kind", "sensor", "start_s"):
+            if req not in t:
+                raise ScenarioError(f"{where}.{req}", "is required")
+        kind, ftype = t["kind"], t.get("type", "step")
+        if kind not in FAULT_KINDS:
+            raise ScenarioError(f"{where}.kind", f"{kind!r} is not one of {list(FAULT_KINDS)}")
+        if ftype not in FAULT_TYPES:
+            raise ScenarioError(f"{where}.type", f"{ftype!r} is not one of {list(FAULT_TYPES)}")
+        sensor = t["sensor"]
+        if isinstance(sensor, bool) or not isinstance(sensor, int) or not 1 <= sensor <= n:
+            raise ScenarioError(f"{where}.sensor", f"{sensor!r} is not allowed: give the sensor "
+                                f"number 1..{n} (1-based, as in the reports)")
+        start = _number(t["start_s"], f"{where}.start_s", lo=0.0, hi=1e7)
+        duration = None
+        if "duration_s" in t:
+            duration = _number(t["duration_s"], f"{where}.duration_s", lo=0.0, hi=1e7,
+                               lo_open=True)
+        want = _FAULT_SIZE_KEYS.get((kind, ftype))
+        for key, _ in _FAULT_SIZE_KEYS.values():
+            if key in t and (want is None or key != want[0]):
+                use = f"use {want[0]}" if want else "a stuck sensor takes no size"
+                raise ScenarioError(f"{where}.{key}", f"does not apply to a {kind} {ftype} "
+                                    f"fault; {use}")
+        size = 0.0
+        if want is not None:
+            key, factor = want
+            if key not in t:
+                raise ScenarioError(f"{where}.{key}", f"is required for a {kind} {ftype} fault")
+            scale = 1e-6 * g_unit if factor == "ug" else factor
+            size = _number(t[key], f"{where}.{key}") * scale
+        out.append(SensorFault(kind, sensor - 1, ftype, start, size, duration))
+    return tuple(out)
+
+
 def _errors_from(d: dict, n: int, earth: Earth):
     from .errors import SensorErrors
 
-    _check_keys(d, set(_ERROR_KEYS) | {"preset", "g_unit_mps2"}, "errors")
+    _check_keys(d, set(_ERROR_KEYS) | {"preset", "g_unit_mps2", "faults"}, "errors")
     preset = d.get("preset", "paper")
     if preset == "paper":
         base = SensorErrors.paper(g=earth.gravity)
@@ -383,6 +459,8 @@ def _errors_from(d: dict, n: int, earth: Earth):
         if not np.all(np.isfinite(arr)):
             raise ScenarioError(f"errors.{key}", "must be finite")
         changes[fname] = arr * scale
+    if "faults" in d:
+        changes["faults"] = _faults_from(d["faults"], n, g_unit)
     try:
         return dataclasses.replace(base, **changes)
     except ScenarioError:
