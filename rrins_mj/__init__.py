@@ -61,6 +61,7 @@ from .simulate import simulate  # noqa: E402
 _LAZY = {
     "SensorErrors": "errors",
     "SensorErrorModel": "errors",
+    "SensorFault": "errors",
     "Stop": "scenario",
     "Scenario": "scenario",
     "load_scenario": "scenario",
