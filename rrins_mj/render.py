@@ -176,7 +176,8 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, f
             images = _render_joint_poses(platform.model, np.array(poses), width, height, camera)
             cols = max(1, min(int(columns), len(images)))
             rows = int(math.ceil(len(images) / cols))
-            sheet = Image.new("RGB", (cols * width, rows * height), (255, 255, 255))
+            # empty cells dark, like the scene
+            sheet = Image.new("RGB", (cols * width, rows * height), (24, 28, 36))
             for i, (img, att) in enumerate(zip(images, stops, strict=True)):
                 tile = Image.fromarray(img)
                 draw = ImageDraw.Draw(tile)
