@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import importlib
 
+from . import resources as _resources
 from .earth import Earth
 from .exceptions import (
     ConfigurationError,
@@ -52,7 +53,7 @@ from .exceptions import (
 from .frames import attitude_error, attitude_to_dcm, dcm_to_attitude
 from .geometry import SensorLayout, cone, dodecahedron, get_layout, tetrahedron
 
-__version__ = "0.1.0"
+__version__ = _resources.package_version()
 
 # eager: the function shares its name with its module, which a lazy import would shadow
 from .simulate import simulate  # noqa: E402

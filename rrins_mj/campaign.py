@@ -62,13 +62,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
 from .exceptions import (
     ConfigurationError,
     RrinsError,
     UnobservableScheduleError,
     UnobservableScheduleWarning,
 )
+from .plotting import save_figure, subplots
+from .resources import package_version
 from .units import ARCSEC, DPH
 
 __all__ = ["CampaignResult", "evaluate_run", "register_montecarlo", "run_campaign",
@@ -362,7 +363,9 @@ def _mp_context():
 
 # ------------------------------------------------------------------------------- files
 def _canonical(obj):
-    return json.loads(json.dumps(obj, sort_keys=True))
+    from .scenario import canonical_dict
+
+    return canonical_dict(obj)
 
 
 def _evaluate_name(evaluate) -> str:
@@ -370,7 +373,7 @@ def _evaluate_name(evaluate) -> str:
 
 
 def _manifest(scenario, runs, evaluate) -> dict:
-    return {"package": "rrins-mj", "version": __version__, "scenario": scenario.to_dict(),
+    return {"package": "rrins-mj", "version": package_version(), "scenario": scenario.to_dict(),
             "runs": int(runs), "seed": int(scenario.seed), "evaluate": _evaluate_name(evaluate),
             "seeding": "run i: numpy SeedSequence(seed, spawn_key=(i,)) = "
                        "SeedSequence(seed).spawn(...)[i]",
@@ -574,7 +577,7 @@ class CampaignResult:
     def to_dict(self) -> dict:
         return {"runs": self.runs, "completed": len(self.records), "resumed": self.resumed,
                 "wall_s": self.wall_s, "ideal_s": self.ideal_s, "seed": int(self.scenario.seed),
-                "scenario": self.scenario.to_dict(), "version": __version__,
+                "scenario": self.scenario.to_dict(), "version": package_version(),
                 "summary": self.summary}
 
 
@@ -650,10 +653,6 @@ def _figure_legend(fig, ax):
 def write_plots(result: CampaignResult, out: Path) -> list[Path]:
     """PNG figures of a campaign: bias-error histograms with the CRLB, RMS vs CRLB,
     alignment RMS. Returns the paths written."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
     out = Path(out)
     methods = result.methods()
@@ -667,7 +666,7 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
     n_runs = len(result.records)
     if methods:
         # 1. histograms per sensor, every method overlaid, CRLB marked
-        fig, axes = plt.subplots(2, n, figsize=(3.2 * n, 6.4), squeeze=False)
+        fig, axes = subplots(2, n, figsize=(3.2 * n, 6.4), squeeze=False)
         for row, (kind, skind, title, unit, fac) in enumerate(kinds):
             for i in range(n):
                 ax = axes[row, i]
@@ -705,12 +704,11 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
         fig.suptitle(f"{result.scenario.name}: bias estimation errors, {n_runs} runs")
         fig.tight_layout(rect=(0, 0.06, 1, 1))
         p = out / "bias_error_hist.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        save_figure(fig, p, dpi=110)
         paths.append(p)
 
         # 2. mean +- std of the error per sensor and method, CRLB band
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)
+        fig, axes = subplots(1, 2, figsize=(11, 4.2), squeeze=False)
         x = np.arange(1, n + 1)
         width = 0.8 / max(len(methods), 1)
         for col, (kind, skind, title, unit, fac) in enumerate(kinds):
@@ -734,8 +732,7 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
         _figure_legend(fig, axes[0, 0])
         fig.tight_layout(rect=(0, 0.08, 1, 1))
         p = out / "bias_error_summary.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        save_figure(fig, p, dpi=110)
         paths.append(p)
 
     # 3. alignment RMS per stop, with and without compensation
@@ -743,7 +740,7 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
                     if k.startswith("align.") and k.count(".") == 3})
     if stops:
         comps = ["none"] + methods
-        fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), squeeze=False)
+        fig, axes = subplots(1, 3, figsize=(13, 4.2), squeeze=False)
         width = 0.8 / len(comps)
         for j, a in enumerate(_ENU):
             ax = axes[0, j]
@@ -764,8 +761,7 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
         fig.suptitle(f"{result.scenario.name}: alignment error RMS over {n_runs} runs")
         fig.tight_layout(rect=(0, 0.08, 1, 1))
         p = out / "alignment_rms.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
+        save_figure(fig, p, dpi=110)
         paths.append(p)
     return paths
 
@@ -927,7 +923,7 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
     if out is not None:
         (out / SUMMARY_FILE).write_text(json.dumps(
             {"runs": runs, "completed": len(recs), "seed": int(scenario.seed),
-             "version": __version__, "units": _manifest(scenario, runs, evaluate)["units"],
+             "version": package_version(), "units": _manifest(scenario, runs, evaluate)["units"],
              "statistics": summary}, indent=1, allow_nan=False))
         if plots:
             result.plots.extend(write_plots(result, out))

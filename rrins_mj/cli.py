@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
-from . import __version__
 from .exceptions import ConfigurationError, RrinsError
+from .resources import package_version
 
 G_UG = 1e-6  # micro-g, times the g unit
 
@@ -144,29 +145,6 @@ def cmd_estimate(args) -> int:
 
 
 # ---------------------------------------------------------------------- detect
-def _log_noise(log, sm):
-    """Per-sample white-noise std (sigma_f (n,), sigma_w (n,)) and where it came from."""
-    import numpy as np
-
-    err = log.meta.get("errors") or {}
-    try:
-        sf = np.broadcast_to(np.asarray(err["accel_noise"], float), (log.n_sensors,))
-        sw = np.broadcast_to(np.asarray(err["gyro_noise"], float), (log.n_sensors,))
-        if np.all(sf > 0) and np.all(sw > 0):
-            return (sf, sw), "log metadata (simulated white noise)"
-    except (KeyError, TypeError, ValueError):
-        pass
-    if sm.accel_std is None or sm.n_stops == 0:
-        raise ConfigurationError(f"{_log_name(log)}: the log states no sensor noise and has "
-                                 "no dwell data to measure it from")
-    sf = np.median(sm.accel_std, axis=0)
-    sw = np.median(sm.gyro_std, axis=0)
-    if not (np.all(sf > 0) and np.all(sw > 0)):
-        raise ConfigurationError("the log's dwell samples have zero spread (a noise-free "
-                                 "simulation?): parity detection needs sensor noise")
-    return (sf, sw), "measured (median dwell sample std)"
-
-
 def _log_name(log) -> str:
     return str(log.meta.get("scenario", {}).get("name", "log"))
 
@@ -229,7 +207,7 @@ def cmd_detect(args) -> int:
     log = ImuLog.load(args.log)
     sm = log.stop_means()
     earth = _log_earth(log)
-    noise, noise_src = _log_noise(log, sm)
+    noise, noise_src = log.white_noise()
     rep = detect_faults(log, noise=noise, window_s=args.window_s,
                         false_alarm=args.false_alarm, baseline_s=args.baseline_s)
     g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
@@ -282,6 +260,60 @@ def cmd_detect(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- examples
+def _example_summary(path: Path) -> str:
+    """The first sentence of an example's leading comment block."""
+    text = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if not line.startswith("#"):
+            break
+        body = line.lstrip("#").strip()
+        if not body:
+            break
+        text.append(body)
+    summary = " ".join(text)
+    end = re.search(r"(?<!Tab)(?<!Fig)(?<!e\.g)(?<!i\.e)\.\s", summary)
+    return summary if end is None else summary[:end.start() + 1]
+
+
+def cmd_examples(args) -> int:
+    import shutil
+    import textwrap
+
+    from .resources import examples_dir
+
+    src = examples_dir()
+    files = sorted(src.glob("*.toml"))
+    if not files:
+        raise ConfigurationError(f"no example scenarios in {src}: reinstall rrins-mj")
+    if args.copy is None:
+        width = max(len(f.name) for f in files)
+        print(f"example scenarios in {src}:")
+        for f in files:
+            lines = textwrap.wrap(_example_summary(f), 98 - width - 4) or [""]
+            print(f"  {f.name:<{width}}  {lines[0]}")
+            for extra in lines[1:]:
+                print(f"  {'':<{width}}  {extra}")
+        print("copy them with `rrins-mj examples --copy DIR`, then run one with\n"
+              "`rrins-mj simulate DIR/paper-group-3.toml --out out`")
+        return 0
+    dest = Path(args.copy)
+    if dest.exists() and not dest.is_dir():
+        raise ConfigurationError(f"--copy {dest}: exists and is not a directory")
+    clash = [f.name for f in files if (dest / f.name).exists()]
+    if clash and not args.force:
+        raise ConfigurationError(f"--copy {dest}: {', '.join(clash)} already there; "
+                                 "pass --force to overwrite them or choose another directory")
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+        for f in files:
+            shutil.copyfile(f, dest / f.name)
+    except OSError as exc:
+        raise ConfigurationError(f"--copy {dest}: {exc.strerror or exc}") from None
+    print(f"copied {len(files)} example scenarios to {dest}")
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -290,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "schedule of stops, estimate the zero biases, align.",
         epilog="Scenario files are TOML; their schema is in `python -m pydoc "
                "rrins_mj.scenario` and in the README.")
-    p.add_argument("--version", action="version", version=f"rrins-mj {__version__}")
+    p.add_argument("--version", action="version", version=f"rrins-mj {package_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     from .reproduce import register_reproduce
@@ -332,6 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     e.set_defaults(func=cmd_estimate)
 
+    from .estimation.fdi import DEFAULT_BASELINE_S, DEFAULT_FALSE_ALARM, DEFAULT_WINDOW_S
+
     d = sub.add_parser("detect", formatter_class=HelpFormatter,
                        help="detect (and isolate) a sensor fault in a log",
                        description="Parity test (GLR) on the log's dwell samples. Prints, per "
@@ -344,14 +378,25 @@ def build_parser() -> argparse.ArgumentParser:
                                    "are tested on the stops from the alarm on, with\nbiases "
                                    "estimated (joint method) on the stops before it.")
     d.add_argument("log", help="log.npz written by `rrins-mj simulate`")
-    d.add_argument("--false-alarm", type=float, default=1e-6, metavar="P",
+    d.add_argument("--false-alarm", type=float, default=DEFAULT_FALSE_ALARM, metavar="P",
                    help="design false-alarm probability per tested window")
-    d.add_argument("--window-s", type=float, default=1.0, metavar="W",
+    d.add_argument("--window-s", type=float, default=DEFAULT_WINDOW_S, metavar="W",
                    help="moving-window length, s")
-    d.add_argument("--baseline-s", type=float, default=10.0, metavar="B",
+    d.add_argument("--baseline-s", type=float, default=DEFAULT_BASELINE_S, metavar="B",
                    help="fault-free dwell data at the start used as the parity reference, s")
     d.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     d.set_defaults(func=cmd_detect)
+
+    x = sub.add_parser("examples", formatter_class=HelpFormatter,
+                       help="list the example scenarios shipped with the package, or copy them",
+                       description="The example scenario files (TOML, every field commented) "
+                                   "that come with the package: the paper's groups, a six-stop "
+                                   "schedule, worse sensors, the dodecahedron, a sensor fault.")
+    x.add_argument("--copy", metavar="DIR", default=None,
+                   help="copy every example into DIR (created if needed)")
+    x.add_argument("--force", action="store_true",
+                   help="with --copy: overwrite files of the same name")
+    x.set_defaults(func=cmd_examples)
 
     from .campaign import register_montecarlo
     from .optimize import register_optimize

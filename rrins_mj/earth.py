@@ -47,6 +47,9 @@ class Earth:
         Earth rotation rate omega_ie, rad/s (>= 0).
     name : str
         A label for reports ("paper", "wgs84", "custom").
+    height_m : float or None
+        Height above the WGS-84 ellipsoid the gravity was computed for, m (set by
+        :meth:`wgs84`; None otherwise).
 
     Notes
     -----
@@ -58,6 +61,7 @@ class Earth:
     gravity: float
     rate: float
     name: str = "custom"
+    height_m: float | None = None
 
     def __post_init__(self):
         for field, value in (("latitude", self.latitude), ("gravity", self.gravity),
@@ -105,7 +109,7 @@ class Earth:
         h = float(height_m)
         gamma_h = gamma * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + WGS84_M - 2.0 * WGS84_F * s2) * h
                            + 3.0 * h * h / WGS84_A**2)
-        return cls(latitude=phi, gravity=gamma_h, rate=WGS84_RATE, name="wgs84")
+        return cls(latitude=phi, gravity=gamma_h, rate=WGS84_RATE, name="wgs84", height_m=h)
 
     @classmethod
     def from_degrees(cls, latitude_deg: float, gravity: float = 9.8,
@@ -142,7 +146,39 @@ class Earth:
         return self.gravity * self.rate * math.sin(self.latitude)
 
     def to_dict(self) -> dict:
-        """Plain-number description (SI) for JSON reports."""
-        return {"name": self.name, "latitude_rad": self.latitude, "latitude_deg": self.latitude_deg,
-                "gravity_mps2": self.gravity, "rate_radps": self.rate,
-                "rate_dph": self.rate / DEG_PER_HOUR}
+        """Plain-number description (SI) for JSON reports; :meth:`from_dict` reads it back."""
+        d = {"name": self.name, "latitude_rad": self.latitude, "latitude_deg": self.latitude_deg,
+             "gravity_mps2": self.gravity, "rate_radps": self.rate,
+             "rate_dph": self.rate / DEG_PER_HOUR}
+        if self.height_m is not None:
+            d["height_m"] = self.height_m
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Earth:
+        """The Earth of :meth:`to_dict` (SI keys ``latitude_rad``, ``gravity_mps2``,
+        ``rate_radps``; ``name`` and ``height_m`` optional).
+
+        Raises
+        ------
+        ConfigurationError
+            When a key is missing or a value is not a finite number in range.
+        """
+        if not isinstance(d, dict):
+            raise ConfigurationError(f"an Earth description must be a dict, got "
+                                     f"{type(d).__name__}")
+        missing = [k for k in ("latitude_rad", "gravity_mps2", "rate_radps") if k not in d]
+        if missing:
+            raise ConfigurationError(f"the Earth description lacks {', '.join(missing)} "
+                                     "(SI: rad, m/s^2, rad/s)")
+        vals = {}
+        for k in ("latitude_rad", "gravity_mps2", "rate_radps"):
+            v = d[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigurationError(f"Earth {k} = {v!r} is not a number")
+            vals[k] = float(v)
+        h = d.get("height_m")
+        if h is not None and (isinstance(h, bool) or not isinstance(h, (int, float))):
+            raise ConfigurationError(f"Earth height_m = {h!r} is not a number")
+        return cls(vals["latitude_rad"], vals["gravity_mps2"], vals["rate_radps"],
+                   name=str(d.get("name", "custom")), height_m=None if h is None else float(h))

@@ -92,6 +92,42 @@ class ImuLog:
         a = self.meta.get("axes")
         return None if a is None else np.asarray(a, dtype=float)
 
+    def white_noise(self) -> tuple[tuple[np.ndarray, np.ndarray], str]:
+        """Per-sample white-noise std of every sensor and where it came from.
+
+        Returns
+        -------
+        noise : (sigma_f (n,), sigma_w (n,))
+            m/s^2 and rad/s: the simulated white noise in the metadata, else the median
+            over the stops of the dwell samples' standard deviation.
+        source : str
+            "log metadata (simulated white noise)" or "measured (median dwell sample std)".
+
+        Raises
+        ------
+        ConfigurationError
+            When the log states no noise and its dwells have no spread to measure it from.
+        """
+        n = self.n_sensors
+        err = self.meta.get("errors") or {}
+        try:
+            sf = np.broadcast_to(np.asarray(err["accel_noise"], float), (n,))
+            sw = np.broadcast_to(np.asarray(err["gyro_noise"], float), (n,))
+            if np.all(sf > 0) and np.all(sw > 0):
+                return (sf, sw), "log metadata (simulated white noise)"
+        except (KeyError, TypeError, ValueError):
+            pass
+        sm = self.stop_means()
+        if sm.accel_std is None or sm.n_stops == 0:
+            raise ConfigurationError("the log states no sensor noise and has no dwell data to "
+                                     "measure it from")
+        sf = np.median(sm.accel_std, axis=0)
+        sw = np.median(sm.gyro_std, axis=0)
+        if not (np.all(sf > 0) and np.all(sw > 0)):
+            raise ConfigurationError("the log's dwell samples have zero spread (a noise-free "
+                                     "simulation?): a noise model is needed; pass noise=")
+        return (sf, sw), "measured (median dwell sample std)"
+
     def segments(self) -> list[dict]:
         """Runs of equal (stop, label): dicts with stop, label, name, start, stop_sample, t0, t1."""
         if self.n_samples == 0:

@@ -28,9 +28,7 @@ Physics notes
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -40,6 +38,7 @@ from . import frames
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout
+from .resources import MODEL_DIR_ENV, model_dir  # noqa: F401 (re-exported)
 
 #: Segment labels (int8).
 SLEW, SETTLE, DWELL = 0, 1, 2
@@ -50,36 +49,12 @@ ENCODER_NAMES = ("encoder_outer", "encoder_middle", "encoder_inner")
 IMU_BODY = "imu"
 #: Distance of each sensor site from the IMU centre along its axis, m.
 SITE_RADIUS_M = 0.05
-#: Environment variable overriding the model directory.
-MODEL_DIR_ENV = "RRINS_MJ_MODEL_DIR"
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CONTINUOUS = np.array([True, False, True])  # outer and inner are continuous (slip rings)
 
 
 # ---------------------------------------------------------------------------------- model
-def model_dir() -> Path:
-    """Directory holding ``rrins.xml`` and ``scene.xml``.
-
-    ``$RRINS_MJ_MODEL_DIR`` if set, else ``<repo>/models/rrins`` next to the package.
-
-    Raises
-    ------
-    ModelError
-        If the directory or ``rrins.xml`` is missing.
-    """
-    env = os.environ.get(MODEL_DIR_ENV)
-    import rrins_mj
-
-    path = Path(env) if env else Path(rrins_mj.__file__).resolve().parents[1] / "models" / "rrins"
-    if not (path / "rrins.xml").is_file():
-        where = f"${MODEL_DIR_ENV}={env!r}" if env else "the default location"
-        raise ModelError(
-            f"MuJoCo model not found: {path / 'rrins.xml'} does not exist ({where}); set "
-            f"{MODEL_DIR_ENV} to the directory holding rrins.xml and scene.xml")
-    return path
-
-
 def _axis_quat(h: np.ndarray) -> np.ndarray:
     """Scalar-first quaternion of the minimal rotation taking e_z to the unit vector h.
 
@@ -464,28 +439,37 @@ class Platform:
         return np.tile(f, (n, 1)), np.tile(w, (n, 1))
 
     # ------------------------------------------------------------------ commands
-    def _joint_target(self, roll, pitch, heading) -> np.ndarray:
-        vals = np.array([roll, pitch, heading], dtype=float)
+    def _joint_target(self, roll_deg, pitch_deg, heading_deg) -> np.ndarray:
+        vals = np.array([roll_deg, pitch_deg, heading_deg], dtype=float)
         if vals.shape != (3,) or not np.all(np.isfinite(vals)):
             raise ConfigurationError(
-                f"attitude (roll, pitch, heading) = {(roll, pitch, heading)!r} must be three "
-                "finite angles in rad")
+                f"attitude (roll_deg, pitch_deg, heading_deg) = "
+                f"{(roll_deg, pitch_deg, heading_deg)!r} must be three finite angles in degrees")
+        roll, pitch, heading = np.radians(vals)
         q = frames.gimbal_angles(roll, pitch, heading)
         for j in np.nonzero(self._limited)[0]:
             if not self._jnt_lo[j] <= q[j] <= self._jnt_hi[j]:
                 extra = (" (pitch +-90 deg is gimbal lock: roll and heading are then not "
                          "separable)" if j == 1 else "")
                 raise ConfigurationError(
-                    f"{('heading', 'pitch', 'roll')[j]} = {math.degrees(vals[[2, 1, 0][j]]):.6g} "
+                    f"{('heading', 'pitch', 'roll')[j]} = {vals[[2, 1, 0][j]]:.6g} "
                     f"deg needs joint {JOINT_NAMES[j]!r} at {math.degrees(q[j]):.6g} deg, outside "
                     f"its range [{math.degrees(self._jnt_lo[j]):.6g}, "
                     f"{math.degrees(self._jnt_hi[j]):.6g}] deg{extra}; choose an attitude "
                     "inside the range")
         return q
 
-    def reset(self, roll: float = 0.0, pitch: float = 0.0, heading: float = 0.0) -> None:
-        """Put the gimbal at rest at an attitude (rad), servo setpoints on it, time = 0."""
-        q = self._joint_target(roll, pitch, heading)
+    def reset(self, roll_deg: float = 0.0, pitch_deg: float = 0.0,
+              heading_deg: float = 0.0) -> None:
+        """Put the gimbal at rest at an attitude, servo setpoints on it, time = 0.
+
+        Parameters
+        ----------
+        roll_deg, pitch_deg, heading_deg : float
+            IMU attitude, deg (docs/method.md §5): roll about body y, pitch about body x,
+            heading clockwise from north; |pitch| within the middle joint's +-85 deg.
+        """
+        q = self._joint_target(roll_deg, pitch_deg, heading_deg)
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[self._qadr] = q
@@ -593,7 +577,7 @@ class Platform:
         v = s**2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
         return q0 + p[:, None] * dq, v[:, None] * dq, T
 
-    def slew_to(self, roll: float, pitch: float, heading: float) -> Segment:
+    def slew_to(self, roll_deg: float, pitch_deg: float, heading_deg: float) -> Segment:
         """Slew the gimbal to an attitude under servo dynamics and wait until it has settled.
 
         The outer (heading) and inner (roll) joints are continuous and take the short way;
@@ -607,8 +591,9 @@ class Platform:
 
         Parameters
         ----------
-        roll, pitch, heading : float
-            Target attitude, rad (paper.md §5).
+        roll_deg, pitch_deg, heading_deg : float
+            Target attitude, deg (docs/method.md §5), like every attitude at the package's
+            edges (``Stop``, scenario files, the environment's actions).
 
         Returns
         -------
@@ -622,7 +607,7 @@ class Platform:
         SettlingError
             If the gimbal has not settled within ``max_slew_s``.
         """
-        q_goal = self._joint_target(roll, pitch, heading)
+        q_goal = self._joint_target(roll_deg, pitch_deg, heading_deg)
         q_now = self.encoder()
         dq = q_goal - q_now
         dq = np.where(_CONTINUOUS, np.mod(dq + np.pi, 2 * np.pi) - np.pi, dq)

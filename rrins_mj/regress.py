@@ -38,8 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
 from .exceptions import ConfigurationError, RrinsError
+from .resources import package_version, regress_dir
+from .scenario import canonical_dict
 from .units import ARCSEC, DPH
 
 __all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "REGRESS_DIR", "Check", "RegressionReport",
@@ -47,7 +48,7 @@ __all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "REGRESS_DIR", "Check", "RegressionRe
            "run_regression", "tolerance_for"]
 
 #: Where the reference scenarios and their golden files live.
-REGRESS_DIR = Path(__file__).resolve().parent / "data" / "regress"
+REGRESS_DIR = regress_dir()
 GOLDEN_SUFFIX = ".golden.json"
 
 #: Relative tolerance of every real-valued quantity.
@@ -265,7 +266,7 @@ class RegressionReport:
         return [c for c in self.checks if not c.ok]
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "version": __version__, "directory": str(self.directory),
+        return {"ok": self.ok, "version": package_version(), "directory": str(self.directory),
                 "update": self.update,
                 "scenarios": [o.__dict__ for o in self.outcomes],
                 "updated": [str(p) for p in self.updated],
@@ -340,8 +341,7 @@ def _golden_path(directory: Path, name: str) -> Path:
     return directory / f"{name}{GOLDEN_SUFFIX}"
 
 
-def _canonical(obj):
-    return json.loads(json.dumps(obj, sort_keys=True))
+_canonical = canonical_dict
 
 
 def _write_golden(path: Path, name: str, scenario, quantities: dict, old: dict | None,
@@ -358,7 +358,7 @@ def _write_golden(path: Path, name: str, scenario, quantities: dict, old: dict |
                     "unit": unit_of(q), "rtol": rtol, "atol": atol}
     doc = {
         "name": name, "scenario_file": f"{name}.toml", "package": "rrins-mj",
-        "package_version": __version__,
+        "package_version": package_version(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "python": sys.version.split()[0], "numpy": np.__version__,
         "note": note or ("Written by `rrins-mj regress --update`. Deterministic under the "

@@ -1,8 +1,9 @@
 """Tables, ``report.md`` and figures for :func:`rrins_mj.reproduce.reproduce`.
 
 Everything here reads the plain-number results dictionary (the content of ``results.json``):
-units are in the keys (``accel_1e-4g``, ``gyro_dph``, ``phi_arcsec``). The figures use
-matplotlib's Agg backend (no display needed) and are also given the logs of the tabulated run.
+units are in the keys (``accel_1e-4g``, ``gyro_dph``, ``phi_arcsec``). The figures are
+matplotlib Figure objects (no pyplot, the user's backend untouched) and are also given the
+logs of the tabulated run.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from .plotting import save_figure, subplots
 
 METHOD_LABELS = {"paper": "paper (linearised)", "exact": "exact", "joint": "joint ML",
                  "encoder": "encoder-aided†"}
@@ -649,10 +652,6 @@ def write_figures(results: dict, out_dir, *, logs=None, align_log=None) -> list[
     and group, beside the paper's Tab. 3; ``fig3_alignment.png``: |φ_E|, |φ_N|, |φ_U| per
     position without and with each method's compensation (log scale).
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
     paths = []
@@ -660,24 +659,23 @@ def write_figures(results: dict, out_dir, *, logs=None, align_log=None) -> list[
     for g, log in (logs or {}).items():
         p = out_dir / f"fig1_timeline_group{g}.png"
         timeline_figure(log, p, title=f"Group {g}: two-stop schedule on the MuJoCo gimbal",
-                        g_unit=g_unit, plt=plt)
+                        g_unit=g_unit)
         paths.append(str(p))
     if align_log is not None:
         p = out_dir / "fig1_timeline_tab4.png"
         timeline_figure(align_log, p, title="Tab. 4 alignment schedule (8 positions)",
-                        g_unit=g_unit, plt=plt)
+                        g_unit=g_unit)
         paths.append(str(p))
     p = out_dir / "fig2_bias_errors.png"
-    bias_figure(results, p, plt=plt)
+    bias_figure(results, p)
     paths.append(str(p))
     if "alignment" in results:
         p = out_dir / "fig3_alignment.png"
-        alignment_figure(results, p, plt=plt)
+        alignment_figure(results, p)
         paths.append(str(p))
         p = out_dir / "fig4_improvement.png"
-        improvement_figure(results, p, plt=plt)
+        improvement_figure(results, p)
         paths.append(str(p))
-    plt.close("all")
     return paths
 
 
@@ -688,17 +686,12 @@ def _shade(ax, segments):
         ax.axvspan(s["t0"], s["t1"], color=c, alpha=0.12 if s["label"] == 2 else 0.3, lw=0)
 
 
-def timeline_figure(log, path, *, title="", g_unit=9.8, plt=None):
+def timeline_figure(log, path, *, title="", g_unit=9.8):
     """Joint angles (deg), gyro outputs (deg/h, symlog) and accelerometer outputs (g)."""
     from matplotlib.patches import Patch
 
     from .units import DPH
 
-    if plt is None:
-        import matplotlib
-
-        matplotlib.use("Agg", force=True)
-        import matplotlib.pyplot as plt
     segs = log.segments()
     # every slew/settle sample, every 10th dwell sample: the dwell outputs are flat at this
     # scale (noise 5e-6 g, 5e-3 deg/h) and 50k-point lines only cost time
@@ -706,7 +699,7 @@ def timeline_figure(log, path, *, title="", g_unit=9.8, plt=None):
     keep = (lab != 2) | (np.arange(len(lab)) % 10 == 0)
     keep[-1] = True
     t = np.asarray(log.t)[keep]
-    fig, axs = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True,
+    fig, axs = subplots(3, 1, figsize=(11, 8.5), sharex=True,
                             gridspec_kw={"height_ratios": [1, 1.2, 1.2]})
     enc = np.degrees(np.asarray(log.encoder)[keep])
     names = ("outer (−heading)", "middle (pitch)", "inner (roll)")
@@ -742,16 +735,15 @@ def timeline_figure(log, path, *, title="", g_unit=9.8, plt=None):
                         transform=axs[0].get_xaxis_transform(), ha="center", fontsize=8)
     fig.suptitle(title + f" — {log.rate_hz:g} Hz", y=0.995)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return path
 
 
-def bias_figure(results, path, *, plt):
+def bias_figure(results, path):
     """Estimate − truth per sensor, method and group with 1σ CRLB bars; paper's Tab. 3 too."""
     groups = list(results["groups"])
     ms = _methods(results)
-    fig, axs = plt.subplots(2, len(groups), figsize=(4.2 * len(groups) + 1.5, 7.5),
+    fig, axs = subplots(2, len(groups), figsize=(4.2 * len(groups) + 1.5, 7.5),
                             squeeze=False)
     tab3 = results["paper"]["tab3"]
     width = 0.8 / (len(ms) + 1)
@@ -792,19 +784,18 @@ def bias_figure(results, path, *, plt):
     fig.suptitle("Bias estimation error per method and group (one noise draw; error bars: "
                  "1σ CRLB, encoder-aided: CRLB with encoders; 0 = truth)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return path
 
 
-def alignment_figure(results, path, *, plt):
+def alignment_figure(results, path):
     """|φ_E|, |φ_N|, |φ_U| per position, uncompensated and per method; rows = groups."""
     al = results["alignment"]
     groups = list(al["compensated"])
     unc = np.abs(np.asarray(al["uncompensated"]["phi_arcsec"]))
     P = unc.shape[0]
     x = np.arange(1, P + 1)
-    fig, axs = plt.subplots(len(groups), 3, figsize=(15, 3.2 * len(groups) + 1.0),
+    fig, axs = subplots(len(groups), 3, figsize=(15, 3.2 * len(groups) + 1.0),
                             squeeze=False, sharex=True, sharey="col")
     for r, g in enumerate(groups):
         comp = al["compensated"][g]
@@ -832,17 +823,16 @@ def alignment_figure(results, path, *, plt):
     fig.suptitle("Alignment error at the Tab. 4 positions without and with bias compensation "
                  "(all 4 sensors fused; one noise draw)")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path
 
 
-def improvement_figure(results, path, *, plt):
+def improvement_figure(results, path):
     """Improvement factor |phi_unc| / |phi_comp| per position, method and group (log), with
     the paper's 10x and the 100x lines; the paper's own Tab. 3 estimates as black ticks."""
     al = results["alignment"]
     groups = list(al["compensated"])
-    fig, axs = plt.subplots(1, len(groups), figsize=(5.0 * len(groups) + 1.5, 4.2),
+    fig, axs = subplots(1, len(groups), figsize=(5.0 * len(groups) + 1.5, 4.2),
                             squeeze=False, sharey=True)
     lev = set(al["level_positions"])
     for c, g in enumerate(groups):
@@ -872,6 +862,5 @@ def improvement_figure(results, path, *, plt):
     fig.suptitle("Alignment improvement factor per Tab. 4 position (dashed: the paper's 10×; "
                  "dotted: 100×; all 4 sensors, one noise draw)")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path

@@ -41,8 +41,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import __version__
 from .geometry import get_layout
+from .resources import package_version
 from .scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, Scenario, Stop
 from .units import ARCSEC, DPH
 
@@ -457,7 +457,7 @@ def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs,
     ua = 1e-4 * g_unit
     res = {
         "meta": {
-            "package": "rrins-mj", "version": __version__, "command": "rrins-mj reproduce",
+            "package": "rrins-mj", "version": package_version(), "command": "rrins-mj reproduce",
             "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "python": sys.version.split()[0], "machine": _pyplatform.machine(),
             "runs": runs, "seed": seed, "dwell_s": dwell_s, "imu_rate_hz": imu_rate_hz,

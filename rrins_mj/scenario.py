@@ -71,11 +71,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import units
+from . import toml_writer, units
 from .earth import Earth
 from .exceptions import ScenarioError
+from .fileio import write_text_atomic
 from .frames import attitude_to_dcm
 from .geometry import LAYOUTS, SensorLayout, get_layout, tetrahedron
+from .toml_writer import edge_float
 
 #: Largest |pitch| a stop may command, deg (the gimbal locks at +-90 deg).
 MAX_PITCH_DEG = 85.0
@@ -154,6 +156,11 @@ class Stop:
             self.pitch_deg, "Stop.pitch_deg", lo=-MAX_PITCH_DEG, hi=MAX_PITCH_DEG))
         object.__setattr__(self, "dwell_s", _number(self.dwell_s, "Stop.dwell_s", lo=0.0,
                                                     hi=1e6, lo_open=True))
+
+    @property
+    def attitude_deg(self) -> tuple[float, float, float]:
+        """(roll, pitch, heading), deg."""
+        return (self.roll_deg, self.pitch_deg, self.heading_deg)
 
     @property
     def attitude(self) -> tuple[float, float, float]:
@@ -290,56 +297,129 @@ class Scenario:
     @property
     def start_attitude(self) -> tuple[float, float, float]:
         """Initial (roll, pitch, heading), rad."""
+        return tuple(math.radians(x) for x in self.start_attitude_deg)
+
+    @property
+    def start_attitude_deg(self) -> tuple[float, float, float]:
+        """Initial (roll, pitch, heading), deg."""
         if self.start is None:
-            return self.stops[0].attitude
-        return tuple(math.radians(x) for x in self.start)
+            return self.stops[0].attitude_deg
+        return tuple(self.start)
 
     @property
     def total_dwell_s(self) -> float:
         return float(sum(s.dwell_s for s in self.stops))
 
     # ------------------------------------------------------------------ (de)serialise
-    def to_dict(self) -> dict:
-        """The TOML-schema dictionary (edge units) that :func:`scenario_from_dict` reads back."""
+    def to_dict(self, *, compact: bool = False) -> dict:
+        """The TOML-schema dictionary (edge units) that :func:`scenario_from_dict` reads back.
+
+        Parameters
+        ----------
+        compact : bool
+            False (default): every field, for machine records (log metadata, campaign
+            manifests). True: what a person would write, as in ``examples/``: the error
+            preset that needs the fewest overrides and only the fields that differ from it,
+            platform settings only when not the defaults (:meth:`to_toml` writes this).
+            Both read back to the same scenario; converted values are rounded to 15
+            significant digits (:func:`rrins_mj.toml_writer.edge_float`).
+        """
         g_unit = self.earth.gravity
-        err = {"preset": "ideal", "g_unit_mps2": g_unit}
-        for key, (fname, factor) in _ERROR_KEYS.items():
-            value = np.asarray(getattr(self.errors, fname), dtype=float)
-            scale = 1e-6 * g_unit if factor == "ug" else factor
-            err[key] = (value / scale).tolist()
-        faults = [_fault_to_dict(flt, g_unit) for flt in getattr(self.errors, "faults", ())]
-        if faults:
-            err["faults"] = faults
-        d = {"name": self.name, "seed": int(self.seed), "imu_rate_hz": self.imu_rate_hz,
+        d = {"name": self.name, "seed": int(self.seed), "imu_rate_hz": edge_float(self.imu_rate_hz),
              "dwell": self.dwell_mode}
         if self.layout.name in LAYOUTS and get_layout(self.layout.name) == self.layout:
             d["layout"] = self.layout.name
         else:
-            d["axes"] = self.layout.H.tolist()
+            d["axes"] = [[edge_float(x) for x in row] for row in self.layout.H.tolist()]
         if self.start is not None:
-            d["start"] = list(self.start)
+            d["start"] = [edge_float(x) for x in self.start]
         e = self.earth
         if e.name == "paper" and e == Earth.paper():
             d["earth"] = {"model": "paper"}
+        elif compact and e.name == "wgs84" and e.height_m is not None and \
+                Earth.wgs84(e.latitude_deg, e.height_m) == e:
+            d["earth"] = {"model": "wgs84", "latitude_deg": edge_float(e.latitude_deg),
+                          "height_m": edge_float(e.height_m)}
         else:
-            d["earth"] = {"model": "custom", "latitude_deg": e.latitude_deg,
-                          "gravity_mps2": e.gravity, "rate_dph": e.rate / units.DPH}
-        d["errors"] = err
-        d["platform"] = {"timestep_s": self.timestep_s, "max_slew_s": self.max_slew_s}
+            d["earth"] = {"model": "custom", "latitude_deg": edge_float(e.latitude_deg),
+                          "gravity_mps2": edge_float(e.gravity),
+                          "rate_dph": edge_float(e.rate / units.DPH)}
+        d["errors"] = _errors_to_dict(self.errors, g_unit, compact=compact)
+        platform = {"timestep_s": self.timestep_s, "max_slew_s": self.max_slew_s}
+        if not compact or platform != _PLATFORM_DEFAULTS:
+            d["platform"] = platform
         d["stops"] = [s.to_dict() for s in self.stops]
         return d
 
     def to_toml(self) -> str:
-        """TOML text of :meth:`to_dict`."""
-        import tomli_w
-
-        return "# rrins-mj scenario (schema: rrins_mj.scenario module docstring)\n" + \
-            tomli_w.dumps(self.to_dict())
+        """TOML text of :meth:`to_dict` (compact), readable like the files in ``examples/``."""
+        return toml_writer.dumps(
+            self.to_dict(compact=True),
+            header="rrins-mj scenario (schema: `python3 -m pydoc rrins_mj.scenario`)")
 
     def save_toml(self, path) -> Path:
+        """Write :meth:`to_toml` to ``path`` (atomically: a temporary file, then renamed)."""
         path = Path(path)
-        path.write_text(self.to_toml())
+        write_text_atomic(path, self.to_toml())
         return path
+
+
+def canonical_dict(obj):
+    """Comparable form of a scenario dictionary: floats at 15 significant digits.
+
+    Two scenario dictionaries describe the same scenario when their canonical forms are
+    equal, whichever version of the package wrote them (earlier versions wrote unit
+    conversions with their last-bit noise, e.g. ``100.00000000000001``).
+    """
+    if isinstance(obj, dict):
+        return {str(k): canonical_dict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [canonical_dict(v) for v in obj]
+    if isinstance(obj, float):
+        return edge_float(obj)
+    return obj
+
+
+#: Platform settings of a Scenario when not given.
+_PLATFORM_DEFAULTS = {"timestep_s": 0.001, "max_slew_s": 60.0}
+
+
+def _errors_to_dict(errors, g_unit: float, *, compact: bool) -> dict:
+    """The ``[errors]`` table: every field, or (compact) the fewest overrides of a preset."""
+    from .errors import SensorErrors
+
+    def edge(fname, factor, value):
+        scale = 1e-6 * g_unit if factor == "ug" else factor
+        arr = np.asarray(value, dtype=float) / scale
+        out = [[edge_float(x) for x in row] for row in arr.tolist()] if arr.ndim == 2 else \
+            [edge_float(x) for x in arr.tolist()]
+        if compact and arr.ndim >= 1 and arr.size and np.all(arr == arr.flat[0]):
+            return edge_float(arr.flat[0])          # one value for every sensor
+        return out
+
+    n = errors.n_sensors
+    bases = {"ideal": SensorErrors.ideal(n=n)}
+    if n == 4:
+        bases["paper"] = SensorErrors.paper(g=g_unit)
+
+    def overrides(base):
+        return [(key, fname, factor) for key, (fname, factor) in _ERROR_KEYS.items()
+                if not compact or not np.array_equal(np.asarray(getattr(errors, fname)),
+                                                     np.asarray(getattr(base, fname)))]
+
+    if compact:
+        preset = min(bases, key=lambda b: (len(overrides(bases[b])), b != "paper"))
+    else:
+        preset = "ideal"
+    err = {"preset": preset}
+    if not compact:  # the loader's default is the site gravity, which this is
+        err["g_unit_mps2"] = edge_float(g_unit)
+    for key, fname, factor in overrides(bases[preset]):
+        err[key] = edge(fname, factor, getattr(errors, fname))
+    faults = [_fault_to_dict(flt, g_unit) for flt in getattr(errors, "faults", ())]
+    if faults:
+        err["faults"] = faults
+    return err
 
 
 def _check_keys(table: dict, allowed: set, where: str):

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import __version__
 from .exceptions import ModelError
 from .log import DWELL, ImuLog
+from .resources import package_version
 from .scenario import Scenario
 
 
@@ -26,7 +26,7 @@ def make_platform(scenario: Scenario, **overrides):
               timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s)
     kw.update(overrides)
     platform = Platform(**kw)
-    platform.reset(*scenario.start_attitude)
+    platform.reset(*scenario.start_attitude_deg)
     return platform
 
 
@@ -54,7 +54,7 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
     if platform is None:
         platform = make_platform(scenario)
     else:
-        platform.reset(*scenario.start_attitude)
+        platform.reset(*scenario.start_attitude_deg)
     segments, slew_t, settle_t = [], [], []
     iterator = range(len(scenario.stops))
     if progress:
@@ -63,7 +63,7 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
         iterator = tqdm(iterator, desc=f"simulate {scenario.name}", unit="stop")
     for k in iterator:
         stop = scenario.stops[k]
-        seg = platform.slew_to(*stop.attitude)
+        seg = platform.slew_to(*stop.attitude_deg)
         slew_t.append(float(seg.slew_time_s))
         settle_t.append(float(seg.settle_time_s))
         if len(seg.t):
@@ -128,7 +128,7 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
         return np.concatenate(items)
 
     meta = {
-        "package": "rrins-mj", "version": __version__,
+        "package": "rrins-mj", "version": package_version(),
         "scenario": scenario.to_dict(), "imu_rate_hz": scenario.imu_rate_hz,
         "axes": scenario.layout.H.tolist(), "layout": scenario.layout.name,
         "earth": scenario.earth.to_dict(), "errors": errors.to_dict(),

@@ -307,7 +307,7 @@ class SlewTimeModel:
                 else:
                     tgt[0] = np.mod(cur[0] + size + np.pi, 2 * np.pi) - np.pi
             q0 = np.asarray(platform.encoder(), dtype=float).copy()
-            seg = platform.slew_to(*tgt)
+            seg = platform.slew_to(*np.degrees(tgt))
             q1 = np.asarray(platform.encoder(), dtype=float).copy()
             q_from.append(q0)
             q_to.append(q1)

@@ -227,6 +227,22 @@ def test_simulated_gyro_step_detected_and_isolated(dodeca_log):
     assert g.size == pytest.approx(0.05 * DPH, rel=0.1)
 
 
+@pytest.mark.filterwarnings("ignore::rrins_mj.UnobservableScheduleWarning")
+@pytest.mark.parametrize("group", [1, 3])
+def test_api_defaults_give_no_alarm_on_a_healthy_log(group):
+    """detect_faults(log) with nothing else: the noise from the log, 1 s windows, 10 s
+    baseline, dwells only -- the same defaults as `rrins-mj detect` -- and no alarm on a
+    healthy log (the paper's biases, whose parity offset alone would be flagged)."""
+    from rrins_mj.estimation.fdi import detect_faults
+
+    log = rm.simulate(rm.Scenario.paper(group, seed=3))
+    rep = detect_faults(log)
+    assert not rep.any_detected, rep.first_alarm_time
+    assert rep.window == int(log.rate_hz)
+    # without the baseline the bias parity is flagged at once: the default is what matters
+    assert detect_faults(log, baseline_s=0).any_detected
+
+
 def test_cli_detect_on_saved_log(dodeca_log, tmp_path, capsys):
     from rrins_mj.cli import main
 

@@ -117,13 +117,13 @@ def test_false_alarm_rate_matches_design(layout, method):
     w = SIGMA_W * rng.standard_normal((N, layout.n))
     # per-sample test
     rep = fdi.detect_faults(a, w, layout=layout, noise=(sf, SIGMA_W), rate_hz=RATE,
-                            false_alarm=pfa, method=method)
+                            false_alarm=pfa, method=method, baseline_s=0, window_s=None)
     for k in (rep.accel, rep.gyro):
         rate = np.mean(k.statistic > k.threshold)
         assert abs(rate - pfa) < _mc_band(pfa, N), (k.kind, rate)
     # independent (non-overlapping) 0.5 s windows
     rep = fdi.detect_faults(a, w, layout=layout, noise=(sf, SIGMA_W), rate_hz=RATE,
-                            window_s=0.5, stride=50, false_alarm=pfa, method=method)
+                            window_s=0.5, stride=50, false_alarm=pfa, method=method, baseline_s=0)
     M = rep.accel.statistic.size
     assert M == N // 50
     for k in (rep.accel, rep.gyro):
@@ -148,7 +148,8 @@ def test_false_alarm_with_baseline():
     se = per_run.std(ddof=1) / math.sqrt(R)
     assert abs(per_run.mean() - pfa) < 4 * se
     # without the baseline the parity part of the bias is flagged at once
-    rep = fdi.detect_faults(a, a, layout=L, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE)
+    rep = fdi.detect_faults(a, a, layout=L, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE, baseline_s=0,
+                            window_s=None)
     assert rep.accel.detected and rep.accel.first_alarm_index == 0
 
 
@@ -165,7 +166,8 @@ def test_detection_probability_matches_theory(layout, method, sensor):
     a = SIGMA_F * rng.standard_normal((M * Nw, layout.n))
     a = fdi.inject_step_fault(a, sensor, k * SIGMA_F, 0)
     rep = fdi.detect_faults(a, a, layout=layout, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE,
-                            window_s=Nw / RATE, stride=Nw, false_alarm=pfa, method=method)
+                            window_s=Nw / RATE, stride=Nw, false_alarm=pfa, method=method,
+                            baseline_s=0)
     pd = np.mean(rep.accel.statistic > rep.accel.threshold)
     theory = fdi.detection_probability(k * SIGMA_F, sensor, layout=layout, sigma=SIGMA_F,
                                        n_samples=Nw, false_alarm=pfa, method=method)
@@ -200,7 +202,7 @@ def test_detection_delay_of_a_step():
         a = SIGMA_F * rng.standard_normal((start + 2 * Nw, 4))
         a = fdi.inject_step_fault(a, 2, mu, start)
         rep = fdi.detect_faults(a, a, layout=L, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE,
-                                window_s=Nw / RATE, false_alarm=pfa)
+                                window_s=Nw / RATE, false_alarm=pfa, baseline_s=0)
         assert rep.accel.detected
         overlap.append(rep.accel.first_alarm_index - start + 1)
     overlap = np.array(overlap)
@@ -229,7 +231,7 @@ def test_dodecahedron_isolates_every_sensor_by_parity(kind):
         else:
             w = fdi.inject_step_fault(w, j, mu, 1000)
         rep = fdi.detect_faults(a, w, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
-                                window_s=Nw / RATE)
+                                window_s=Nw / RATE, baseline_s=0)
         k = getattr(rep, kind)
         other = rep.gyro if kind == "accel" else rep.accel
         assert k.detected and not other.detected
@@ -247,12 +249,12 @@ def test_ramp_and_stuck_faults_are_detected_and_isolated():
     a, w = _stop_samples(C, D, 4000, rng)
     ramp = fdi.inject_ramp_fault(a, 3, 0.01 * SIGMA_F, 1000)          # 1 sigma after 100 samples
     rep = fdi.detect_faults(ramp, w, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
-                            window_s=1.0)
+                            window_s=1.0, baseline_s=0)
     assert rep.accel.detected and rep.accel.isolated == 3
     assert 1000 < rep.accel.first_alarm_index < 1400
     stuck = fdi.inject_stuck_fault(w, 5, 2000, value=w[0, 5] + 3 * SIGMA_W)
     rep = fdi.detect_faults(a, stuck, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
-                            window_s=1.0)
+                            window_s=1.0, baseline_s=0)
     assert rep.gyro.detected and rep.gyro.isolated == 5 and not rep.accel.detected
     assert 2000 <= rep.gyro.first_alarm_index < 2100
 
@@ -341,7 +343,7 @@ def test_blind_spot_one_stop_ambiguous_second_stop_isolates():
         else:
             w = fdi.inject_step_fault(w, j, mu, 0)
         rep = fdi.detect_faults(a, w, layout=T, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
-                                window_s=N_STOP / RATE)
+                                window_s=N_STOP / RATE, baseline_s=0)
         kr = getattr(rep, kind)
         assert kr.detected and kr.isolated is None and not kr.isolable
         sigma = SIGMA_F if kind == "accel" else SIGMA_W
@@ -427,7 +429,8 @@ def test_exclude_to_three_sensors_no_redundancy():
     al = align(f3, w3, earth=EARTH, axes=L3, bias=est)
     assert np.max(np.abs(attitude_error(al.dcm, C))) < 1e-9
     with pytest.raises(ConfigurationError, match="n >= 4"):
-        fdi.detect_faults(f3, w3, layout=L3, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE)
+        fdi.detect_faults(f3, w3, layout=L3, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
+                          baseline_s=0, window_s=None)
     with pytest.raises(ConfigurationError, match="leaves 2"):
         fdi.exclude_sensor(f3, 0, L3)
 
@@ -464,7 +467,7 @@ def test_log_input_mask_and_exclusion():
     D = dodecahedron()
     rng = np.random.default_rng(41)
     log = _synthetic_log(D, rng, fault_sensor=2, fault_size=2 * SIGMA_F)
-    rep = fdi.detect_faults(log, noise=(SIGMA_F, SIGMA_W), window_s=2.0)
+    rep = fdi.detect_faults(log, noise=(SIGMA_F, SIGMA_W), window_s=2.0, baseline_s=0)
     # the slew junk is masked out (dwell only): the only alarm is the fault, in stop 1
     assert rep.accel.detected and rep.accel.isolated == 2 and not rep.gyro.detected
     assert 4500 <= rep.accel.first_alarm_index < 4700
@@ -475,12 +478,12 @@ def test_log_input_mask_and_exclusion():
     assert rep.detected == {"accel": True, "gyro": False}
     # without the mask the slew is flagged first
     rep2 = fdi.detect_faults(log, noise=(SIGMA_F, SIGMA_W), window_s=2.0,
-                             mask=np.ones(log.n_samples, bool))
+                             mask=np.ones(log.n_samples, bool), baseline_s=0)
     assert 3000 <= rep2.accel.first_alarm_index < 3500
     log5, L5 = fdi.exclude_sensor(log, 2)
     assert log5.accel.shape == (log.n_samples, 5) and log5.axes.shape == (5, 3)
     assert len(log5.meta["errors"]["accel_noise"]) == 5 and log5.meta["excluded_sensors"] == [2]
-    rep5 = fdi.detect_faults(log5, noise=(SIGMA_F, SIGMA_W), window_s=2.0)
+    rep5 = fdi.detect_faults(log5, noise=(SIGMA_F, SIGMA_W), window_s=2.0, baseline_s=0)
     assert not rep5.accel.detected and not rep5.gyro.detected
     sm5 = log5.stop_means()
     assert sm5.accel.shape == (2, 5)
@@ -514,18 +517,19 @@ def test_validation_messages():
     with pytest.raises(ConfigurationError, match="method"):
         fdi.detect_faults(a, a, method="cusum", **kw)
     with pytest.raises(ConfigurationError, match="window_s"):
-        fdi.detect_faults(a, a, window_s=10.0, **kw)
+        fdi.detect_faults(a, a, window_s=10.0, **kw, baseline_s=0)
     with pytest.raises(ConfigurationError, match=r"\(N, 4\)"):
         fdi.detect_faults(a[:, :3], a[:, :3], **kw)
     with pytest.raises(ConfigurationError, match="noise"):
-        fdi.detect_faults(a, a, layout=T, noise=SIGMA_F, rate_hz=RATE)
+        fdi.detect_faults(a, a, layout=T, noise=SIGMA_F, rate_hz=RATE, baseline_s=0,
+                          window_s=None)
     with pytest.raises(ConfigurationError, match="rate_hz"):
-        fdi.detect_faults(a, a, layout=T, noise=(SIGMA_F, SIGMA_W))
+        fdi.detect_faults(a, a, layout=T, noise=(SIGMA_F, SIGMA_W), baseline_s=0, window_s=None)
     with pytest.raises(ConfigurationError, match="noise"):
         fdi.isolate_by_invariants(a[:2], a[:2], earth=EARTH, layout=T)
     with pytest.raises(ConfigurationError, match="sensor"):
         fdi.exclude_sensor(a, 7, T)
-    rep = fdi.detect_faults(a, a, **kw)
+    rep = fdi.detect_faults(a, a, **kw, baseline_s=0, window_s=None)
     assert not rep.any_detected and rep.isolated == {"accel": None, "gyro": None}
     d = rep.to_dict()
     assert d["accel"]["isolated_sensor"] is None and json.dumps(d)
@@ -609,7 +613,7 @@ def test_random_layouts_parity_properties(n, seed):
     m = fdi.inject_step_fault(m, j, 40.0 * sigma[j] / max(np.linalg.norm(U[:, j] * sigma[j]),
                                                           0.05), 200)
     rep = fdi.detect_faults(m, m, layout=layout, noise=(sigma, sigma), rate_hz=RATE,
-                            window_s=0.5, false_alarm=1e-9)
+                            window_s=0.5, false_alarm=1e-9, baseline_s=0)
     assert rep.accel.detected and rep.accel.first_alarm_index >= 200
     Uh = U / np.linalg.norm(U, axis=0)
     cos = np.abs(Uh.T @ Uh)[j]

@@ -25,7 +25,7 @@ def tab4_run():
     out = []
     for att in TAB4_DEG:
         r, p, h = np.radians(att)
-        slew = platform.slew_to(r, p, h)
+        slew = platform.slew_to(*att)
         C_sim = platform.dcm_bn()
         phys = platform.dwell(1.0, mode="physics")
         closed = platform.dwell(1.0, mode="closed")
@@ -102,12 +102,12 @@ def test_settling_detected_and_labelled(tab4_run):
 def test_settling_error_when_max_slew_is_tiny():
     platform = Platform(max_slew_s=0.3)
     with pytest.raises(SettlingError, match="max_slew_s"):
-        platform.slew_to(0.0, 0.0, math.radians(90.0))
+        platform.slew_to(0.0, 0.0, 90.0)
 
 
 def test_ninety_degree_heading_slew_takes_seconds():
     platform = Platform()
-    seg = platform.slew_to(0.0, 0.0, math.radians(90.0))
+    seg = platform.slew_to(0.0, 0.0, 90.0)
     assert 1.0 < seg.slew_time_s < 10.0
     assert seg.settle_time_s < 20.0
     np.testing.assert_allclose(platform.encoder(), [-math.pi / 2, 0.0, 0.0], atol=1e-8)
@@ -117,8 +117,8 @@ def test_ninety_degree_heading_slew_takes_seconds():
 
 def test_heading_takes_the_short_way():
     platform = Platform()
-    platform.reset(0.0, 0.0, math.radians(170.0))
-    seg = platform.slew_to(0.0, 0.0, math.radians(-170.0))
+    platform.reset(0.0, 0.0, 170.0)
+    seg = platform.slew_to(0.0, 0.0, -170.0)
     # outer joint -170 deg -> +170 deg through 180 deg, not through 0
     assert np.min(np.abs(seg.encoder[:, 0])) > math.radians(165.0)
     phi = frames.attitude_error(platform.dcm_bn(),
@@ -130,11 +130,15 @@ def test_heading_takes_the_short_way():
 def test_gimbal_lock_and_bad_arguments_raise():
     platform = Platform()
     with pytest.raises(ConfigurationError, match="gimbal lock"):
-        platform.slew_to(0.0, math.pi / 2, 0.0)
+        platform.slew_to(0.0, 90.0, 0.0)
     with pytest.raises(ConfigurationError, match="gimbal lock"):
-        platform.reset(0.0, -math.pi / 2, 0.0)
+        platform.reset(0.0, -90.0, 0.0)
     with pytest.raises(ConfigurationError, match="finite"):
         platform.slew_to(float("nan"), 0.0, 0.0)
+    # degrees, like every attitude at the edges: 90 deg of roll is a valid stop, and a
+    # slew's heading of 90 is 90 deg (not 90 rad)
+    seg = platform.slew_to(0.0, 0.0, 90.0)
+    assert np.allclose(frames.dcm_to_attitude(seg.C_bn[-1])[2], math.radians(90.0), atol=1e-6)
     with pytest.raises(ConfigurationError, match="mode"):
         platform.dwell(1.0, mode="magic")
     with pytest.raises(ConfigurationError, match="duration_s"):
@@ -145,7 +149,7 @@ def test_gimbal_lock_and_bad_arguments_raise():
 
 def test_closed_dwell_is_a_cheap_stationary_view():
     platform = Platform()
-    platform.reset(0.1, 0.2, 0.3)
+    platform.reset(*np.degrees([0.1, 0.2, 0.3]))
     seg = platform.dwell(600.0)
     assert seg.stationary and len(seg) == 60000
     assert seg.f_b.shape == (60000, 4, 3) and seg.C_bn.shape == (60000, 3, 3)
@@ -166,7 +170,7 @@ def test_closed_dwell_is_a_cheap_stationary_view():
 def test_dodecahedron_platform():
     layout = dodecahedron()
     platform = Platform(layout=layout)
-    platform.slew_to(*np.radians([20.0, -30.0, 45.0]))
+    platform.slew_to(20.0, -30.0, 45.0)
     seg = platform.dwell(0.5, mode="physics")
     assert seg.f_b.shape == (50, 6, 3)
     accel, gyro = seg.readings(layout)

@@ -579,10 +579,21 @@ def _detect_one(m, kind, layout, sigma, bias, N, rate_hz, method, h, valid, n_ba
                       scores, int(ends[pk]))
 
 
-def detect_faults(accel, gyro=None, *, layout=None, noise, rate_hz=None, window_s=None,
-                  false_alarm=1e-6, bias=None, method="glr", baseline_s=None, mask=None,
-                  stride=1, t0=0.0) -> FaultReport:
+#: Defaults of :func:`detect_faults` (and of ``rrins-mj detect``).
+DEFAULT_WINDOW_S = 1.0
+DEFAULT_FALSE_ALARM = 1e-6
+DEFAULT_BASELINE_S = 10.0
+
+
+def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
+                  window_s=DEFAULT_WINDOW_S, false_alarm=DEFAULT_FALSE_ALARM, bias=None,
+                  method="glr", baseline_s=None, mask=None, stride=1,
+                  t0=0.0) -> FaultReport:
     """Detect (and for n >= 5 isolate) a step fault in one sensor of each kind by parity.
+
+    The defaults are those of ``rrins-mj detect``: on a log of a healthy IMU they give no
+    alarm (1 s windows, false-alarm probability 1e-6 per window, the parity offset of the
+    uncompensated biases removed with the first 10 s of dwell data, slews masked out).
 
     Parameters
     ----------
@@ -592,12 +603,14 @@ def detect_faults(accel, gyro=None, *, layout=None, noise, rate_hz=None, window_
     gyro : ndarray, shape (N, n)
         Gyro outputs, rad/s.
     layout : SensorLayout, name, (n, 3) array or None (tetrahedron)
-    noise : (sigma_f, sigma_w)
-        Per-sample white-noise std (m/s^2, rad/s), each a scalar or (n,).
+    noise : (sigma_f, sigma_w), optional
+        Per-sample white-noise std (m/s^2, rad/s), each a scalar or (n,). Required for
+        arrays; for a log the default is :meth:`rrins_mj.log.ImuLog.white_noise` (the
+        simulated noise in its metadata, else measured on its dwells).
     rate_hz : float
         Sample rate (required for arrays).
-    window_s : float, optional
-        Moving-window length, s (None: one sample, a per-sample test).
+    window_s : float or None
+        Moving-window length, s (default 1 s; None: one sample, a per-sample test).
     false_alarm : float
         Design false-alarm probability per test (per evaluated window; consecutive moving
         windows are correlated).
@@ -611,7 +624,8 @@ def detect_faults(accel, gyro=None, *, layout=None, noise, rate_hz=None, window_
     baseline_s : float, optional
         Subtract the mean whitened parity over the first ``baseline_s`` seconds of valid data
         (assumed fault-free; its variance enters the threshold scaling); the windows tested
-        start after it.
+        start after it. Default: 10 s when no ``bias`` is given (without a bias the parity
+        offset of the biases themselves would be flagged), none when it is; 0 = none.
     mask : ndarray of bool, shape (N,), optional
         Samples that may be used (e.g. stationary dwells); windows with a masked sample are
         not tested (statistic NaN).
@@ -638,6 +652,13 @@ def detect_faults(accel, gyro=None, *, layout=None, noise, rate_hz=None, window_
         if mask is None:
             mask = np.asarray(log.label) == 2
         t0 = float(log.t[0] - 1.0 / rate_hz)
+        if noise is None:
+            noise, _ = log.white_noise()
+    if noise is None:
+        raise ConfigurationError("detect_faults: noise=(sigma_f, sigma_w) is required with "
+                                 "arrays: the per-sample white-noise std, m/s^2 and rad/s")
+    if baseline_s is None:
+        baseline_s = DEFAULT_BASELINE_S if bias is None else 0.0
     if gyro is None:
         raise ConfigurationError("detect_faults: gyro (N, n) rad/s is missing")
     layout = _get_layout(layout)
@@ -667,8 +688,10 @@ def detect_faults(accel, gyro=None, *, layout=None, noise, rate_hz=None, window_
         valid = np.asarray(mask, dtype=bool)
         if valid.shape != (accel.shape[0],):
             raise ConfigurationError(f"mask shape {valid.shape} must be ({accel.shape[0]},)")
-    n_base = 0 if baseline_s is None else int(round(float(baseline_s) * rate_hz))
-    if baseline_s is not None and n_base < 1:
+    if not (np.isfinite(baseline_s) and baseline_s >= 0):
+        raise ConfigurationError(f"baseline_s={baseline_s!r} must be a duration >= 0 s")
+    n_base = int(round(float(baseline_s) * rate_hz))
+    if baseline_s > 0 and n_base < 1:
         raise ConfigurationError(f"baseline_s={baseline_s!r} must cover at least one sample")
     a, g = _bias_pair(bias, n)
     reps = []
