@@ -854,22 +854,53 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
             lock.close()
 
 
-def _lock(out: Path):
-    """Hold ``out/.lock`` for the campaign: two campaigns must not append to one file."""
-    out.mkdir(parents=True, exist_ok=True)
-    fh = (out / ".lock").open("a")
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        return fh
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        fh.close()
-        raise ConfigurationError(f"another campaign is running in {out} (its lock "
-                                 f"{out / '.lock'} is held); wait for it to finish or use "
-                                 "another output directory") from None
-    return fh
+class _DirectoryLock:
+    """``out/.lock`` held (flock) for a campaign and removed when it ends.
+
+    Two campaigns must not append to one ``runs.jsonl``. The lock file is deleted while it
+    is still held, and a process that locked a file that has meanwhile been deleted (the
+    path now names another inode) tries again, so removing it opens no race.
+    """
+
+    def __init__(self, out: Path):
+        self.path = out / ".lock"
+        out.mkdir(parents=True, exist_ok=True)
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            self._fh = None
+            return
+        while True:
+            fh = self.path.open("a")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                raise ConfigurationError(
+                    f"another campaign is running in {out} (its lock {self.path} is held); "
+                    "wait for it to finish or use another output directory") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fh.fileno()).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._fh = fh
+                return
+            fh.close()
+
+    def close(self) -> None:
+        if getattr(self, "_fh", None) is None:
+            return
+        try:
+            self.path.unlink(missing_ok=True)
+        finally:
+            self._fh.close()
+            self._fh = None
+
+
+def _lock(out: Path) -> _DirectoryLock:
+    """Hold ``out/.lock`` for the campaign (see :class:`_DirectoryLock`)."""
+    return _DirectoryLock(out)
 
 
 def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, plots,
@@ -986,8 +1017,16 @@ def _cmd_montecarlo(args) -> int:
         scenario = scenario.replace(seed=args.seed)
     out = Path(args.out) if args.out else Path("rrins-results") / time.strftime(
         "montecarlo-%Y%m%d-%H%M%S")
-    res = run_campaign(scenario, args.runs, jobs=args.jobs, out=out, resume=args.resume,
-                       dask=args.dask, progress=not args.quiet, plots=not args.no_plots)
+    try:
+        res = run_campaign(scenario, args.runs, jobs=args.jobs, out=out, resume=args.resume,
+                           dask=args.dask, progress=not args.quiet, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        kept = len(_read_runs(out / RUNS_FILE)) if (out / RUNS_FILE).exists() else 0
+        seed = "" if args.seed is None else f" --seed {args.seed}"
+        print(f"\ninterrupted: {kept} of {args.runs} runs kept in {out / RUNS_FILE}; continue "
+              f"with\n  rrins-mj montecarlo {args.scenario} --runs {args.runs}{seed} --out {out} "
+              "--resume", file=sys.stderr)
+        return 130
     print(res.table())
     extra = f" ({res.resumed} resumed)" if res.resumed else ""
     print(f"{len(res.records)} runs{extra} in {res.wall_s:.1f} s (physics {res.ideal_s:.1f} s); "
@@ -1000,7 +1039,7 @@ def register_montecarlo(subparsers) -> None:
     """Add ``rrins-mj montecarlo SCENARIO.toml --runs N --jobs J --out DIR [--resume]
     [--dask ADDR]`` to an argparse sub-parser set."""
 
-    from .cli import HelpFormatter as fmt
+    from .helpformat import HelpFormatter as fmt
     p = subparsers.add_parser(
         "montecarlo", formatter_class=fmt,
         help="Monte Carlo campaign of a scenario (parallel; resumable; optional Dask)",

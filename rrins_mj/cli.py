@@ -11,16 +11,16 @@ import argparse
 import json
 import re
 import sys
+import textwrap
 from pathlib import Path
 
 from .exceptions import ConfigurationError, RrinsError
+from .helpformat import HelpFormatter
 from .resources import package_version
 
 G_UG = 1e-6  # micro-g, times the g unit
 
 
-class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    """Keeps the descriptions' line breaks and shows every option's default."""
 
 
 def _fail(message: str, status: int = 2):
@@ -103,17 +103,21 @@ def _estimate_table(est, *, truth_accel=None, truth_gyro=None, g_unit=9.8):
     return rows
 
 
+#: How the JSON unit names print in tables.
+UNIT_LABELS = {"ug": "µg", "deg/h": "°/h"}
+
+
 def _print_rows(rows, title):
-    def fmt(v, spec):
-        return f"{v:{spec}}" if v is not None else "-"
+    from .textfmt import sig
 
     print(title)
-    print(f"  {'sensor':<7} {'unit':<6} {'truth':>11} {'estimate':>11} {'error':>11} "
-          f"{'error %':>8} {'1-sigma':>10}")
+    print(f"  {'sensor':<7} {'unit':<6} {'truth':>11} {'estimate':>11} {'error':>10} "
+          f"{'error %':>9} {'1-sigma':>9}")
     for r in rows:
-        print(f"  {r['sensor']:<7} {r['unit']:<6} {fmt(r['truth'], '11.5f')} "
-              f"{fmt(r['estimate'], '11.5f')} {fmt(r['error'], '+11.5f')} "
-              f"{fmt(r['error_pct'], '+8.3f')} {fmt(r['sigma'], '10.5f')}")
+        print(f"  {r['sensor']:<7} {UNIT_LABELS.get(r['unit'], r['unit']):<6} "
+              f"{sig(r['truth'], 6):>11} "
+              f"{sig(r['estimate'], 6):>11} {sig(r['error'], 3, signed=True):>10} "
+              f"{sig(r['error_pct'], 3, signed=True):>9} {sig(r['sigma'], 3):>9}")
 
 
 def cmd_estimate(args) -> int:
@@ -135,7 +139,8 @@ def cmd_estimate(args) -> int:
     for m in methods:
         est = estimate_biases(sm, earth=earth, method=m)
         rows = _estimate_table(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
-        _print_rows(rows, f"method {m}  (accel in ug, 1 g = {g_unit:g} m/s^2; gyro in deg/h)")
+        _print_rows(rows, f"method {m}  (accelerometers in µg, 1 g = {g_unit:g} m/s²; "
+                          "gyros in °/h)")
         result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -237,19 +242,23 @@ def cmd_detect(args) -> int:
                      "isolated_sensor": None if sensor is None else sensor + 1,
                      "isolated_by": how, "size": size, "unit": scale[kind][1],
                      "threshold": float(kr.threshold), "note": note})
-    print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test, "
-          f"window {rep.window / rep.rate_hz:g} s, P_fa {rep.false_alarm:g} per window, "
+    from .textfmt import sig
+
+    print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test,\n"
+          f"  window {rep.window / rep.rate_hz:g} s, P_fa {rep.false_alarm:g} per window, "
           f"noise {noise_src}")
     print(f"  {'kind':<6} {'detected':<8} {'alarm s':>9} {'sensor':>6} {'by':<10} "
           f"{'size':>11} {'unit':<6} {'threshold':>9}")
     for r in rows:
         t = "-" if r["first_alarm_time_s"] is None else f"{r['first_alarm_time_s']:9.2f}"
-        sz = "-" if r["size"] is None else f"{r['size']:+11.5f}"
+        sz = sig(r["size"], 3, signed=True)
         sensor = "-" if r["isolated_sensor"] is None else str(r["isolated_sensor"])
         print(f"  {r['kind']:<6} {'yes' if r['detected'] else 'no':<8} {t:>9} {sensor:>6} "
-              f"{r['isolated_by'] or '-':<10} {sz:>11} {r['unit']:<6} {r['threshold']:9.3f}")
+              f"{r['isolated_by'] or '-':<10} {sz:>11} {UNIT_LABELS.get(r['unit'], r['unit']):<6} "
+              f"{r['threshold']:9.3f}")
         if r["note"]:
-            print(f"    {r['kind']}: {r['note']}")
+            print(textwrap.fill(f"{r['kind']}: {r['note']}", 98, initial_indent="    ",
+                                subsequent_indent="      "))
     if args.json:
         result = {"log": str(args.log), "noise_source": noise_src,
                   "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,
@@ -370,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="detect (and isolate) a sensor fault in a log",
                        description="Parity test (GLR) on the log's dwell samples. Prints, per "
                                    "kind: detected, first alarm time,\nisolated sensor "
-                                   "(1-based), estimated size (ug, deg/h), threshold.\n\n"
+                                   "(1-based), estimated size (µg, °/h), threshold.\n\n"
                                    "The parity offset of the uncompensated biases is removed "
                                    "with the first --baseline-s of\ndwell data (assumed "
                                    "fault-free). When parity cannot isolate (the tetrahedron: "

@@ -72,6 +72,7 @@ from .estimation.observability import (
 from .exceptions import ConfigurationError
 from .frames import attitude_to_dcm
 from .geometry import get_layout
+from .helpformat import HelpFormatter
 from .scenario import MAX_PITCH_DEG, PAPER_GROUPS, Scenario, Stop
 from .units import DPH
 
@@ -911,7 +912,7 @@ def register_optimize(subparsers) -> argparse.ArgumentParser:
         description="Find the stop schedule whose Cramér-Rao bound on the zero biases is "
                     "smallest for a total time (slews predicted by the slew-time model fitted "
                     "on the MuJoCo gimbal, plus dwells).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--stops", type=int, default=2, help="number of stops")
     p.add_argument("--budget", type=float, default=130.0,
                    help="total time, slews + dwells, s")

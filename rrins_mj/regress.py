@@ -475,7 +475,7 @@ def _cmd_regress(args) -> int:
 def register_regress(subparsers) -> None:
     """Add ``rrins-mj regress [NAME ...] [--update]`` to an argparse sub-parser set."""
 
-    from .cli import HelpFormatter as fmt
+    from .helpformat import HelpFormatter as fmt
     p = subparsers.add_parser(
         "regress", formatter_class=fmt,
         help="re-run the reference scenarios and compare with the golden results",

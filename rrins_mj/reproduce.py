@@ -700,7 +700,7 @@ def cmd_reproduce(args) -> int:
 def register_reproduce(subparsers):
     """Add the ``reproduce`` sub-command to an argparse sub-parsers object."""
 
-    from .cli import HelpFormatter as _Formatter
+    from .helpformat import HelpFormatter as _Formatter
 
     p = subparsers.add_parser(
         "reproduce", formatter_class=_Formatter,

@@ -8,7 +8,6 @@ Usage: ``python3 scripts/bench_alignment.py [--quick]``
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -91,4 +90,6 @@ def bench_alignment(quick: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(bench_alignment("--quick" in sys.argv), indent=2))
+    from benchutil import bench_main
+
+    sys.exit(bench_main(bench_alignment, __doc__))

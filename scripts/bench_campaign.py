@@ -1,5 +1,5 @@
-"""Benchmark of Monte Carlo campaigns (issue 4 target: 1000 runs of a two-stop scenario in
-under 60 s with 2 local workers).
+"""Benchmark of Monte Carlo campaigns (target: 1000 runs of a two-stop scenario in under
+60 s with 2 local workers).
 
 Usage::
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Steps per second of ``rrins_mj/StopSchedule-v0`` (single process, one core).
 
-Targets (issue 5): >= 100 steps/s with physics slews, >= 5000 steps/s with the slew-time
+Targets: >= 100 steps/s with physics slews, >= 5000 steps/s with the slew-time
 model. Random actions from a seeded generator (sampled before the clock starts); episodes
 reset automatically when they end (reset time included). ``steps_per_s`` is per second of
 this process's CPU time (one core; robust on a shared machine), ``steps_per_wall_s`` per

@@ -35,7 +35,7 @@ def bench_physics(quick: bool = False) -> dict:
     sim_s = 5.0 if quick else 30.0
     repeats = 2 if quick else 3
     platform = Platform()
-    platform.slew_to(*np.degrees([0.3, 0.4, 0.5]))
+    platform.slew_to(*(math.degrees(a) for a in (0.3, 0.4, 0.5)))
     model, data = platform.model, platform.data
 
     # bare Python loop of mj_step on a copy of the settled state, interleaved with the

@@ -43,4 +43,6 @@ def bench_reproduce(quick: bool) -> dict:
 
 
 if __name__ == "__main__":
-    print(bench_reproduce("--quick" in sys.argv[1:]))
+    from benchutil import bench_main
+
+    sys.exit(bench_main(bench_reproduce, __doc__))

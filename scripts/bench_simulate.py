@@ -38,3 +38,11 @@ def bench_simulate(quick: bool = False) -> dict:
         grow[f"{k}_stops"] = _time(lambda sc=sc: rm.simulate(sc), repeat=1)
     out["wall_s_vs_stops_60s_each"] = grow
     return out
+
+
+if __name__ == "__main__":
+    import sys
+
+    from benchutil import bench_main
+
+    sys.exit(bench_main(bench_simulate, __doc__))

@@ -233,6 +233,32 @@ def test_concurrent_campaign_in_same_directory_refused(scenario, ideal, tmp_path
     res = run_campaign(scenario, 2, jobs=1, out=tmp_path, progress=False, ideal=ideal,
                        plots=False)
     assert len(res.records) == 2
+    assert not (tmp_path / ".lock").exists()          # removed when the campaign ends
+
+
+def test_ctrl_c_keeps_finished_runs_and_says_how_to_resume(scenario, ideal, tmp_path,
+                                                           capsys, monkeypatch):
+    from rrins_mj.cli import build_parser
+
+    path = scenario.save_toml(tmp_path / "sc.toml")
+    calls = {"n": 0}
+    real = campaign.evaluate_run
+
+    def interrupting(log, sc, **kw):            # the third run is interrupted by Ctrl-C
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(log, sc, **kw)
+
+    monkeypatch.setitem(campaign.run_campaign.__kwdefaults__, "evaluate", interrupting)
+    out = tmp_path / "mc"
+    args = build_parser().parse_args(["montecarlo", str(path), "--runs", "5", "--jobs", "1",
+                                      "--out", str(out), "--quiet", "--no-plots"])
+    assert args.func(args) == 130
+    err = capsys.readouterr().err
+    assert "interrupted: 2 of 5 runs kept" in err and "--resume" in err
+    assert len((out / RUNS_FILE).read_text().splitlines()) == 2
+    assert not (out / ".lock").exists()
 
 
 def test_cli_main_wiring_and_user_errors(scenario, tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Issue 3's end-to-end check: estimates from logs made by the MuJoCo model agree with
+"""End-to-end check: estimates from logs made by the MuJoCo model agree with
 estimates from closed-form stationary data (noise-free: to numerical precision; noisy: within
 the noise), and the `estimate` command works on a simulated log."""
 

@@ -250,7 +250,7 @@ def test_cli_detect_on_saved_log(dodeca_log, tmp_path, capsys):
     out = tmp_path / "detect.json"
     assert main(["detect", str(path), "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "dodecahedron" in text and "parity" in text and "deg/h" in text
+    assert "dodecahedron" in text and "parity" in text and "°/h" in text
     res = json.loads(out.read_text())
     rows = {r["kind"]: r for r in res["rows"]}
     assert rows["accel"]["detected"] is False

@@ -1,0 +1,39 @@
+"""Numbers in printed tables: enough significant digits, never truncated, one width."""
+
+from __future__ import annotations
+
+import math
+
+
+def sig(x, digits: int = 3, *, signed: bool = False, missing: str = "-") -> str:
+    """``x`` with at least ``digits`` significant digits.
+
+    Fixed notation for 1e-3 <= |x| < 1e6 (``+0.362``, ``101.96``, ``-1250``), scientific
+    otherwise (``2.53e-05``); None and non-finite values as ``missing`` / ``inf`` / ``nan``.
+
+    Parameters
+    ----------
+    x : float or None
+    digits : int
+        Significant digits shown (at least; integers keep all theirs).
+    signed : bool
+        Always show the sign.
+    missing : str
+        Text for None.
+    """
+    if x is None:
+        return missing
+    x = float(x)
+    plus = "+" if signed else ""
+    if not math.isfinite(x):
+        return "nan" if math.isnan(x) else ("+inf" if signed and x > 0 else
+                                             "inf" if x > 0 else "-inf")
+    if x == 0.0:
+        return f"{0.0:{plus}.{max(digits - 1, 0)}f}"
+    mag = math.floor(math.log10(abs(x)))
+    if -3 <= mag < 6:
+        decimals = max(digits - 1 - mag, 0)
+        text = f"{x:{plus}.{decimals}f}"
+        # rounding may carry into a new digit (9.995 -> 10.00): keep the digit count
+        return text
+    return f"{x:{plus}.{digits - 1}e}"

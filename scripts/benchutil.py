@@ -1,0 +1,22 @@
+"""The command line every ``scripts/bench_<area>.py`` shares when run on its own."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from rrins_mj.helpformat import HelpFormatter
+
+
+def bench_main(fn, doc: str, argv=None) -> int:
+    """Parse ``--quick`` (``--help`` exits before anything runs), run ``fn(quick)``, print JSON."""
+    p = argparse.ArgumentParser(description=doc, formatter_class=HelpFormatter)
+    p.add_argument("--quick", action="store_true", help="smaller problem sizes: a smoke run")
+    args = p.parse_args(argv)
+    print(json.dumps(fn(args.quick), indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("import bench_main from the bench_<area>.py scripts")
