@@ -913,10 +913,13 @@ def register_optimize(subparsers) -> argparse.ArgumentParser:
                     "smallest for a total time (slews predicted by the slew-time model fitted "
                     "on the MuJoCo gimbal, plus dwells).",
         formatter_class=HelpFormatter)
-    p.add_argument("--stops", type=int, default=2, help="number of stops")
-    p.add_argument("--budget", type=float, default=130.0,
+    p.add_argument("--stops", type=int, default=2, metavar="K", help="number of stops")
+    p.add_argument("--budget", type=float, default=130.0, metavar="S",
                    help="total time, slews + dwells, s")
-    p.add_argument("--criterion", choices=CRITERIA, default="D")
+    p.add_argument("--criterion", choices=CRITERIA, default="D",
+                   help="what to minimise of the normalised bias covariance: A trace, "
+                        "D determinant (log volume), E largest eigenvalue, max-std the largest "
+                        "normalised standard deviation")
     p.add_argument("--reference", choices=("noise", "paper"), default="noise",
                    help="normalisation of accel vs gyro stds")
     p.add_argument("--grid-deg", type=float, default=5.0, help="two-stop grid step, deg")
@@ -931,7 +934,7 @@ def register_optimize(subparsers) -> argparse.ArgumentParser:
                    help="also optimise these stop counts for the same budget, e.g. 2,3,4,6")
     p.add_argument("--min-separation-deg", type=float, default=0.0,
                    help="3+ stops: smallest rotation between any two stops, deg")
-    p.add_argument("--out", type=str, default=None,
+    p.add_argument("--out", type=str, default=None, metavar="FILE",
                    help="write the schedule as a scenario TOML (Scenario.save_toml)")
     p.set_defaults(func=cmd_optimize)
     return p
