@@ -146,6 +146,53 @@ def test_per_combination_results_and_averaging():
             assert np.abs(est.residuals).max() > 1e-9
 
 
+def test_exact_weights_two_stops_square_more_stops_weighted():
+    """'exact' weights each stop's invariant equations by the inverse covariance of the
+    equations. Two stops: a square system per combination, so the noise given cannot change
+    the estimate. Three stops: it does, and the vectorised path gives the single estimate."""
+    rng = np.random.default_rng(7)
+    C2 = paper_group_dcm(1)
+    f, w = stationary_means(C2, EARTH, None, BA, BG, noise=NOISE, rng=rng)
+    other = (NOISE[0] * rng.uniform(0.2, 5.0, (2, 4)), NOISE[1] * rng.uniform(0.2, 5.0, 4))
+    a = estimate_biases(f, w, earth=EARTH, method="exact", noise=NOISE)
+    b = estimate_biases(f, w, earth=EARTH, method="exact", noise=other)
+    s = np.sqrt(np.diag(bias_crlb(C2, earth=EARTH, noise=NOISE)))
+    assert np.abs((a.as_vector() - b.as_vector()) / s).max() < 1e-9
+    C3 = attitude_to_dcm(*np.radians([[0, 0, 0], [90, 0, 90], [0, 0, 90]]).T)
+    s3 = np.sqrt(np.diag(bias_crlb(C3, earth=EARTH, noise=NOISE)))
+    fb, wb = stationary_means(C3, EARTH, None, BA, BG, noise=NOISE, rng=rng, n_runs=3)
+    other3 = (NOISE[0] * rng.uniform(0.2, 5.0, (3, 4)), NOISE[1] * rng.uniform(0.2, 5.0, 4))
+    batch = estimate_biases_batch(fb, wb, earth=EARTH, method="exact", noise=other3)
+    for i in range(3):
+        one = estimate_biases(fb[i], wb[i], earth=EARTH, method="exact", noise=other3)
+        d = np.r_[batch["accel"][i], batch["gyro"][i]] - one.as_vector()
+        assert np.abs(d / s3).max() < 1e-9
+        eq = estimate_biases(fb[i], wb[i], earth=EARTH, method="exact", noise=NOISE)
+        assert np.abs((eq.as_vector() - one.as_vector()) / s3).max() > 1e-3
+        assert one.converged and np.abs(one.residuals).max() < 1e-4   # noisy: LS residuals
+    # noise-free: every combination solves its exact equations, whatever the weights
+    f0, w0 = stationary_means(C3, EARTH, None, BA, BG)
+    est = estimate_biases(f0, w0, earth=EARTH, method="exact", noise=other3)
+    assert np.abs(est.residuals).max() < 1e-12
+    assert np.abs((est.as_vector() - TRUTH) / s3).max() < 1e-6
+
+
+def test_exact_covariance_is_its_scatter_on_three_stops():
+    """The first-order covariance 'exact' reports matches its Monte-Carlo scatter with the
+    weights (3 stops, unequal noise per stop and sensor)."""
+    C = attitude_to_dcm(*np.radians([[0, 0, 0], [80, -81, 1], [90, 6, 278]]).T)
+    rng = np.random.default_rng(8)
+    noise = (NOISE[0] * rng.uniform(0.5, 2.0, (3, 4)), NOISE[1] * rng.uniform(0.5, 2.0, (3, 4)))
+    f, w = stationary_means(C, EARTH, None, BA, BG, noise=noise, rng=rng, n_runs=1000)
+    out = estimate_biases_batch(f, w, earth=EARTH, method="exact", noise=noise)
+    x = np.concatenate([out["accel"], out["gyro"]], -1)
+    f0, w0 = stationary_means(C, EARTH, None, BA, BG)
+    est = estimate_biases(f0, w0, earth=EARTH, method="exact", noise=noise)
+    np.testing.assert_allclose(x.std(axis=0), est.stds, rtol=0.12)   # MC 1-sigma 2.2 %
+    s = np.sqrt(np.diag(bias_crlb(C, earth=EARTH, noise=noise)))
+    assert np.all(est.stds >= s * (1 - 1e-3)) and np.all(est.stds < 1.2 * s)
+
+
 def test_six_stops_and_other_layouts():
     att = np.radians([[0, 0, 0], [90, 0, 90], [30, 75, 90], [20, -65, 80], [160, 20, 80],
                       [0, 5, 90]])

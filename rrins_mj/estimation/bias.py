@@ -16,8 +16,27 @@ Four estimators behind one entry point, :func:`estimate_biases`:
     stops the rows are also scaled (by g^2, omega_ie^2 and g omega_ie): the paper does not say
     how it weights its least squares; for two stops the scaling changes nothing.
 ``"exact"``
-    The same per-combination scheme, with Gauss-Newton (Newton for two stops) on the exact
-    quadratic equations started from the paper's solution, then the same averaging.
+    The same per-combination scheme on the exact quadratic equations (not linearised), then
+    the same averaging (each sensor's bias is the mean of its estimates over the combinations
+    that contain it). Two stops: Newton on the square 6 x 6 system, started from the paper's
+    solution. More stops: noise-weighted Gauss-Newton from zero biases; stop k's three
+    equations ``z_k`` get the weight ``(D_k R_k D_k^T)^-1``, ``D_k = dz_k/dm_k`` at the
+    current estimate (the equations' sensitivity to the combination's six measured means,
+    ``= -dz_k/dx``) and ``R_k`` the noise covariance of those means. Per combination this is
+    the maximum-likelihood weighting of the invariant equations (the stop attitudes
+    eliminated); for two stops weights cannot change the solution of a square system, so the
+    2-stop estimates are the unweighted ones. Not efficient: the plain average ignores the
+    correlations between the combinations (they share sensors) and the parity information.
+    Measured (``scripts/bench_efficiency.py``, paper noise): first-order std / CRLB 1.00-1.13
+    per bias on the paper's groups, two 3-stop and a 6-stop schedule, Monte-Carlo RMS error /
+    CRLB 0.98-1.13; the worst bias of random schedules is at 1.07-1.15 (2 stops) and
+    1.01-1.13 (3, 4 and 6 stops). ("joint" is at the bound. With the paper's row scaling
+    instead of the weights, 3-6 stops cost 10-30x the bound on the accelerometers.) An
+    optimal (GLS) combination of the combinations' estimates would reach the bound to first
+    order, but their cross-covariance is singular (6 n_comb estimates that depend on only
+    (2n - 3) K independent quantities) with a schedule-dependent rank, and weights computed
+    at a noisy estimate amplify that; its well-posed form is "joint" with
+    ``formulation="invariant"``.
 ``"joint"``
     Maximum likelihood for all 2n biases together with every stop's attitude, for the model
     ``m_k = [H C_nb_k f_n; H C_nb_k omega_ie_n] + b + e_k`` with ``e_k ~ N(0, R_k)`` (the
@@ -42,9 +61,9 @@ Four estimators behind one entry point, :func:`estimate_biases`:
 Noise: ``noise = (sigma_f, sigma_w)`` are the standard deviations of one stop's *mean*.
 Without it (and without a :class:`~rrins_mj.stopmeans.StopMeans` that carries sample stds)
 the weights are equal over stops and over the sensors of a kind, and the accelerometer/gyro
-ratio (which matters for "joint" and "encoder") and the reported covariance are those of the
-paper's noise (5e-6 g and 5e-3 deg/h per sample, 6000 samples); ``BiasEstimate.noise_source``
-says which was used.
+ratio (which matters for "joint", "encoder" and "exact" with more than two stops) and the
+reported covariance are those of the paper's noise (5e-6 g and 5e-3 deg/h per sample, 6000
+samples); ``BiasEstimate.noise_source`` says which was used.
 
 Observability: with ``check=True`` the estimators first run
 :func:`~rrins_mj.estimation.observability.check_observability` on the attitudes of a coarse
@@ -205,9 +224,11 @@ class BiasEstimate:
     dof : int or None
         Degrees of freedom of ``chi2``.
     extras : dict
-        Method-specific figures. "paper": ``linearisation_gap`` (2n,), the "exact" estimate
-        minus this one on the same data: an estimate of the paper's deterministic
-        linearisation error (m/s^2, rad/s), large for many pairs (see the README).
+        Method-specific figures. "paper": ``linearisation_gap`` (2n,), the solution of the
+        exact equations of the same system (same combinations, same row scaling; for two
+        stops the "exact" estimate) minus this one on the same data: an estimate of the
+        paper's deterministic linearisation error (m/s^2, rad/s), large for many pairs (see
+        the README).
     """
 
     accel: np.ndarray
@@ -383,15 +404,30 @@ def _invariant_eqs(x, fc, wc, Kc, earth):
     return r, J
 
 
-def _per_combination(f, w, layout, earth, *, exact, max_iter, tol):
-    """Per-combination estimates, batch over leading dims. Returns dict."""
+def _per_combination(f, w, layout, earth, *, exact, max_iter, tol, std=None):
+    """Per-combination estimates, batch over leading dims. Returns dict.
+
+    ``exact=False``: the paper's one linearised step from zero biases (row- and column-scaled
+    least squares). ``exact=True``: then Gauss-Newton on the exact equations. With more than
+    two stops and ``std`` given (the (K, 2n) std of the stop means), every step of
+    ``exact`` weights stop k's three equations by ``(D_k R_k D_k^T)^-1``, D_k = dz_k/dm_k at
+    the current estimate (= -J_k: the equations depend on m - x), R_k = diag(std_k^2) of the
+    combination's six means; without ``std`` the paper's row scaling. With two stops the
+    system is square and the weights cannot change the solution: it is solved directly.
+    """
     combos, Kc, avg = _combo_setup(layout)
     fc = np.swapaxes(f[..., combos], -3, -2)                   # (..., nc, K, 3)
     wc = np.swapaxes(w[..., combos], -3, -2)
     K = f.shape[-2]
     nc = combos.shape[0]
+    n = layout.n
     col = np.r_[np.full(3, earth.gravity), np.full(3, earth.rate)]
     row = np.array([earth.gravity**2, earth.rate**2, earth.gravity * earth.rate])
+    weighted = exact and std is not None and K > 2
+    if weighted:
+        sd = np.asarray(std, float)                            # (K, 2n)
+        var_c = np.concatenate([sd[:, combos], sd[:, n + combos]], -1) ** 2   # (K, nc, 6)
+        var_c = np.swapaxes(var_c, 0, 1) * col**-2              # (nc, K, 6), scaled units
     x = np.zeros(f.shape[:-2] + (nc, 6))
     iterations, converged = 0, False
     n_iter = 1 + (max_iter if exact else 0)
@@ -400,13 +436,21 @@ def _per_combination(f, w, layout, earth, *, exact, max_iter, tol):
         # paper: A = -J(0), B = -r(0) ... A x = B  <=>  J dx = -r ; scaled rows and columns
         Js = (J / row[:, None]) * col                          # (..., nc, K, 3, 6)
         rs = r / row
-        Js = Js.reshape(Js.shape[:-3] + (3 * K, 6))
-        rs = rs.reshape(rs.shape[:-2] + (3 * K,))
-        if K == 2:
-            dy = np.linalg.solve(Js, -rs[..., None])[..., 0]
+        if weighted:
+            # z_k = r_k(m_k - x): dz/dm = -J_k, Cov(z_k) = J_k R_k J_k^T (scaled units)
+            Wk = np.linalg.inv((Js * var_c[..., None, :]) @ np.swapaxes(Js, -1, -2))
+            JtW = np.swapaxes(Js, -1, -2) @ Wk                  # (..., nc, K, 6, 3)
+            Nm = (JtW @ Js).sum(-3)
+            gv = -(JtW @ rs[..., None])[..., 0].sum(-2)
+            dy = _jacobi_solve(Nm, gv)
         else:
-            Jt = np.swapaxes(Js, -1, -2)        # least squares by the normal equations
-            dy = np.linalg.solve(Jt @ Js, -(Jt @ rs[..., None]))[..., 0]
+            Js = Js.reshape(Js.shape[:-3] + (3 * K, 6))
+            rs = rs.reshape(rs.shape[:-2] + (3 * K,))
+            if K == 2:
+                dy = np.linalg.solve(Js, -rs[..., None])[..., 0]
+            else:
+                Jt = np.swapaxes(Js, -1, -2)        # least squares by the normal equations
+                dy = np.linalg.solve(Jt @ Js, -(Jt @ rs[..., None]))[..., 0]
         x = x + dy * col
         iterations = it + 1
         step = np.max(np.abs(dy)) if dy.size else 0.0
@@ -749,12 +793,12 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
     try:
         if method in ("paper", "exact"):
             out = _per_combination(f, w, layout, earth, exact=method == "exact",
-                                   max_iter=max_iter, tol=tol)
+                                   max_iter=max_iter, tol=tol, std=std)
             cov = None
             if covariance:
                 cov = _numeric_cov(lambda ff, ww: _per_combination(
                     ff, ww, layout, earth, exact=method == "exact", max_iter=max_iter,
-                    tol=tol), f, w, std)
+                    tol=tol, std=std), f, w, std)
             combos = tuple(map(tuple, out["combinations"].tolist()))
             extras = {}
             if method == "paper":
@@ -836,7 +880,7 @@ def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint
         max_iter = _DEFAULT_MAX_ITER[method]
     if method in ("paper", "exact"):
         out = _per_combination(f, w, layout, earth, exact=method == "exact",
-                               max_iter=max_iter, tol=tol)
+                               max_iter=max_iter, tol=tol, std=std)
         conv = np.full(M, bool(out["converged"]))
     elif method == "joint":
         fun = _joint if formulation == "ml" else _joint_invariant
