@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-AREAS = ["physics", "errors", "simulate", "estimation", "alignment", "env", "optimize",
-         "campaign", "reproduce", "fdi"]
+AREAS = ["physics", "errors", "simulate", "estimation", "efficiency", "alignment", "env",
+         "optimize", "campaign", "reproduce", "fdi"]
 
 
 def _load(area):
