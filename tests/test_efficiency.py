@@ -101,7 +101,7 @@ def test_encoder_with_exact_encoders_and_a_zero_error_model(name):
 
 @pytest.mark.parametrize("name", MULTI)
 def test_exact_near_the_bound(name):
-    """Measured: first-order std / CRLB 1.01-1.10 on these schedules (scripts/
+    """Measured: first-order std / CRLB 1.00-1.10 on these schedules (scripts/
     bench_efficiency.py); it cannot be below 1, and the MC ratio agrees with it."""
     C, f, w, _ = _draw(name, seed=4)
     s = _crlb_std(C)
