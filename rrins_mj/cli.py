@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import re
 import sys
 import textwrap
 from pathlib import Path
 
 from .exceptions import ConfigurationError, RrinsError
+from .fileio import output_dir, output_file, write_text_atomic
 from .helpformat import HelpFormatter
 from .resources import package_version
 
@@ -38,13 +41,12 @@ def cmd_simulate(args) -> int:
         scenario = scenario.replace(seed=args.seed)
     if args.dwell is not None:
         scenario = scenario.replace(dwell_mode=args.dwell)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out)
     log = simulate(scenario, progress=not args.quiet)
     log_path = log.save(out / "log.npz")
     summary = log.summary()
     summary["scenario"] = scenario.to_dict()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     scenario.save_toml(out / "scenario.toml")
     g = scenario.earth.gravity
     print(f"{scenario.name}: {summary['samples']} samples at {summary['rate_hz']:g} Hz, "
@@ -126,9 +128,11 @@ def cmd_estimate(args) -> int:
     from .estimation import METHODS, estimate_biases
     from .log import ImuLog
 
+    if args.json:
+        output_file(args.json, option="--json")
     log = ImuLog.load(args.log)
     sm = log.stop_means()
-    earth = _log_earth(log)
+    earth = earth_for_log(args, log)
     methods = list(METHODS) if args.method == "all" else [args.method]
     truth_a = truth_g = None
     if "accel_bias_true" in sm.meta:
@@ -143,10 +147,33 @@ def cmd_estimate(args) -> int:
                           "gyros in °/h)")
         result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2, default=float))
+        write_text_atomic(args.json, _json_text(result))
         print(f"wrote {args.json}")
     return 0
+
+
+def _json_text(obj) -> str:
+    """JSON of a result: numpy values as numbers, non-finite numbers as null."""
+    import math
+
+    import numpy as np
+
+    def clean(x):
+        if isinstance(x, dict):
+            return {str(k): clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        if isinstance(x, (np.floating, float)):
+            return float(x) if math.isfinite(x) else None
+        if isinstance(x, np.integer):
+            return int(x)
+        if isinstance(x, np.bool_):
+            return bool(x)
+        return x
+
+    return json.dumps(clean(obj), indent=2, allow_nan=False)
 
 
 # ---------------------------------------------------------------------- detect
@@ -154,12 +181,61 @@ def _log_name(log) -> str:
     return str(log.meta.get("scenario", {}).get("name", "log"))
 
 
-def _log_earth(log):
+def add_earth_options(parser) -> None:
+    """``--earth``, ``--lat``, ``--height``: the site, for logs that do not carry one (or to
+    override the log's, a deliberate mismatch study)."""
+    g = parser.add_argument_group(
+        "site (Earth model)", "The invariant equations need the true gravity and latitude of "
+        "the site. A simulated log carries its Earth model; a recorded one needs these.")
+    g.add_argument("--earth", choices=("paper", "wgs84"), default=None,
+                   help="named Earth: 'paper' (g = 9.8 m/s², L = 40°, 15.041 °/h) or "
+                        "'wgs84' (normal gravity at --lat, --height)")
+    g.add_argument("--lat", type=float, default=None, metavar="DEG",
+                   help="geodetic latitude, deg (WGS-84 gravity unless --earth paper)")
+    g.add_argument("--height", type=float, default=None, metavar="M",
+                   help="height above the WGS-84 ellipsoid, m (with --lat; default 0)")
+
+
+def earth_from_args(args):
+    """The Earth the options ask for, or None when none is given."""
     from .earth import Earth
 
-    earth_d = log.meta.get("earth")
-    return Earth(earth_d["latitude_rad"], earth_d["gravity_mps2"], earth_d["rate_radps"],
-                 name=earth_d.get("name", "log")) if earth_d else Earth.paper()
+    name, lat, h = getattr(args, "earth", None), getattr(args, "lat", None), \
+        getattr(args, "height", None)
+    if name is None and lat is None:
+        if h is not None:
+            raise ConfigurationError("--height needs --lat (the latitude of the site, deg)")
+        return None
+    if name == "paper":
+        if h is not None:
+            raise ConfigurationError("--height applies to WGS-84 gravity, not to --earth paper")
+        base = Earth.paper()
+        if lat is None:
+            return base
+        if not -90.0 <= lat <= 90.0:
+            raise ConfigurationError(f"--lat {lat:g} is outside [-90, 90] degrees")
+        return Earth(math.radians(lat), base.gravity, base.rate, name="paper-modified")
+    if lat is None:
+        raise ConfigurationError("--earth wgs84 needs --lat DEG (and optionally --height M)")
+    if not (-90.0 <= lat <= 90.0):
+        raise ConfigurationError(f"--lat {lat:g} is outside [-90, 90] degrees")
+    if h is not None and not (-1e4 <= h <= 1e5):
+        raise ConfigurationError(f"--height {h:g} m is outside [-10000, 100000] m")
+    return Earth.wgs84(lat, 0.0 if h is None else h)
+
+
+def earth_for_log(args, log):
+    """The site of a log: the options if given, else the log's own Earth model, else an
+    error that says what to give (never a silent default)."""
+    earth = earth_from_args(args)
+    if earth is not None:
+        return earth
+    earth = log.earth
+    if earth is None:
+        raise ConfigurationError(
+            f"{args.log} states no Earth model (site gravity and latitude); give the site "
+            "with --lat DEG [--height M] (WGS-84) or --earth paper")
+    return earth
 
 
 def _invariant_isolation(log, sm, earth, alarm_t, window_s, false_alarm):
@@ -209,9 +285,11 @@ def cmd_detect(args) -> int:
     from .log import ImuLog
     from .units import DPH
 
+    if args.json:
+        output_file(args.json, option="--json")
     log = ImuLog.load(args.log)
     sm = log.stop_means()
-    earth = _log_earth(log)
+    earth = earth_for_log(args, log)
     noise, noise_src = log.white_noise()
     rep = detect_faults(log, noise=noise, window_s=args.window_s,
                         false_alarm=args.false_alarm, baseline_s=args.baseline_s)
@@ -263,8 +341,7 @@ def cmd_detect(args) -> int:
         result = {"log": str(args.log), "noise_source": noise_src,
                   "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,
                   "report": rep.to_dict(), "invariants": inv}
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2, default=float))
+        write_text_atomic(args.json, _json_text(result))
         print(f"wrote {args.json}")
     return 0
 
@@ -371,6 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["paper", "exact", "joint", "encoder", "all"],
                    help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    add_earth_options(e)
     e.set_defaults(func=cmd_estimate)
 
     from .estimation.fdi import DEFAULT_BASELINE_S, DEFAULT_FALSE_ALARM, DEFAULT_WINDOW_S
@@ -394,6 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--baseline-s", type=float, default=DEFAULT_BASELINE_S, metavar="B",
                    help="fault-free dwell data at the start used as the parity reference, s")
     d.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    add_earth_options(d)
     d.set_defaults(func=cmd_detect)
 
     x = sub.add_parser("examples", formatter_class=HelpFormatter,
@@ -418,6 +497,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run the command line; returns the exit status.
+
+    0 success; 1 the run completed but its result is not to be trusted, or an internal
+    error; 2 a user error (one line on stderr naming the problem and what is allowed);
+    130 interrupted. Set ``RRINS_MJ_DEBUG=1`` to see the traceback of an internal error.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -426,12 +511,34 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigurationError as exc:
-        _fail(str(exc), 2)
+        _fail(_one_line(exc), 2)
     except RrinsError as exc:
-        _fail(str(exc), 1)
+        _fail(_one_line(exc), 1)
     except KeyboardInterrupt:
         _fail("interrupted", 130)
+    except BrokenPipeError:          # `rrins-mj ... | head`: the reader went away
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except OSError:
+            pass
+        return 0
+    except MemoryError:
+        _fail("not enough memory for this run: shorten the dwells, lower the IMU rate or "
+              "the number of runs", 2)
+    except OSError as exc:           # the file system said no (permissions, full disk, ...)
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        _fail(f"{exc.strerror or exc}{where}", 2)
+    except Exception as exc:         # noqa: BLE001 - a bug: say so in one line
+        if os.environ.get("RRINS_MJ_DEBUG"):
+            raise
+        _fail(f"internal error ({type(exc).__name__}: {_one_line(exc)}); this is a bug in "
+              "rrins-mj: rerun with RRINS_MJ_DEBUG=1 for the traceback and report it", 1)
     return 0
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":  # pragma: no cover

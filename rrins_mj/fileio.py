@@ -64,3 +64,48 @@ def write_bytes_atomic(path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return path
+
+
+def output_dir(path, *, option: str = "--out") -> Path:
+    """Create (if needed) and check an output directory; returns it.
+
+    Raises
+    ------
+    ConfigurationError
+        One line naming ``option``: the path is a file, a parent is a file, it cannot be
+        created or it is not writable (permissions, a read-only file system).
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigurationError(f"{option} {path}: exists and is not a directory; give a "
+                                 "directory (it is created if needed)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise ConfigurationError(f"{option} {path}: a parent of it is a file, not a "
+                                 "directory") from None
+    except OSError as exc:
+        raise ConfigurationError(f"{option} {path}: cannot create it "
+                                 f"({exc.strerror or exc})") from None
+    _check_writable(path, option)
+    return path
+
+
+def output_file(path, *, option: str) -> Path:
+    """Check an output file's path (not a directory; its directory creatable and writable)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigurationError(f"{option} {path}: is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    output_dir(parent, option=option)
+    return path
+
+
+def _check_writable(path: Path, option: str) -> None:
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=path)
+    except OSError as exc:
+        raise ConfigurationError(f"{option} {path}: cannot write there "
+                                 f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)

@@ -23,12 +23,15 @@ reads it back bit for bit. Arrays, with N samples, n sensors and K stops:
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
 from .exceptions import ConfigurationError
+from .fileio import atomic_path
 from .frames import orthonormalize
 from .stopmeans import StopMeans
 
@@ -39,6 +42,70 @@ FORMAT_VERSION = 1
 _ARRAYS = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index",
            "slew_time_s", "settle_time_s")
 _OPTIONAL = ("accel_bias_true", "gyro_bias_true")
+_FLOAT = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "slew_time_s",
+          "settle_time_s") + _OPTIONAL
+_INT = ("label", "stop_index")
+
+
+def _short(exc: BaseException, limit: int = 160) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _check_arrays(path, kw: dict, meta: dict) -> None:
+    """What a log needs to be used: types, shapes, ranges (one error naming the first fault)."""
+    for k in _FLOAT:
+        a = kw.get(k)
+        if a is not None and a.dtype.kind != "f":
+            raise ConfigurationError(
+                f"{path}: array {k} has dtype {a.dtype}; rrins-mj logs hold floating-point "
+                "SI values (convert scaled integer outputs to rad/s and m/s^2 first)")
+    for k in _INT:
+        if kw[k].dtype.kind not in "iu":
+            raise ConfigurationError(f"{path}: array {k} has dtype {kw[k].dtype}; it must hold "
+                                     "integers")
+    t = kw["t"]
+    if t.ndim != 1 or t.size == 0:
+        raise ConfigurationError(f"{path}: the log has no samples (t has shape {t.shape})")
+    if not np.all(np.isfinite(t)) or (t.size > 1 and not np.all(np.diff(t) > 0)):
+        raise ConfigurationError(f"{path}: sample times t must be finite and strictly "
+                                 "increasing")
+    rate = meta.get("imu_rate_hz")
+    if rate is not None and (isinstance(rate, bool) or not isinstance(rate, (int, float))
+                             or not np.isfinite(rate) or rate <= 0):
+        raise ConfigurationError(f"{path}: metadata imu_rate_hz = {rate!r}; the sample rate "
+                                 "must be a positive number of Hz")
+    bad = np.setdiff1d(np.unique(kw["label"]), list(LABEL_NAMES))
+    if bad.size:
+        raise ConfigurationError(f"{path}: unknown sample label(s) {bad.tolist()}; labels are "
+                                 + ", ".join(f"{k} {v}" for k, v in LABEL_NAMES.items()))
+    K = kw["slew_time_s"].shape[0] if kw["slew_time_s"].ndim == 1 else -1
+    if K < 1 or kw["settle_time_s"].shape != (K,):
+        raise ConfigurationError(f"{path}: slew_time_s {kw['slew_time_s'].shape} and "
+                                 f"settle_time_s {kw['settle_time_s'].shape} must both be (K,) "
+                                 "with K >= 1 stops")
+    si = kw["stop_index"]
+    if si.size and (si.min() < 0 or si.max() >= K):
+        raise ConfigurationError(f"{path}: stop_index runs from {int(si.min())} to "
+                                 f"{int(si.max())} but the log has K = {K} stops "
+                                 "(slew_time_s); the arrays do not belong together")
+    axes = meta.get("axes")
+    n = kw["gyro"].shape[1] if kw["gyro"].ndim == 2 else None
+    if axes is not None:
+        try:
+            A = np.asarray(axes, dtype=float)
+        except (TypeError, ValueError):
+            A = None
+        if A is None or A.shape != (n, 3) or not np.all(np.isfinite(A)):
+            raise ConfigurationError(f"{path}: metadata axes must be ({n}, 3) finite numbers "
+                                     "(one sensing axis per sensor)")
+    if "earth" in meta:
+        from .earth import Earth
+
+        try:
+            Earth.from_dict(meta["earth"])
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{path}: metadata earth: {exc}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +230,17 @@ class ImuLog:
         if missing:
             raise ConfigurationError(f"stops {missing} have no dwell samples in this log")
         count = np.array([slices[k].stop - slices[k].start for k in range(K)])
+        # samples with a non-finite gyro or accelerometer output (dropouts) do not count
+        bad = ~(np.all(np.isfinite(self.accel), axis=1) & np.all(np.isfinite(self.gyro), axis=1))
+        dropped = np.array([int(np.count_nonzero(bad[slices[k]])) for k in range(K)])
+        if np.any(dropped):
+            keep = {k: np.flatnonzero(~bad[slices[k]]) + slices[k].start for k in range(K)}
+            count = count - dropped
+            empty = [k + 1 for k in range(K) if count[k] == 0]
+            if empty:
+                raise ConfigurationError(f"stop(s) {empty} have no finite dwell sample (every "
+                                         "sample is NaN or inf): the log cannot be used there")
+            slices = keep
 
         def mean_std(x):
             m = np.stack([x[slices[k]].mean(axis=0) for k in range(K)])
@@ -174,7 +252,7 @@ class ImuLog:
         gyro, gyro_std = mean_std(self.gyro)
         enc, _ = mean_std(self.encoder)
         C, _ = mean_std(self.C_bn)
-        meta = {"rate_hz": self.rate_hz}
+        meta = {"rate_hz": self.rate_hz, "dropped_samples": dropped}
         if self.accel_bias_true is not None:
             meta["accel_bias_true"] = mean_std(self.accel_bias_true)[0]
             meta["gyro_bias_true"] = mean_std(self.gyro_bias_true)[0]
@@ -184,8 +262,12 @@ class ImuLog:
                                                       accel.shape).copy()
             meta["gyro_bias_true"] = np.broadcast_to(np.asarray(e["gyro_bias"]),
                                                      gyro.shape).copy()
+        if np.all(np.isfinite(C)):
+            C = orthonormalize(C)
+        else:  # a recorded log: the true attitude is unknown
+            C = np.full(C.shape, np.nan)
         return StopMeans(accel=accel, gyro=gyro, count=count, accel_std=accel_std,
-                         gyro_std=gyro_std, dcm_true=orthonormalize(C), encoder=enc,
+                         gyro_std=gyro_std, dcm_true=C, encoder=enc,
                          duration=count / self.rate_hz, axes=self.axes, meta=meta)
 
     # ------------------------------------------------------------------ files
@@ -195,39 +277,97 @@ class ImuLog:
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else \
                 path.with_suffix(".npz")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise ConfigurationError(f"cannot write the log to {path}: it is a directory")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise ConfigurationError(f"cannot write the log to {path}: {path.parent} is not a "
+                                     "directory") from None
+        except OSError as exc:
+            raise ConfigurationError(f"cannot write the log to {path}: "
+                                     f"{exc.strerror or exc}") from None
         arrays = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
         for k in _OPTIONAL:
             if getattr(self, k) is not None:
                 arrays[k] = np.asarray(getattr(self, k))
         meta = dict(self.meta, format_version=FORMAT_VERSION)
         arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
-        tmp = path.with_name(path.name + ".part.npz")
-        np.savez_compressed(tmp, **arrays)
-        tmp.replace(path)
+        # a unique temporary name, renamed when complete: a crash, a full disk or a second
+        # writer of the same path never leaves a truncated or mixed log
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez_compressed(tmp, **arrays)
         return path
 
     @classmethod
     def load(cls, path) -> ImuLog:
-        """Read a log written by :meth:`save`."""
+        """Read a log written by :meth:`save`.
+
+        Every way a file can fail to be a usable log gives one
+        :class:`~rrins_mj.exceptions.ConfigurationError` that names the file and the problem:
+        missing, a directory, not an ``.npz`` archive (a ``.npy``, a text or pickled file),
+        truncated or corrupted, metadata that is not JSON or lacks what the log needs,
+        arrays of the wrong type or shape, labels or stop indices out of range, a sample rate
+        that is not positive.
+        """
         path = Path(path)
+        if not path.exists():
+            raise ConfigurationError(f"{path}: no such file")
+        if path.is_dir():
+            hint = f"; did you mean {path / 'log.npz'}?" if (path / "log.npz").is_file() else ""
+            raise ConfigurationError(f"{path} is a directory, not an IMU log{hint}")
         try:
             z = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise ConfigurationError(f"cannot read IMU log {path}: {exc}") from None
+        except ValueError:
+            raise ConfigurationError(
+                f"{path} is not an rrins-mj log: not a NumPy .npz archive (a text or pickled "
+                "file); logs are written by `rrins-mj simulate` (log.npz)") from None
+        except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise ConfigurationError(f"{path} is not a readable .npz log (truncated or "
+                                     f"corrupted: {_short(exc)})") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ConfigurationError(f"{path} holds a single NumPy array (.npy), not an "
+                                     "rrins-mj log (.npz archive of named arrays)")
         with z:
             missing = [k for k in _ARRAYS + ("meta_json",) if k not in z.files]
             if missing:
-                raise ConfigurationError(f"{path} is not an rrins-mj log (missing {missing})")
-            kw = {k: z[k] for k in _ARRAYS}
-            for k in _OPTIONAL:
-                kw[k] = z[k] if k in z.files else None
-            meta = json.loads(str(z["meta_json"]))
+                raise ConfigurationError(f"{path} is not an rrins-mj log (missing "
+                                         f"{', '.join(missing)})")
+            try:
+                kw = {k: z[k] for k in _ARRAYS}
+                for k in _OPTIONAL:
+                    kw[k] = z[k] if k in z.files else None
+                meta_text = z["meta_json"]
+            except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+                raise ConfigurationError(f"{path} is corrupted (an array cannot be read: "
+                                         f"{_short(exc)})") from None
+        try:
+            meta = json.loads(str(meta_text))
+        except ValueError as exc:
+            raise ConfigurationError(f"{path}: its metadata (meta_json) is not valid JSON "
+                                     f"({_short(exc)})") from None
+        if not isinstance(meta, dict):
+            raise ConfigurationError(f"{path}: its metadata (meta_json) must be a JSON object")
         version = meta.pop("format_version", None)
-        if version is None or version > FORMAT_VERSION:
-            raise ConfigurationError(f"{path} has log format version {version!r}; this rrins-mj "
+        if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+            raise ConfigurationError(f"{path}: metadata has no valid format_version "
+                                     f"({version!r}); it was not written by rrins-mj")
+        if version > FORMAT_VERSION:
+            raise ConfigurationError(f"{path} has log format version {version}; this rrins-mj "
                                      f"reads versions <= {FORMAT_VERSION}: upgrade rrins-mj")
-        return cls(meta=meta, **kw)
+        _check_arrays(path, kw, meta)
+        try:
+            return cls(meta=meta, **kw)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{path}: {exc}") from None
+
+    @property
+    def earth(self):
+        """The :class:`~rrins_mj.earth.Earth` the log was made with, or None if it says none."""
+        from .earth import Earth
+
+        d = self.meta.get("earth")
+        return None if d is None else Earth.from_dict(d)
 
     def equals(self, other: ImuLog) -> bool:
         """Bit-for-bit equality of every array and the metadata."""
