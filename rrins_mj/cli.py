@@ -139,7 +139,12 @@ def cmd_estimate(args) -> int:
         truth_a = np.asarray(sm.meta["accel_bias_true"]).mean(axis=0)
         truth_g = np.asarray(sm.meta["gyro_bias_true"]).mean(axis=0)
     g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
-    result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {}}
+    result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {},
+              "dropped_samples_per_stop": np.asarray(sm.meta["dropped_samples"]).tolist()}
+    if np.any(sm.meta["dropped_samples"]):
+        print(f"note: {int(np.sum(sm.meta['dropped_samples']))} non-finite dwell samples "
+              "(dropouts) were left out of the stop means, per stop: "
+              + ", ".join(str(int(d)) for d in sm.meta["dropped_samples"]))
     for m in methods:
         est = estimate_biases(sm, earth=earth, method=m)
         rows = _estimate_table(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
@@ -319,7 +324,8 @@ def cmd_detect(args) -> int:
                      "first_alarm_time_s": kr.first_alarm_time,
                      "isolated_sensor": None if sensor is None else sensor + 1,
                      "isolated_by": how, "size": size, "unit": scale[kind][1],
-                     "threshold": float(kr.threshold), "note": note})
+                     "threshold": float(kr.threshold), "note": note,
+                     "dropouts": int(kr.dropouts)})
     from .textfmt import sig
 
     print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test,\n"
@@ -337,6 +343,9 @@ def cmd_detect(args) -> int:
         if r["note"]:
             print(textwrap.fill(f"{r['kind']}: {r['note']}", 98, initial_indent="    ",
                                 subsequent_indent="      "))
+        if r["dropouts"]:
+            print(f"    {r['kind']}: {r['dropouts']} non-finite samples (dropouts, NaN or inf) "
+                  "were not tested, nor any window holding one; the rest was")
     if args.json:
         result = {"log": str(args.log), "noise_source": noise_src,
                   "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,

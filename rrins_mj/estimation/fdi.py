@@ -419,6 +419,9 @@ class KindReport:
         ``T_j`` of each sensor hypothesis at that window.
     peak_index : int or None
         The window end used for isolation and size.
+    dropouts : int
+        Samples with a non-finite output of this kind (NaN, inf): they are not tested, nor
+        is any window that contains one; the rest is.
     """
 
     kind: str
@@ -434,6 +437,7 @@ class KindReport:
     size_by_sensor: np.ndarray | None = field(default=None, repr=False)
     scores: np.ndarray | None = field(default=None, repr=False)
     peak_index: int | None = None
+    dropouts: int = 0
 
     def __post_init__(self):
         if self.kind not in _KINDS:
@@ -450,6 +454,7 @@ class KindReport:
             "size_si": self.size, "peak_index": self.peak_index,
             "max_statistic": (float(np.nanmax(self.statistic))
                               if np.any(np.isfinite(self.statistic)) else None),
+            "dropouts": int(self.dropouts),
         }
         if self.size_by_sensor is not None:
             out["size_by_sensor_si"] = self.size_by_sensor.tolist()
@@ -697,8 +702,15 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
     reps = []
     for kind, m, s, b in (("accel", accel, sf, a), ("gyro", gyro, sw, g)):
         h = parity_threshold(pfa, layout, s, method)
-        reps.append(_detect_one(m, kind, layout, s, b, N, rate_hz, method, h, valid, n_base,
-                                int(stride), float(t0)))
+        finite = np.all(np.isfinite(m), axis=1)
+        drop = int(finite.size - np.count_nonzero(finite))
+        v = valid
+        if drop:   # dropouts: not tested (nor any window holding one); the rest is
+            v = finite if valid is None else (valid & finite)
+            m = np.where(finite[:, None], m, 0.0)
+        rep = _detect_one(m, kind, layout, s, b, N, rate_hz, method, h, v, n_base,
+                          int(stride), float(t0))
+        reps.append(replace(rep, dropouts=drop) if drop else rep)
     return FaultReport(reps[0], reps[1], method, pfa, N, rate_hz, layout.name)
 
 
