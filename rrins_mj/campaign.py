@@ -824,10 +824,9 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     -------
     CampaignResult
     """
-    if isinstance(scenario, (str, os.PathLike)):
-        from .scenario import load_scenario
+    from .scenario import as_scenario
 
-        scenario = load_scenario(scenario)
+    scenario = as_scenario(scenario)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ConfigurationError(f"runs must be a positive integer, got {runs!r}")
     runs = int(runs)

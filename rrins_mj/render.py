@@ -171,7 +171,7 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, f
         if suffix == ".png":
             poses = []
             for r, p, h in stops:
-                platform.slew_to(r, p, h)
+                platform.slew_to(*np.degrees((r, p, h)))
                 poses.append(platform.encoder())
             images = _render_joint_poses(platform.model, np.array(poses), width, height, camera)
             cols = max(1, min(int(columns), len(images)))
@@ -191,7 +191,7 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, f
         # GIF: joint angles of the whole slewed schedule, resampled at fps
         encs, labels = [platform.encoder()[None]], [0]
         for i, (r, p, h) in enumerate(stops):
-            seg = platform.slew_to(r, p, h)
+            seg = platform.slew_to(*np.degrees((r, p, h)))
             encs.append(seg.encoder)
             labels += [i + 1] * len(seg)
             hold = platform.dwell(dwell_s, "closed")

@@ -102,6 +102,26 @@ _ERROR_KEYS = {
     "accel_quantum_mps": ("accel_quantum", 1.0),
     "gyro_quantum_arcsec": ("gyro_quantum", units.ARCSEC),
 }
+# Physically meaningful ranges of the error fields (edge units): anything beyond is a typo or a
+# unit mistake, refused before it reaches the simulation as inf or NaN.
+_ERROR_LIMITS = {
+    "accel_bias_ug": (-1e6, 1e6, "at most 1 g"),
+    "gyro_bias_dph": (-3.6e4, 3.6e4, "at most 10 deg/s"),
+    "accel_noise_ug": (0.0, 1e5, "at most 0.1 g per sample"),
+    "gyro_noise_dph": (0.0, 3.6e5, "at most 100 deg/s per sample"),
+    "accel_bias_instability_ug": (0.0, 1e6, "at most 1 g"),
+    "accel_bias_tau_s": (1e-6, 1e9, "s"),
+    "gyro_bias_instability_dph": (0.0, 3.6e4, "at most 10 deg/s"),
+    "gyro_bias_tau_s": (1e-6, 1e9, "s"),
+    "accel_rrw_ug_per_sqrt_s": (0.0, 1e5, "ug/sqrt(s)"),
+    "gyro_rrw_dph_per_sqrt_h": (0.0, 1e5, "deg/h/sqrt(h)"),
+    "accel_scale_ppm": (-1e5, 1e5, "at most 10 %"),
+    "gyro_scale_ppm": (-1e5, 1e5, "at most 10 %"),
+    "accel_misalignment_arcsec": (-3.6e4, 3.6e4, "at most 10 deg"),
+    "gyro_misalignment_arcsec": (-3.6e4, 3.6e4, "at most 10 deg"),
+    "accel_quantum_mps": (0.0, 1.0, "m/s"),
+    "gyro_quantum_arcsec": (0.0, 3600.0, "at most 1 deg"),
+}
 _TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",
              "errors", "platform", "stops"}
 _EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
@@ -119,7 +139,8 @@ _FAULT_KEYS = {"kind", "sensor", "type", "start_s", "duration_s"} | {
 
 
 def _number(value, where, *, lo=-math.inf, hi=math.inf, lo_open=False, what="a number"):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
+                                                                      np.floating)):
         raise ScenarioError(where, f"must be {what}, got {value!r}")
     v = float(value)
     if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
@@ -449,7 +470,7 @@ def _earth_from(d: dict) -> Earth:
         lat = _number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
         g = _number(d.get("gravity_mps2", 9.8), "earth.gravity_mps2", lo=0, hi=100,
                     lo_open=True)
-        r = _number(d.get("rate_dph", 15.041), "earth.rate_dph", lo=0, hi=1e6)
+        r = _number(d.get("rate_dph", 15.041), "earth.rate_dph", lo=0, hi=1e3, lo_open=True)
         return Earth.from_degrees(lat, g, r)
     raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
 
@@ -503,7 +524,8 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
             if key not in t:
                 raise ScenarioError(f"{where}.{key}", f"is required for a {kind} {ftype} fault")
             scale = 1e-6 * g_unit if factor == "ug" else factor
-            size = _number(t[key], f"{where}.{key}") * scale
+            lim = 1e6 if factor == "ug" else 3.6e4       # 1 g, 10 deg/s (per s for ramps)
+            size = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
         out.append(SensorFault(kind, sensor - 1, ftype, start, size, duration))
     return tuple(out)
 
@@ -538,6 +560,11 @@ def _errors_from(d: dict, n: int, earth: Earth):
                                 f"{list(want)} (one per sensor), got {d[key]!r}") from None
         if not np.all(np.isfinite(arr)):
             raise ScenarioError(f"errors.{key}", "must be finite")
+        lo, hi, what = _ERROR_LIMITS[key]
+        if np.any(arr < lo) or np.any(arr > hi):
+            worst = arr.flat[int(np.argmax(np.maximum(arr - hi, lo - arr)))]
+            raise ScenarioError(f"errors.{key}", f"{worst:g} is outside the allowed range "
+                                f"[{lo:g}, {hi:g}] ({what})")
         changes[fname] = arr * scale
     if "faults" in d:
         changes["faults"] = _faults_from(d["faults"], n, g_unit)
@@ -567,7 +594,7 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
             raise ScenarioError("axes", f"{exc}; give an (n, 3) list of axes") from None
     else:
         lname = d.get("layout", "tetrahedron")
-        if lname not in LAYOUTS:
+        if not isinstance(lname, str) or lname not in LAYOUTS:
             raise ScenarioError("layout", f"{lname!r} is not one of {sorted(LAYOUTS)}")
         layout = get_layout(lname)
     earth = _earth_from(d.get("earth", {}))
@@ -584,9 +611,12 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
         for req in ("roll_deg", "pitch_deg", "heading_deg"):
             if req not in s:
                 raise ScenarioError(f"{where}.{req}", "is required (deg)")
+        label = s.get("label", "")
+        if not isinstance(label, str):
+            raise ScenarioError(f"{where}.label", f"must be text, got {type(label).__name__}")
         try:
             stops.append(Stop(s["roll_deg"], s["pitch_deg"], s["heading_deg"],
-                              s.get("dwell_s", 60.0), str(s.get("label", ""))))
+                              s.get("dwell_s", 60.0), label))
         except ScenarioError as exc:
             raise ScenarioError(f"{where}.{exc.field.split('.')[-1]}",
                                 str(exc).split(": ", 1)[1]) from None
@@ -613,11 +643,30 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
             Stop(*start, dwell_s=1.0)
         except ScenarioError as exc:
             raise ScenarioError("start", str(exc).split(": ", 1)[1]) from None
+    name_value = d.get("name", name or "scenario")
+    if not isinstance(name_value, str):
+        raise ScenarioError("name", f"must be text, got {type(name_value).__name__}")
     return Scenario(earth=earth, errors=errors, stops=tuple(stops),
                     imu_rate_hz=_number(d.get("imu_rate_hz", 100.0), "imu_rate_hz", lo=0,
                                         hi=1e5, lo_open=True),
                     seed=seed, layout=layout, dwell_mode=dwell, start=start,
-                    name=str(d.get("name", name or "scenario")), **kw)
+                    name=name_value, **kw)
+
+
+def as_scenario(scenario) -> Scenario:
+    """A :class:`Scenario`, or a path to a scenario TOML file read with :func:`load_scenario`.
+
+    Raises
+    ------
+    ScenarioError
+        For anything else (e.g. None), naming what was given and what is allowed.
+    """
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, Path)):
+        return load_scenario(scenario)
+    raise ScenarioError("scenario", f"must be an rrins_mj.Scenario or the path of a scenario "
+                        f"TOML file, got {type(scenario).__name__}")
 
 
 def load_scenario(path) -> Scenario:
@@ -630,7 +679,13 @@ def load_scenario(path) -> Scenario:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(str(path), f"is not UTF-8 text (byte {exc.start}: "
+                            f"{exc.object[exc.start:exc.start + 1]!r}); save the scenario as "
+                            "UTF-8 TOML") from None
+    except IsADirectoryError:
+        raise ScenarioError(str(path), "is a directory, not a scenario file") from None
     except OSError as exc:
         raise ScenarioError(str(path), f"cannot read the scenario file ({exc.strerror})") \
             from None

@@ -15,7 +15,7 @@ import numpy as np
 from .exceptions import ModelError
 from .log import DWELL, ImuLog
 from .resources import package_version
-from .scenario import Scenario
+from .scenario import Scenario, as_scenario
 
 
 def make_platform(scenario: Scenario, **overrides):
@@ -50,6 +50,7 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
     IdealRun
         The segments in order (stop index, Segment), with slew and settle times per stop.
     """
+    scenario = as_scenario(scenario)
     mode = dwell_mode or scenario.dwell_mode
     if platform is None:
         platform = make_platform(scenario)
@@ -150,8 +151,9 @@ def simulate(scenario: Scenario, *, rng: np.random.Generator | None = None,
 
     Parameters
     ----------
-    scenario : Scenario
-        Earth, errors, stops, rate, seed.
+    scenario : Scenario or path
+        Earth, errors, stops, rate, seed (a path is read with
+        :func:`rrins_mj.scenario.load_scenario`).
     rng : numpy.random.Generator, optional
         Overrides the scenario's seed (campaigns pass one spawned generator per run).
     platform : Platform, optional
@@ -166,6 +168,7 @@ def simulate(scenario: Scenario, *, rng: np.random.Generator | None = None,
     ImuLog
         Every sample of every slew, settle and dwell, with the truth and the labels.
     """
+    scenario = as_scenario(scenario)
     ideal = simulate_ideal(scenario, platform=platform, dwell_mode=dwell_mode,
                            progress=progress)
     return apply_errors(ideal, scenario_rng(scenario) if rng is None else rng)

@@ -56,7 +56,22 @@ class StopMeans:
             raise ConfigurationError(
                 f"StopMeans.accel {accel.shape} and gyro {gyro.shape} must have the same (K, n)")
         K = accel.shape[0]
-        count = np.broadcast_to(np.asarray(self.count, dtype=np.int64), (K,)).copy()
+        if accel.ndim != 2 or K == 0:
+            raise ConfigurationError(f"StopMeans.accel must be (K, n) with K >= 1 stops, got "
+                                     f"{accel.shape}")
+        raw = np.asarray(self.count)
+        if raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)) \
+                or not np.all(raw == np.round(raw)):
+            raise ConfigurationError(f"StopMeans.count must be whole numbers of samples, got "
+                                     f"{self.count!r}")
+        try:
+            count = np.broadcast_to(raw.astype(np.int64), (K,)).copy()
+        except ValueError:
+            raise ConfigurationError(f"StopMeans.count must be one number per stop ({K},), got "
+                                     f"shape {raw.shape}") from None
+        if np.any(count < 1):
+            raise ConfigurationError(f"StopMeans.count must be >= 1 sample at every stop, got "
+                                     f"{count.tolist()}")
         object.__setattr__(self, "accel", accel)
         object.__setattr__(self, "gyro", gyro)
         object.__setattr__(self, "count", count)

@@ -809,7 +809,7 @@ class StopScheduleEnv(gym.Env):
         if self._platform is not None:
             from ..errors import SensorErrorModel
 
-            self._platform.reset(roll, pitch, heading)
+            self._platform.reset(*np.degrees((roll, pitch, heading)))
             self._error_model = SensorErrorModel(self._sensor_errors(), self.H,
                                                  self.imu_rate_hz, rng)
             self._encoder = np.asarray(self._platform.encoder(), dtype=float).copy()
@@ -933,7 +933,7 @@ class StopScheduleEnv(gym.Env):
 
     def _physics_stop(self, roll, pitch, heading, dwell, remaining):
         """Slew the MuJoCo gimbal, then dwell; samples through the sensor error model."""
-        seg = self._platform.slew_to(roll, pitch, heading)
+        seg = self._platform.slew_to(*np.degrees((roll, pitch, heading)))
         slew_s = float(seg.slew_time_s)
         settle_s = float(seg.settle_time_s)
         if len(seg.t):  # keep the error model's state (noise stream, drifts) continuous
@@ -1039,7 +1039,7 @@ class StopScheduleEnv(gym.Env):
                 self._render_platform = self._make_platform()
             p = self._render_platform
             q = self._encoder
-            p.reset(float(q[2]), float(q[1]), float(-q[0]))
+            p.reset(*np.degrees((float(q[2]), float(q[1]), float(-q[0]))))
         return np.array(p.render(camera="gimbal_view", width=self.render_width,
                                  height=self.render_height))
 

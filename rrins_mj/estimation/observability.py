@@ -69,6 +69,9 @@ DEFAULT_ENCODER_SIGMA = ARCSEC
 #: The reference pair of the observability index: paper Tab. 2 Group 3, (roll, pitch, heading)
 #: in deg; D/cos^3 L = -1, the best possible pair (paper.md §6.2).
 BEST_PAIR_DEG = ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0))
+#: Within this of the poles (|cos L| below it, ~0.06 deg of latitude) no stationary schedule
+#: separates heading from the gyro biases: the Earth rate is parallel to gravity.
+POLE_COS_LAT = 1e-3
 #: Candidate extra stops searched for a suggestion, (roll, pitch, heading) deg.
 CANDIDATES_DEG = np.array(list(itertools.product(
     (0.0, 30.0, 60.0, 90.0, 180.0, -30.0, -60.0, -90.0),
@@ -143,6 +146,9 @@ def _as_dcm(dcm_bn, name="dcm_bn") -> np.ndarray:
     if C.ndim < 3 or C.shape[-2:] != (3, 3):
         raise ConfigurationError(f"{name} must have shape (K, 3, 3) (one C_bn per stop), "
                                  f"got {C.shape}")
+    if C.shape[-3] == 0:
+        raise ConfigurationError(f"{name} has no stops (K = 0); give the C_bn of at least "
+                                 "two stops")
     if not np.all(np.isfinite(C)):
         raise ConfigurationError(f"{name} contains non-finite values")
     err = np.abs(C @ np.swapaxes(C, -1, -2) - np.eye(3)).max()
@@ -643,6 +649,24 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
         raise ConfigurationError(f"dcm_bn must have shape (K, 3, 3), got {C.shape}")
     layout = _layout(axes)
     H, n, K = layout.H, layout.n, C.shape[0]
+    if K == 0:
+        raise ConfigurationError("check_observability: the schedule has no stops (K = 0); "
+                                 "give the C_bn of at least two stops")
+    if abs(math.cos(earth.latitude)) < POLE_COS_LAT:
+        msg = (f"no stop schedule can determine the biases at latitude "
+               f"{earth.latitude_deg:.4g} deg: there the Earth rate is (nearly) parallel to "
+               "gravity, so the heading and the gyro biases along it cannot be separated on a "
+               "stationary base (gyrocompassing fails at the poles); align with an external "
+               "heading reference or a moving-base method")
+        rep = ObservabilityReport(K, np.zeros((K, K)), float("nan"), 0.0, "geometric",
+                                  float("inf"), np.full(2 * n, np.inf), np.full(2 * n, np.inf),
+                                  "fail", "pole", "", msg, tuple(range(K)))
+        if raise_error:
+            exc = UnobservableScheduleError(msg, stops=rep.stops, reason="pole")
+            exc.suggested_stop_deg = None
+            exc.report = rep
+            raise exc
+        return rep
     enc = EncoderModel.coerce(encoder) if method == "encoder" else None
     if method == "encoder" and enc is None:
         enc = EncoderModel()
@@ -706,8 +730,10 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
             "every pair is (near-)singular and the stack does not recover: " + reasons)
         sugg, eta_after, cand = _suggest(C, H, earth, std, enc, warn_below)
         stops = sorted({s for p in bad for s in p})
-        msg = (f"unobservable stop schedule for method {method!r} ({kind} observability index "
-               f"{index:.2g} < fail_below {fail_below:g}, condition {cond:.2g}): {reason}. "
+        why = (f"{kind} observability index {max(index, 0.0):.2g} < fail_below "
+               f"{fail_below:g}" if not (np.isfinite(index) and index >= fail_below) else
+               f"condition number {cond:.2g} > cond_max {cond_max:g}")
+        msg = (f"unobservable stop schedule for method {method!r} ({why}): {reason}. "
                f"To fix it: {sugg}.")
         rep = report("fail", reason, sugg, msg, stops, cand)
         if raise_error:
