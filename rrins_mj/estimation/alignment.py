@@ -302,6 +302,9 @@ def _bias_parts(bias, n):
     if a.shape != (n,) or g.shape != (n,):
         raise ConfigurationError(
             f"bias accel {a.shape} and gyro {g.shape} must both have shape ({n},), one per sensor")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(g))):
+        raise ConfigurationError("bias accel and gyro must be finite (found NaN or inf); "
+                                 "was the bias estimate that produced them unobservable?")
     if cov is not None:
         cov = np.asarray(cov, dtype=float)
         if cov.shape != (2 * n, 2 * n):
@@ -360,6 +363,14 @@ def _check_magnitudes(f_b, w_b, earth):
             f"|omega_b| / omega_ie = {np.atleast_1d(rw).tolist()[:4]} is far from 1: the gyro "
             "means must be rad/s of a stationary IMU (not deg/h or deg/s), and the gyro biases "
             "must be small against the Earth rate (compensate them with bias=)")
+    # f and omega must span a plane: the angle between them is 90 deg - L for a still IMU
+    sin_fw = np.linalg.norm(np.cross(f_b, w_b), axis=-1) / np.maximum(fn * wn, 1e-300)
+    if np.any(sin_fw < 0.1 * math.cos(earth.latitude)):
+        raise ConfigurationError(
+            f"the measured specific force and angular rate are (nearly) parallel (sine of "
+            f"their angle {np.atleast_1d(sin_fw).min():.3g}, expected cos L = "
+            f"{math.cos(earth.latitude):.3g}): no heading can be taken from them; are the "
+            "gyro means in rad/s with their biases compensated, and is the site right?")
 
 
 def _m_n_inverse(earth) -> np.ndarray:

@@ -162,6 +162,10 @@ def _earth(earth) -> Earth:
     if not isinstance(earth, Earth):
         raise ConfigurationError(f"earth must be an rrins_mj.Earth (e.g. Earth.paper()), "
                                  f"got {type(earth).__name__}")
+    if not earth.rate > 0:
+        raise ConfigurationError(f"Earth.rate = {earth.rate!r} rad/s: the bias estimators and "
+                                 "the bound need a rotating Earth (the gyros see nothing "
+                                 "else); give the site's Earth rate, 7.292e-5 rad/s")
     return earth
 
 
