@@ -30,7 +30,9 @@ Names of the per-run quantities (sensors 1..n, stops 1..K, as in reports)
     ``<method>.accel_std_ug.i`` / ``.gyro_std_dph.i`` the 1-sigma the estimator reports;
     ``<method>.unobservable`` 1 when the estimator raised
     :class:`~rrins_mj.exceptions.UnobservableScheduleError` (then ``<method>.message``);
-    ``<method>.warned`` 1 when its observability check found the schedule near-singular.
+    ``<method>.warned`` 1 when its observability check found the schedule near-singular;
+    ``<method>.trusted`` 1 when the estimate passed its consistency check (converged, residuals
+    consistent with the noise), with ``<method>.chi2`` and its p-value ``<method>.chi2_p``.
 ``crlb.accel_std_ug.i`` / ``crlb.gyro_std_dph.i``
     Square root of the CRLB diagonal (stop attitudes unknown) at the true stop attitudes,
     with the noise of each stop's mean = per-sample noise / sqrt(samples).
@@ -64,6 +66,7 @@ import numpy as np
 
 from .exceptions import (
     ConfigurationError,
+    InconsistentEstimateWarning,
     RrinsError,
     UnobservableScheduleError,
     UnobservableScheduleWarning,
@@ -222,8 +225,10 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     for m in methods:
         try:
             with warnings.catch_warnings():
-                # near-singular schedules warn once per run; the flag below records it
+                # near-singular schedules and failed consistency checks warn once per run;
+                # the values below record them
                 warnings.simplefilter("ignore", UnobservableScheduleWarning)
+                warnings.simplefilter("ignore", InconsistentEstimateWarning)
                 est = estimate_biases(sm, earth=earth, axes=layout, method=m)
         except UnobservableScheduleError as exc:
             values[f"{m}.unobservable"] = 1.0
@@ -235,6 +240,10 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
         values[f"{m}.unobservable"] = 0.0
         report = getattr(est, "observability", None)
         values[f"{m}.warned"] = float(getattr(report, "status", "ok") == "warn")
+        values[f"{m}.trusted"] = float(est.trusted)
+        if est.consistency is not None and est.consistency.p_value is not None:
+            values[f"{m}.chi2"] = float(est.consistency.chi2)
+            values[f"{m}.chi2_p"] = float(est.consistency.p_value)
         a, g = np.asarray(est.accel, float), np.asarray(est.gyro, float)
         _put_vec(values, f"{m}.accel_bias_ug", a / ug)
         _put_vec(values, f"{m}.gyro_bias_dph", g / DPH)

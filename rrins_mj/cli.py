@@ -14,9 +14,10 @@ import os
 import re
 import sys
 import textwrap
+import warnings
 from pathlib import Path
 
-from .exceptions import ConfigurationError, RrinsError
+from .exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from .fileio import output_dir, output_file, write_text_atomic
 from .helpformat import HelpFormatter
 from .resources import package_version
@@ -145,16 +146,45 @@ def cmd_estimate(args) -> int:
         print(f"note: {int(np.sum(sm.meta['dropped_samples']))} non-finite dwell samples "
               "(dropouts) were left out of the stop means, per stop: "
               + ", ".join(str(int(d)) for d in sm.meta["dropped_samples"]))
+    untrusted = []
     for m in methods:
-        est = estimate_biases(sm, earth=earth, method=m)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                est = estimate_biases(sm, earth=earth, method=m)
+            except RrinsError as exc:
+                if len(methods) == 1:
+                    raise
+                print(f"method {m}: no estimate")
+                _print_wrapped(f"refused: {_one_line(exc)}", "  ")
+                result["methods"][m] = {"error": _one_line(exc)}
+                untrusted.append(m)
+                continue
         rows = _estimate_table(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
         _print_rows(rows, f"method {m}  (accelerometers in µg, 1 g = {g_unit:g} m/s²; "
                           "gyros in °/h)")
+        _print_wrapped(f"noise of the stop means: {est.noise_source}", "  ")
+        for w in caught:
+            if not issubclass(w.category, InconsistentEstimateWarning):
+                _print_wrapped(f"warning: {_one_line(w.message)}", "  ")
+        _print_wrapped(f"verdict: {est.consistency.summary()}", "  ")
+        if not est.trusted:
+            untrusted.append(m)
         result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
+    result["untrusted_methods"] = untrusted
     if args.json:
         write_text_atomic(args.json, _json_text(result))
         print(f"wrote {args.json}")
+    if untrusted:
+        print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see the "
+              "verdict above): exit status 1", file=sys.stderr)
+        return 1
     return 0
+
+
+def _print_wrapped(text: str, indent: str = "", width: int = 98) -> None:
+    print(textwrap.fill(" ".join(str(text).split()), width, initial_indent=indent,
+                        subsequent_indent=indent + "  "))
 
 
 def _json_text(obj) -> str:
@@ -451,7 +481,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="estimate the sensor biases from a log",
                        description="Per-stop means of a log -> bias estimates with the chosen "
                                    "method; prints a table (truth when the log has it, estimate, "
-                                   "error, error %, 1-sigma bound) and writes JSON.")
+                                   "error, error %, 1-sigma bound), where the noise of the means "
+                                   "came from, and a verdict per method (converged; chi-square "
+                                   "of the residuals against its degrees of freedom), and writes "
+                                   "JSON.\n\nExit status: 0 every estimate consistent, 1 an "
+                                   "estimate is not to be trusted (its verdict says why), 2 a "
+                                   "user error (bad log, bad option, unobservable schedule).")
     e.add_argument("log", help="log.npz written by `rrins-mj simulate`")
     e.add_argument("--method", default="joint",
                    choices=["paper", "exact", "joint", "encoder", "all"],

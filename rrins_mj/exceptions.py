@@ -55,3 +55,9 @@ class UnobservableScheduleError(RrinsError):
 
 class UnobservableScheduleWarning(UserWarning):
     """A schedule is observable but near-singular: precision is lost (the message says how much)."""
+
+
+class InconsistentEstimateWarning(UserWarning):
+    """An estimate failed its consistency check (did not converge, or its residuals are far
+    larger than the noise): the numbers are not to be trusted (``BiasEstimate.consistency``
+    says why)."""

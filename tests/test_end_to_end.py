@@ -78,9 +78,16 @@ def test_estimate_cli_on_simulated_log(tmp_path):
     out = tmp_path / "est.json"
     r = subprocess.run([sys.executable, "-m", "rrins_mj.cli", "estimate", str(path),
                         "--method", "all", "--json", str(out)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    # Group 3 with the paper's noise: the paper method's deterministic linearisation error
+    # (~2.5 sigma on acc3/acc4) makes its estimate inconsistent with the data, and the command
+    # says so with exit status 1; the other methods pass their check
+    assert r.returncode == 1, r.stderr
     assert "acc" in r.stdout and "gyro4" in r.stdout and "1-sigma" in r.stdout
+    assert r.stdout.count("verdict: consistent") == 3 and "NOT TO BE TRUSTED" in r.stdout
+    assert "the estimate of paper is not to be trusted" in r.stderr
     res = json.loads(out.read_text())
+    assert res["untrusted_methods"] == ["paper"]
+    assert res["methods"]["joint"]["estimate"]["trusted"] is True
     rows = res["methods"]["joint"]["rows"]
     assert len(rows) == 8
     truth = np.array([r_["truth"] for r_ in rows])

@@ -73,12 +73,18 @@ attitudes are unknown in real use.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..earth import DEG_PER_HOUR, Earth
-from ..exceptions import ConfigurationError, UnobservableScheduleError
+from ..exceptions import (
+    ConfigurationError,
+    InconsistentEstimateWarning,
+    UnobservableScheduleError,
+)
 from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
 from ..geometry import SensorLayout
 from .observability import (
@@ -223,6 +229,9 @@ class BiasEstimate:
         Sum of squared normalised residuals ("joint"/"encoder").
     dof : int or None
         Degrees of freedom of ``chi2``.
+    consistency : Consistency or None
+        The verdict on the estimate (converged, chi-square against its degrees of freedom,
+        how far the compensated means are from a still IMU); :attr:`trusted` is its ``ok``.
     extras : dict
         Method-specific figures. "paper": ``linearisation_gap`` (2n,), the solution of the
         exact equations of the same system (same combinations, same row scaling; for two
@@ -246,6 +255,7 @@ class BiasEstimate:
     chi2: float | None = None
     dof: int | None = None
     extras: dict = field(default_factory=dict, repr=False)
+    consistency: Consistency | None = None
 
     def __post_init__(self):
         a = np.asarray(self.accel, dtype=float).reshape(-1)
@@ -270,6 +280,11 @@ class BiasEstimate:
         return self.accel.size
 
     @property
+    def trusted(self) -> bool:
+        """True unless the consistency check says the estimate is not to be trusted."""
+        return self.consistency is None or self.consistency.ok
+
+    @property
     def stds(self) -> np.ndarray | None:
         """sqrt of the covariance diagonal, shape (2n,), [m/s^2; rad/s] (None without one)."""
         if self.covariance is None:
@@ -292,6 +307,8 @@ class BiasEstimate:
             "noise_source": self.noise_source,
             "chi2": None if self.chi2 is None else float(self.chi2),
             "dof": None if self.dof is None else int(self.dof),
+            "trusted": bool(self.trusted),
+            "consistency": None if self.consistency is None else self.consistency.to_dict(),
         }
         if self.covariance is not None:
             s = self.stds
@@ -520,36 +537,16 @@ def _joint_invariant(f, w, std, layout, earth, *, max_iter, tol):
     the maximum likelihood (estimates agree to first order in the noise).
     """
     n = layout.n
-    P = layout.pinv                                             # (3, n)
-    V = layout.V                                                # (n - 3, n)
     m = np.concatenate([f, w], axis=-1)
     var = np.broadcast_to(std, m.shape) ** 2
     b = np.zeros(m.shape[:-2] + (2 * n,))
     scale = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
-    g2, w2, gw = earth.gravity**2, earth.rate**2, earth.dot_f_omega
     Z = np.zeros(m.shape[:-1] + (n,))
     converged = np.zeros(m.shape[:-2], bool)
     it = 0
 
     def system(b):
-        fa = f - b[..., None, :n]
-        we = w - b[..., None, n:]
-        u = fa @ P.T
-        v = we @ P.T
-        z = np.concatenate([np.stack([np.sum(u * u, -1) - g2, np.sum(v * v, -1) - w2,
-                                      np.sum(u * v, -1) - gw], -1), fa @ V.T, we @ V.T], -1)
-        uP, vP = u @ P, v @ P                                   # (..., K, n)
-        Vb = np.broadcast_to(V, uP.shape[:-1] + V.shape)
-        Zv = np.broadcast_to(0.0, Vb.shape)
-        D = np.concatenate([
-            np.stack([np.concatenate([2 * uP, Z], -1), np.concatenate([Z, 2 * vP], -1),
-                      np.concatenate([vP, uP], -1)], -2),
-            np.concatenate([Vb, Zv], -1), np.concatenate([Zv, Vb], -1)], -2)  # (..,K,3+2nv,2n)
-        Sz = (D * var[..., None, :]) @ np.swapaxes(D, -1, -2)
-        Wz = np.linalg.inv(Sz)
-        DtW = np.swapaxes(D, -1, -2) @ Wz
-        info = (DtW @ D).sum(-3)
-        grad = (DtW @ z[..., None])[..., 0].sum(-2)
+        z, info, grad, _ = _invariant_system(b, f, w, var, layout, earth, Z)
         return z, info, grad
 
     for it in range(1, max_iter + 1):  # noqa: B007 (it is returned)
@@ -562,6 +559,136 @@ def _joint_invariant(f, w, std, layout, earth, *, max_iter, tol):
     z, info, _ = system(b)
     return {"accel": b[..., :n], "gyro": b[..., n:], "residuals": z, "fisher": info,
             "iterations": it, "converged": converged}
+
+
+def _invariant_system(b, f, w, var, layout, earth, Z=None):
+    """The invariant + parity equations of every stop at biases ``b`` (docs/method.md §6.3).
+
+    Returns z (..., K, 3 + 2(n-3)), the information ``sum_k D_k^T W_k D_k`` (..., 2n, 2n),
+    the gradient ``sum_k D_k^T W_k z_k`` and ``chi2 = sum_k z_k^T W_k z_k`` (...), with
+    ``W_k = (D_k R_k D_k^T)^-1``, ``D_k = dz_k/dm_k`` and ``R_k = diag(var_k)``.
+    """
+    n = layout.n
+    P = layout.pinv                                             # (3, n)
+    V = layout.V                                                # (n - 3, n)
+    g2, w2, gw = earth.gravity**2, earth.rate**2, earth.dot_f_omega
+    if Z is None:
+        Z = np.zeros(f.shape[:-1] + (n,))
+    fa = f - b[..., None, :n]
+    we = w - b[..., None, n:]
+    u = fa @ P.T
+    v = we @ P.T
+    z = np.concatenate([np.stack([np.sum(u * u, -1) - g2, np.sum(v * v, -1) - w2,
+                                  np.sum(u * v, -1) - gw], -1), fa @ V.T, we @ V.T], -1)
+    uP, vP = u @ P, v @ P                                       # (..., K, n)
+    Vb = np.broadcast_to(V, uP.shape[:-1] + V.shape)
+    Zv = np.broadcast_to(0.0, Vb.shape)
+    D = np.concatenate([
+        np.stack([np.concatenate([2 * uP, Z], -1), np.concatenate([Z, 2 * vP], -1),
+                  np.concatenate([vP, uP], -1)], -2),
+        np.concatenate([Vb, Zv], -1), np.concatenate([Zv, Vb], -1)], -2)  # (..,K,3+2nv,2n)
+    Sz = (D * var[..., None, :]) @ np.swapaxes(D, -1, -2)
+    Wz = np.linalg.inv(Sz)
+    DtW = np.swapaxes(D, -1, -2) @ Wz
+    info = (DtW @ D).sum(-3)
+    grad = (DtW @ z[..., None])[..., 0].sum(-2)
+    chi2 = np.sum(z * (Wz @ z[..., None])[..., 0], axis=(-2, -1))
+    return z, info, grad, chi2
+
+
+# --------------------------------------------------------------------------- verdict
+#: An estimate whose chi-square p-value is below this is flagged as not to be trusted.
+CONSISTENCY_P_MIN = 1e-3
+
+
+@dataclass(frozen=True)
+class Consistency:
+    """Whether an estimate can be trusted: converged, and the data consistent with the model.
+
+    Attributes
+    ----------
+    ok : bool
+        True when converged and (a test is possible) the chi-square p-value is at least
+        :data:`CONSISTENCY_P_MIN`.
+    converged : bool
+    chi2 : float or None
+        Sum of squared noise-normalised residuals at the estimate: for "joint" and
+        "encoder" of their maximum-likelihood fit; for "paper" and "exact" of the invariant
+        and parity equations (docs/method.md §6.3) evaluated at their estimate, so a
+        linearisation or convergence error shows.
+    dof : int
+        Its degrees of freedom: measurements minus the attitude angles and biases fitted.
+    p_value : float or None
+        ``P(chi2_dof >= chi2)``; None when ``dof <= 0`` (no test possible).
+    f_norm_dev, w_norm_dev : float
+        Largest | |H^+ (f_k - b_a)| - g | over the stops (m/s^2) and the same for the gyros
+        against omega_ie (rad/s): how far the compensated means are from a still IMU.
+    reason : str
+        Empty when ok; else what failed and its likely causes.
+    """
+
+    ok: bool
+    converged: bool
+    chi2: float | None
+    dof: int
+    p_value: float | None
+    f_norm_dev: float
+    w_norm_dev: float
+    reason: str = ""
+
+    def summary(self) -> str:
+        """One line: the verdict and its figures."""
+        fit = ("no chi-square test (no redundant measurement)" if self.p_value is None else
+               f"chi2 = {self.chi2:.4g} on {self.dof} dof, p = {self.p_value:.2g}")
+        head = "consistent" if self.ok else "NOT TO BE TRUSTED"
+        conv = "converged" if self.converged else "did not converge"
+        tail = "" if self.ok else f": {self.reason}"
+        return f"{head} ({conv}; {fit}){tail}"
+
+    def to_dict(self) -> dict:
+        return {"ok": bool(self.ok), "converged": bool(self.converged),
+                "chi2": None if self.chi2 is None or not np.isfinite(self.chi2)
+                else float(self.chi2), "dof": int(self.dof),
+                "p_value": None if self.p_value is None else float(self.p_value),
+                "f_norm_dev_mps2": float(self.f_norm_dev),
+                "w_norm_dev_radps": float(self.w_norm_dev), "reason": self.reason}
+
+
+def _consistency(method, accel, gyro, f, w, std, layout, earth, converged, chi2=None,
+                 dof=None) -> Consistency:
+    """The verdict of an estimate on the data it came from (see :class:`Consistency`)."""
+    import scipy.stats
+
+    n = layout.n
+    K = f.shape[-2]
+    b = np.concatenate([accel, gyro])
+    if chi2 is None:
+        var = np.broadcast_to(std, (K, 2 * n)) ** 2
+        try:
+            chi2 = float(_invariant_system(b, f, w, var, layout, earth)[3])
+        except np.linalg.LinAlgError:
+            chi2 = float("inf")
+        dof = K * (2 * n - 3) - 2 * n
+    P = layout.pinv
+    fn = np.linalg.norm((f - accel) @ P.T, axis=-1)
+    wn = np.linalg.norm((w - gyro) @ P.T, axis=-1)
+    f_dev = float(np.max(np.abs(fn - earth.gravity)))
+    w_dev = float(np.max(np.abs(wn - earth.rate)))
+    p = None
+    if dof is not None and dof > 0:
+        p = float(scipy.stats.chi2.sf(chi2, dof)) if np.isfinite(chi2) else 0.0
+    reasons = []
+    if not converged:
+        reasons.append(f"the {method!r} iteration did not converge")
+    if p is not None and p < CONSISTENCY_P_MIN:
+        reasons.append(f"the residuals are far larger than the noise (p < "
+                       f"{CONSISTENCY_P_MIN:g}): the data do not fit constant biases on a still "
+                       "IMU (a fault, base motion, time-varying biases, a wrong Earth model or "
+                       "noise level), or the method fails here (the paper's linearisation "
+                       "needs small biases; try method 'joint')")
+    ok = not reasons
+    return Consistency(ok, bool(converged), None if chi2 is None else float(chi2),
+                       int(dof if dof is not None else 0), p, f_dev, w_dev, "; ".join(reasons))
 
 
 # --------------------------------------------------------------------------- encoder-aided
@@ -640,6 +767,12 @@ def _unpack(f, w, axes, noise, encoder, dcm_encoder):
         if encoder is None and dcm_encoder is None and sm.encoder is not None:
             encoder = sm.encoder
         if noise is None and sm.accel_sem is not None and sm.gyro_sem is not None:
+            few = np.flatnonzero(np.asarray(sm.count) < 2)
+            if few.size:
+                raise ConfigurationError(
+                    f"stop(s) {(few + 1).tolist()} have fewer than 2 samples: the noise of "
+                    "their means cannot be measured from the data; dwell longer, or pass "
+                    "noise=(sigma_f, sigma_w), the standard deviation of each stop's mean")
             sf, sw = sm.accel_sem, sm.gyro_sem
             if np.all(np.isfinite(sf)) and np.all(sf > 0) and np.all(np.isfinite(sw)) \
                     and np.all(sw > 0):
@@ -669,6 +802,33 @@ def _validate(f, w, layout, batch=False):
     if f.shape[-2] < 1:
         raise ConfigurationError("f and w have no stops (K = 0)")
     return f, w
+
+
+def _check_units(f, w, layout, earth):
+    """Refuse means that are clearly not m/s^2 and rad/s of a still IMU, naming the cause."""
+    P = layout.pinv
+    fn = np.linalg.norm(f @ P.T, axis=-1) / earth.gravity     # ~1 for a still IMU
+    wn = np.linalg.norm(w @ P.T, axis=-1) / earth.rate        # ~1 (more with large biases)
+    f_abs, w_abs = fn * earth.gravity, wn * earth.rate
+    if np.all((f_abs < 10 * earth.rate) & (np.abs(w_abs / earth.gravity - 1.0) < 0.5)):
+        raise ConfigurationError("the accelerometer means look like gyro data and the gyro "
+                                 "means like accelerometer data: are f and w swapped?")
+    if np.any((fn < 0.5) | (fn > 2.0)):
+        k = int(np.argmax(np.abs(np.log(np.maximum(fn, 1e-300)))))
+        hint = (" (in g? multiply by the gravity in m/s^2)" if abs(fn[k] * earth.gravity - 1)
+                < 0.5 else "")
+        raise ConfigurationError(
+            f"the accelerometer means of stop {k + 1} have magnitude {fn[k] * earth.gravity:.4g} "
+            f"m/s^2, not about g = {earth.gravity:.4g}: give the specific force of a still IMU in "
+            f"m/s^2{hint}")
+    if np.any(wn > 1e4):
+        k = int(np.argmax(wn))
+        hint = (" (in deg/h? multiply by pi/180/3600)" if 0.2 < wn[k] * earth.rate /
+                (earth.rate * 180 / np.pi * 3600) < 5 else "")
+        raise ConfigurationError(
+            f"the gyro means of stop {k + 1} have magnitude {wn[k] * earth.rate:.4g} rad/s, "
+            f"{wn[k]:.3g} times the Earth rate: give angular rates of a still IMU in rad/s"
+            f"{hint}")
 
 
 def _check_formulation(formulation):
@@ -760,6 +920,10 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         f, w, axes, noise, encoder, dcm_encoder)
     layout = _layout(axes)
     f, w = _validate(f, w, layout)
+    _check_units(f, w, layout, earth)
+    if not (isinstance(tol, (int, float, np.floating)) and np.isfinite(tol) and tol > 0):
+        raise ConfigurationError(f"tol={tol!r} must be a positive number (the convergence "
+                                 "threshold of the iteration, relative)")
     K, n = f.shape
     if noise is None:
         noise_source = ("assumed: equal weights, the paper's noise (5e-6 g, 5e-3 deg/h per "
@@ -806,10 +970,12 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                                       max_iter=_DEFAULT_MAX_ITER["exact"], tol=tol)
                 extras["linearisation_gap"] = np.r_[ex["accel"] - out["accel"],
                                                     ex["gyro"] - out["gyro"]]
-            return BiasEstimate(out["accel"], out["gyro"], cov, method,
-                                out["per_combination"], combos,
-                                out["residuals"], out["iterations"], bool(out["converged"]),
-                                report, C_chk, noise_source, extras=extras)
+            est = BiasEstimate(out["accel"], out["gyro"], cov, method,
+                               out["per_combination"], combos,
+                               out["residuals"], out["iterations"], bool(out["converged"]),
+                               report, C_chk, noise_source, extras=extras)
+            return _with_verdict(est, f, w, std, layout, earth, noise_source,
+                                 iterated=method == "exact" and max_iter > 1)
         if method == "joint":
             if formulation == "ml":
                 out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
@@ -831,9 +997,26 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
             f"the {method!r} estimator hit a singular system ({exc}); the schedule does not "
             f"determine the biases: run check_observability() for the reason and a stop to add",
             stops=tuple(range(K)), reason="singular system") from None
-    return BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
-                        out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
-                        noise_source, chi2, dof)
+    est = BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
+                       out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
+                       noise_source, chi2, dof)
+    return _with_verdict(est, f, w, std, layout, earth, noise_source, iterated=max_iter > 1)
+
+
+def _with_verdict(est, f, w, std, layout, earth, noise_source, *, iterated=True):
+    """Attach the consistency verdict; warn when the estimate is not to be trusted."""
+    # a one-step (linearised) estimate is not iterated: only its residuals can be judged
+    cons = _consistency(est.method, est.accel, est.gyro, f, w, std, layout, earth,
+                        est.converged or not iterated, est.chi2, est.dof)
+    if noise_source.startswith("assumed") and cons.p_value is not None:
+        # the noise is a guess: a chi-square against it proves nothing either way
+        cons = dataclasses.replace(cons, p_value=None, ok=cons.converged,
+                                   reason="" if cons.converged else cons.reason)
+    est = dataclasses.replace(est, consistency=cons)
+    if not cons.ok:
+        warnings.warn(f"the {est.method!r} bias estimate is not to be trusted: {cons.reason}",
+                      InconsistentEstimateWarning, stacklevel=3)
+    return est
 
 
 def _numeric_cov(fun, f, w, std):
