@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
-"""Steps per second of ``rrins_mj/StopSchedule-v0`` (single process, one core).
+"""Steps per second of the stop-schedule environment (single process, one core).
 
+The configuration is ``rrins_mj/StopSchedule-v1``'s (the constructor's defaults) with the
+slew-time model, and the same with MuJoCo physics slews (``rrins_mj/StopSchedulePhysics-v1``).
 Targets (issue 5): >= 100 steps/s with physics slews, >= 5000 steps/s with the slew-time
 model. Random actions from a seeded generator (sampled before the clock starts); episodes
 reset automatically when they end (reset time included). ``steps_per_s`` is per second of

@@ -1,5 +1,6 @@
 """StopScheduleEnv: spaces, information bookkeeping against the CRLB, statistics of the
-estimate against its bound, determinism, episode ends, Gymnasium conformance, vector envs."""
+estimate against its bound, determinism, episode ends, the budget reward's ranking guarantee,
+registered versions, Gymnasium conformance, vector envs."""
 
 import math
 import warnings
@@ -8,9 +9,19 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rrins_mj as rm
-from rrins_mj.envs import STOP_SCHEDULE_ID, register_envs
+from rrins_mj.envs import (
+    ENV_CONFIGS,
+    ENV_IDS,
+    STOP_SCHEDULE_ID,
+    STOP_SCHEDULE_LATEST_ID,
+    STOP_SCHEDULE_PHYSICS_ID,
+    STOP_SCHEDULE_V0_ID,
+    register_envs,
+)
 from rrins_mj.envs.stop_schedule import (
     COARSE_PLATFORM,
     FAST_PLATFORM,
@@ -204,7 +215,8 @@ def test_linear_estimate_is_unbiased_and_matches_its_bound():
 
 # ------------------------------------------------------------------------------- episodes
 def test_rewards_terms_and_episode_ends():
-    env = StopScheduleEnv(slew_mode="model", max_stops=3, target_accel_std_ug=0.01)
+    env = StopScheduleEnv(slew_mode="model", max_stops=3, target_accel_std_ug=0.01,
+                          reward_mode="rate")
     trace = _run(env, 0, G3 + [(30, 75, 90, 60), (0, 0, 0, 60)])
     assert len(trace) == 4 and trace[-1][3] and not trace[-1][2]          # max_stops: truncated
     for _obs, r, _term, _trunc, info in trace[1:]:
@@ -227,7 +239,8 @@ def test_rewards_terms_and_episode_ends():
     assert 20.0 < info["dwell_s"] < 60.0 and obs[0] == pytest.approx(1.0, abs=1e-4)
     assert info["reward_info"] == pytest.approx(info["info_gain"] - info["step_time_s"] / 100)
     # target reached: terminated, with a non-negative terminal reward
-    env = StopScheduleEnv(slew_mode="model", target_accel_std_ug=20, target_gyro_std_dph=1e-3)
+    env = StopScheduleEnv(slew_mode="model", target_accel_std_ug=20, target_gyro_std_dph=1e-3,
+                          reward_mode="penalty")
     trace = _run(env, 0, G3 + [(30, 75, 90, 60)])
     obs, r, term, trunc, info = trace[-1]
     assert len(trace) == 3 and term and not trunc and info["target_reached"]
@@ -329,15 +342,61 @@ def test_check_env(slew_mode, action_type):
 def test_registration_and_make():
     register_envs()
     register_envs()                          # idempotent
-    assert STOP_SCHEDULE_ID in gym.registry
-    env = gym.make(STOP_SCHEDULE_ID, slew_mode="model")
+    assert ENV_IDS == (STOP_SCHEDULE_V0_ID, STOP_SCHEDULE_ID, STOP_SCHEDULE_PHYSICS_ID)
+    for env_id in ENV_IDS:
+        assert env_id in gym.registry
+        assert gym.spec(env_id).kwargs == ENV_CONFIGS[env_id]
+        assert gym.spec(env_id).max_episode_steps is None
+    assert ENV_CONFIGS[STOP_SCHEDULE_V0_ID] == {"slew_mode": "physics", "reward_mode": "rate",
+                                                "max_stops": 8}
+    assert ENV_CONFIGS[STOP_SCHEDULE_ID] == {"slew_mode": "model", "reward_mode": "budget",
+                                             "max_stops": 16}
+    assert ENV_CONFIGS[STOP_SCHEDULE_PHYSICS_ID] == {**ENV_CONFIGS[STOP_SCHEDULE_ID],
+                                                     "slew_mode": "physics"}
+    # the unversioned id is the latest version
+    with pytest.warns(UserWarning, match="latest versioned"):
+        latest = gym.make(STOP_SCHEDULE_LATEST_ID)
+    assert latest.spec.id == STOP_SCHEDULE_ID
+    # v0 still builds exactly its old configuration, and Gymnasium says it is out of date
+    with pytest.warns(DeprecationWarning, match="out of date"):
+        old = gym.make(STOP_SCHEDULE_V0_ID)
+    u = old.unwrapped
+    assert (u.slew_mode, u.reward_mode, u.max_stops) == ("physics", "rate", 8)
+    # the constructor's defaults are v1's configuration
+    default = StopScheduleEnv()
+    for key, value in ENV_CONFIGS[STOP_SCHEDULE_ID].items():
+        assert getattr(default, key) == value == getattr(latest.unwrapped, key)
+    env = gym.make(STOP_SCHEDULE_ID, action_type="discrete")
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (16,) and env.unwrapped.slew_mode == "model"
-    env2 = gym.make("rrins_mj:rrins_mj/StopSchedule-v0", slew_mode="model",
-                    action_type="discrete")
-    assert isinstance(env2.action_space, gym.spaces.Discrete)
+    assert obs.shape == (16,) and isinstance(env.action_space, gym.spaces.Discrete)
+    env2 = gym.make("rrins_mj:rrins_mj/StopSchedule-v1", time_budget_s=100.0)
+    assert env2.unwrapped.time_budget_s == 100.0 and env2.unwrapped.slew_mode == "model"
+    for e in (latest, old, default, env, env2):
+        e.close()
+
+
+def _make(env_id, **kw):
+    """gym.make, expecting v0's out-of-date warning."""
+    if env_id == STOP_SCHEDULE_V0_ID:
+        with pytest.warns(DeprecationWarning, match="out of date"):
+            return gym.make(env_id, **kw)
+    return gym.make(env_id, **kw)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_check_env_and_reset_of_every_registered_id(env_id):
+    register_envs()
+    env = _make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")       # check_env's warnings are failures here
+        check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs) and info["n_stops"] == 0
+    obs, r, term, trunc, info = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs) and math.isfinite(r) and info["n_stops"] == 1
+    again, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(again, env.reset(seed=3)[0])
     env.close()
-    env2.close()
 
 
 def test_sync_vector_env_with_ragged_episodes():
@@ -354,7 +413,7 @@ def test_sync_vector_env_with_ragged_episodes():
         assert obs.shape == (3, 16) and np.all(np.isfinite(rew))
         if "schedule_deg" in info:
             shapes.add(info["schedule_deg"].shape)
-    assert ends > 10 and shapes == {(3, 8, 3)}
+    assert ends > 10 and shapes == {(3, 16, 3)}         # v1: max_stops = 16
     envs.close()
 
 
@@ -453,3 +512,221 @@ def test_reset_options_and_a_budget_spent_on_the_slew():
     two = _run(a, 3, G3)[-1][4]
     np.testing.assert_array_equal(one["accel_bias_true"], two["accel_bias_true"])
     assert one["slew_time_s"] == two["slew_time_s"] and one["elapsed_s"] < two["elapsed_s"]
+
+
+# ------------------------------------------------------------------------------- budget reward
+def _constructed_return(env, steps, log10_u_final, reached):
+    """Return of a constructed episode through the env's own reward function.
+
+    ``steps`` = [(P_t, dt_t)] for t < N (the progress after the step and its duration); the
+    last step's progress is the env's progress of the final stds ``u_N = 10**log10_u_final``.
+    """
+    log10_u = np.asarray(log10_u_final, dtype=float)
+    u = 10.0 ** log10_u
+    P_N = env._progress_of(np.log10(u))
+    seq = [p for p, _ in steps[:-1]] + [P_N]
+    G, P_prev, E = 0.0, 0.0, 0.0
+    for t, (P, (_, dt)) in enumerate(zip(seq, steps, strict=True)):
+        last = t == len(steps) - 1
+        r_info, r_term = env.reward_terms(P - P_prev, dt, E, E + dt, last, reached and last, u)
+        if not last:
+            assert r_term == 0.0
+        G += r_info + r_term
+        P_prev, E = P, E + dt
+    return G, P_N, E
+
+
+_ENV_VARIANTS = [dict(), dict(criterion="mean"), dict(terminal_weight=5.0, success_bonus=2.0),
+                 dict(time_budget_s=40.0, terminal_weight=-2.0)]
+_REWARD_ENVS = {}
+
+
+def _reward_env(k):
+    if k not in _REWARD_ENVS:
+        _REWARD_ENVS[k] = StopScheduleEnv(**_ENV_VARIANTS[k])
+    return _REWARD_ENVS[k]
+
+
+@st.composite
+def _episode(draw, k, reached):
+    """A progress / time sequence and final stds an episode of env k can produce.
+
+    What the env guarantees and the proof uses: the stds leave the prior only through a stop,
+    and a stop lasts at least 2 IMU samples (``_min_stop_s``); a step may take any time >= 0
+    (0: nothing moved and nothing fitted; more than the budget: a slew or a failed settling).
+    """
+    env = _reward_env(k)
+    T = env.time_budget_s
+    n = draw(st.integers(1, env.max_stops))
+    dts = draw(st.lists(st.one_of(st.just(0.0), st.floats(0.0, 1e-6), st.floats(0.0, 2.5 * T)),
+                        min_size=n, max_size=n))
+    ps = draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+    log10_u0 = env._log10_u0
+    m = len(log10_u0)
+    made_a_stop = reached or draw(st.booleans())
+    if made_a_stop:  # one of the steps collected a stop: at least 2 samples long
+        i = draw(st.integers(0, n - 1))
+        dts[i] = max(dts[i], env._min_stop_s)
+    if reached:      # every u_i <= 1 (some exactly 1)
+        x = draw(st.lists(st.one_of(st.just(0.0), st.floats(-3.0, 0.0)), min_size=m,
+                          max_size=m))
+    elif not made_a_stop:
+        x = list(log10_u0)   # no stop: the stds are the prior's
+    else:            # some u_j > 1, possibly by a hair
+        x = [draw(st.floats(-3.0, float(b))) for b in log10_u0]
+        j = draw(st.integers(0, m - 1))
+        x[j] = draw(st.one_of(st.just(np.log10(np.nextafter(1.0, 2.0))),
+                              st.floats(0.0, float(log10_u0[j]), exclude_min=True)))
+        x[j] = max(x[j], float(np.log10(np.nextafter(1.0, 2.0))))
+    return list(zip(ps, dts, strict=True)), x
+
+
+@pytest.mark.parametrize("k", range(len(_ENV_VARIANTS)))
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_budget_reward_reaching_always_beats_not_reaching(k, data):
+    """Any reaching return > any non-reaching return, on sequences built through reward_terms:
+    steps longer than the budget, zero-time steps, progress that rounds to 1 without the
+    target, any stop count."""
+    env = _reward_env(k)
+    steps_r, x_r = data.draw(_episode(k, True))
+    steps_n, x_n = data.draw(_episode(k, False))
+    assert np.all(10.0 ** np.asarray(x_r) <= 1.0)
+    assert np.any(10.0 ** np.asarray(x_n) > 1.0)
+    G_r, P_r, E_r = _constructed_return(env, steps_r, x_r, True)
+    G_n, P_n, E_n = _constructed_return(env, steps_n, x_n, False)
+    assert P_r == 1.0 and P_n <= 1.0
+    assert G_r > G_n
+    # the proof's bounds (exact arithmetic; here up to rounding) and its float margin
+    assert G_r >= env.success_bonus - 1e-12
+    margin = min(1.0, 2.0 / (env.imu_rate_hz * env.time_budget_s))
+    assert G_n <= 1.0 - margin + 1e-12
+    # the telescoped forms of the proof
+    tau_r, tau_n = min(E_r, env.time_budget_s) / env.time_budget_s, \
+        min(E_n, env.time_budget_s) / env.time_budget_s
+    assert G_r == pytest.approx(1.0 - tau_r + env.success_bonus, abs=1e-12)
+    assert G_n <= P_n - tau_n + 1e-12
+
+
+def test_budget_reward_worst_case_in_floating_point():
+    """Closest pair the env can produce: a miss by one ulp after one 2-sample stop (its
+    progress rounds to exactly 1) vs a reach that used the whole budget and more."""
+    env = _reward_env(0)
+    x = np.full(8, -3.0)
+    x[0] = np.log10(np.nextafter(1.0, 2.0))
+    assert 10.0 ** x[0] > 1.0
+    G_n, P_n, _ = _constructed_return(env, [(0.3, 0.0), (0.0, env._min_stop_s)], x, False)
+    G_r, P_r, _ = _constructed_return(env, [(0.7, 0.0), (0.0, 5 * env.time_budget_s)],
+                                      np.zeros(8), True)
+    assert P_n == 1.0 == P_r                 # the progress cannot tell them apart
+    assert G_r == 1.0 and G_n == pytest.approx(1.0 - 2.0 / (100 * 300), abs=1e-15)
+    assert G_r > G_n
+
+
+def test_penalty_reward_can_rank_a_near_miss_first_and_budget_does_not():
+    """The motivating case: close fast (P = 0.99 in a quarter of the budget) vs reaching late."""
+    for mode, near_miss_wins in (("penalty", True), ("budget", False)):
+        env = StopScheduleEnv(reward_mode=mode)
+        T = env.time_budget_s
+        u_close = np.full(8, 0.9)
+        u_close[0] = math.exp(0.01 * math.log(env._u0[0]))        # p_0 = 0.99
+        fast = [(0.5, 0.125 * T), (0.0, 0.125 * T)]
+        slow = [(0.3, 0.45 * T), (0.0, 0.45 * T)]
+        G_close, P_close, _ = _constructed_return(env, fast, np.log10(u_close), False)
+        G_late, _, _ = _constructed_return(env, slow, np.log10(np.full(8, 0.9)), True)
+        assert P_close == pytest.approx(0.99)
+        assert (G_close > G_late) == near_miss_wins, (mode, G_close, G_late)
+
+
+def _play(env, stops, seed=0, options=None):
+    """Return, last info and summed reward terms of an episode of (roll, pitch, heading, dwell)
+    stops (cycled until the episode ends)."""
+    base = env.unwrapped
+    env.reset(seed=seed, options=options)
+    G, k = 0.0, 0
+    while True:
+        stop = stops[k % len(stops)]
+        k += 1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # settling failures
+            _obs, r, term, trunc, info = env.step(base.encode_action(*stop))
+        G += r
+        if term or trunc:
+            assert info["target_reached"] == term
+            return G, info
+
+
+def test_budget_reward_on_real_episodes_of_the_default_id():
+    """Never reaching (the same action every step) vs reaching (Group 3 + a third stop)."""
+    register_envs()
+    env = gym.make(STOP_SCHEDULE_ID)
+    envd = gym.make(STOP_SCHEDULE_ID, action_type="discrete")
+    reach, never = [], []
+    for seed in range(4):
+        G, info = _play(env, G3 + [(30, 75, 90, 60)], seed)
+        assert info["target_reached"] and info["n_stops"] == 3
+        # the return telescopes: 1 - tau + B
+        assert G == pytest.approx(2.0 - info["elapsed_s"] / 300.0, abs=1e-9)
+        reach.append(G)
+        for e, stop in ((env, (0, 0, 0, 60)), (envd, (90, 0, 90, 30)), (env, (20, -65, 80, 5))):
+            G, info = _play(e, [stop], seed)
+            assert not info["target_reached"] and info["reward_terminal"] <= 0.0
+            never.append(G)
+    assert min(reach) >= 1.0 > max(never)
+    assert min(reach) > max(never)
+    env.close()
+    envd.close()
+
+
+def test_budget_reward_edge_cases_of_episode_ends():
+    """Every way an episode ends, against the bound of the proof (B = 1): reaching >= 1 > not."""
+    cases = {}
+    # reaching on a last dwell cut by the budget: the smallest reaching return, ~1
+    env = StopScheduleEnv(time_budget_s=160.0)
+    G, info = _play(env, G3 + [(30, 75, 90, 60)])
+    assert info["target_reached"] and info["dwell_s"] < 60.0
+    assert info["elapsed_s"] <= 160.0
+    cases["cut last dwell, reached"] = (G, True)
+    # max_stops: Group 3 alone gets close fast (max u 1.2, P ~ 0.97) but stops there
+    G, info = _play(StopScheduleEnv(max_stops=2), G3)
+    assert not info["target_reached"] and info["progress"] > 0.95
+    assert info["elapsed_s"] < 150.0
+    cases["near miss on max_stops"] = (G, False)
+    # the budget spent during a slew (elapsed > budget: only the budget is charged)
+    G, info = _play(StopScheduleEnv(time_budget_s=3.0), [(90, 0, 90, 60)],
+                    options={"initial_attitude_deg": [0, 0, 0]})
+    assert info["elapsed_s"] > 3.0 and not info["stop_collected"]
+    cases["budget spent on a slew"] = (G, False)
+    # the budget spent on stops that never make the biases observable
+    G, info = _play(StopScheduleEnv(), [(0, 0, 0, 120)])
+    assert info["elapsed_s"] == pytest.approx(300.0, abs=0.011)
+    cases["budget spent"] = (G, False)
+    # a slew that does not settle (physics): truncated, max_slew_s charged
+    penv = StopScheduleEnv(slew_mode="physics", max_slew_s=0.5)
+    G, info = _play(penv, [(90, 0, 90, 60)], options={"initial_attitude_deg": [0, 0, 0]})
+    assert info["settling_failed"]
+    cases["settling failure"] = (G, False)
+    penv.close()
+    # ... and after Group 3 has brought the target within reach
+    penv = StopScheduleEnv(slew_mode="physics", platform_kwargs=COARSE_PLATFORM)
+    penv.reset(seed=0)
+    G = sum(penv.step(penv.encode_action(*stop))[1] for stop in G3)
+    penv._platform.max_slew_s = 0.5          # the next slew gives up
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        _obs, r, _term, trunc, info = penv.step(penv.encode_action(30, 75, 90, 60))
+    assert trunc and info["settling_failed"] and info["progress"] > 0.95
+    cases["settling failure near the target"] = (G + r, False)
+    penv.close()
+    for name, (G, reached) in cases.items():
+        assert (G >= 1.0) if reached else (G < 1.0), (name, G)
+    worst_reach = min(G for G, r in cases.values() if r)
+    best_miss = max(G for G, r in cases.values() if not r)
+    assert worst_reach > best_miss
+
+
+def test_success_bonus_and_terminal_weight_are_checked():
+    with pytest.raises(ConfigurationError, match="success_bonus"):
+        StopScheduleEnv(success_bonus=0.5)
+    with pytest.raises(ConfigurationError, match="terminal_weight"):
+        StopScheduleEnv(terminal_weight=float("nan"))

@@ -1,9 +1,10 @@
-"""``rrins_mj/StopSchedule-v0``: learn the stop sequence that calibrates an RRINS fastest.
+"""``rrins_mj/StopSchedule-v1``: learn the stop sequence that calibrates an RRINS fastest.
 
-See :class:`StopScheduleEnv`. The bias information is accumulated stop by stop (paper.md §6.4):
-each stop k adds the Schur complement of its own attitude unknowns,
-``J_k = A_k - B_k (D_kᵀ R_k⁻¹ D_k + P_φ)⁻¹ B_kᵀ``, to an (2n, 2n) information matrix, so a step
-costs a few small dense operations whatever the number of stops.
+See :class:`StopScheduleEnv` (its docstring lists every registered id and the version history).
+The bias information is accumulated stop by stop (paper.md §6.4): each stop k adds the Schur
+complement of its own attitude unknowns, ``J_k = A_k - B_k (D_kᵀ R_k⁻¹ D_k + P_φ)⁻¹ B_kᵀ``, to
+an (2n, 2n) information matrix, so a step costs a few small dense operations whatever the number
+of stops.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from ..units import DPH
 
 ACTION_TYPES = ("continuous", "discrete")
 SLEW_MODES = ("physics", "model")
-REWARD_MODES = ("rate", "penalty")
+REWARD_MODES = ("budget", "penalty", "rate")
 CRITERIA = ("worst", "mean")
 #: Largest |pitch| an action may command, deg (the gimbal's middle joint stops at 85 deg).
 PITCH_LIMIT_DEG = 80.0
@@ -420,20 +421,57 @@ class StopScheduleEnv(gym.Env):
     The schedule's progress is ``P = min_i p_i`` (``criterion="worst"``: the largest
     normalised std, default) or ``mean_i p_i`` (``criterion="mean"``, a log-volume measure).
     A step's information gain is ``dP = P_t - P_{t-1}`` (>= 0) and costs ``dt`` = slew +
-    settle + dwell seconds:
+    settle + dwell seconds. With ``T = time_budget_s``, ``E_t`` the elapsed time after step t
+    and ``tau_t = min(E_t, T) / T`` the fraction of the budget used (``E_0 = tau_0 = 0``):
 
-    - ``reward_mode="rate"`` (default): ``reward_info = dP * reward_time_scale_s / dt``, the
-      progress per ``reward_time_scale_s`` (default 60 s) of time spent;
-    - ``reward_mode="penalty"``: ``reward_info = dP - dt / time_budget_s`` (the return is then
-      the total progress minus the fraction of the budget used: no incentive to split stops).
+    - ``reward_mode="budget"`` (default, v1): ``reward_info = dP - (tau_t - tau_{t-1})``, and
+      when the episode ends ``reward_terminal = success_bonus`` (``B``, default 1) if the
+      target is reached, else ``min(0, terminal_weight * (-log10 rms_i u_i))`` (the shortfall
+      from the target, never a gain). The return of an episode of N steps is therefore
+      ``P_N - tau_N + B`` if it reaches the target and ``P_N - tau_N + min(0, ...)`` if not;
+    - ``reward_mode="penalty"``: ``reward_info = dP - dt / T``, and at the end
+      ``reward_terminal = terminal_weight * (-log10 rms_i u_i)`` whatever the outcome;
+    - ``reward_mode="rate"`` (v0): ``reward_info = dP * reward_time_scale_s / dt``, the
+      progress per ``reward_time_scale_s`` (default 60 s) of time spent, and the same terminal
+      term as ``"penalty"``.
 
-    With ``"rate"`` a sum of per-step rates is not the episode's rate: many short stops can
-    collect more reward than fewer long ones for the same progress; ``dwell_min_s`` and the
-    settling time after every slew bound this, and the terminal term rewards the result.
+    **The budget reward ranks every episode that reaches the target above every episode that
+    does not** (any policies, seeds, stop counts and ways of ending), provided ``B >= 1``
+    (enforced). Proof, for the return ``G = sum_t reward_t``:
 
-    When the episode ends (either way) a terminal term ``reward_terminal = terminal_weight *
-    (-log10 rms_i u_i)`` is added: the final normalised RMS Cramér-Rao bound, 0 at the target,
-    about -3 for a schedule that never became observable. Both terms are in ``info``.
+    1. The per-step terms telescope: ``G = (P_N - P_0) - (tau_N - tau_0) + reward_terminal``
+       with ``P_0 = 0`` and ``tau_0 = 0`` set by :meth:`reset`.
+    2. ``0 <= tau_N <= 1`` because ``0 <= min(E_N, T) <= T``, however the episode ends. The
+       elapsed time may pass the budget (a slew longer than the time left, a failed settling
+       charged ``max_slew_s``), but only ``T`` is charged; a last dwell cut by the budget to
+       the whole samples left ends at ``E_N <= T``.
+    3. Reaching (``terminated``) means ``u_i <= 1`` for every bias, so every unclipped
+       ``p_i = 1 - ln(u_i) / ln(u0_i) >= 1`` and ``P_N = 1`` (exactly, for both criteria);
+       the terminal term is ``B``: ``G_reach = 1 - tau_N + B >= B >= 1``.
+    4. Not reaching (truncated: budget spent, ``max_stops`` stops, or a failed settling)
+       means some ``u_j > 1``, so ``p_j < 1`` and ``P_N < 1`` (the minimum, or the mean with
+       one term below 1), while ``tau_N >= 0`` and ``reward_terminal <= 0``:
+       ``G_non <= P_N - tau_N < 1``.
+
+    Hence ``G_reach - G_non >= (B - 1) + (1 - P_N) + tau_N > 0``. In floating point
+    ``P_N`` may round to 1 when ``u_j`` exceeds 1 by an ulp; the margin is then ``tau_N``,
+    at least ``min(1, 2 / (imu_rate_hz * T))`` (6.7e-5 by default, far above the rounding of
+    a sum of at most ``max_stops`` terms): the stds leave the prior only through a stop of at
+    least 2 IMU samples, and without one ``u = u0 > 1.01`` and ``P_N = 0``. Among reaching
+    episodes the faster scores higher; among the others, more progress in less time.
+    ``tests/test_env.py`` checks the ranking on constructed progress and time sequences through
+    :meth:`reward_terms` (the function :meth:`step` uses) and on real episodes.
+
+    The other two modes have no such guarantee. With ``"penalty"`` an episode that gets
+    close fast (``P = 0.99`` in a quarter of the budget, ending on ``max_stops`` with
+    ``rms u = 0.9``) returns ``0.99 - 0.25 + 0.05 = 0.79`` and beats one that reaches the
+    target late (``1 - 0.9 + 0.05 = 0.15`` with ``rms u = 0.9``). With ``"rate"`` a sum of
+    per-step rates is not the episode's rate: many short stops collect more reward than
+    fewer long ones for the same progress, and PPO learns to make them and never reach the
+    target (v0: return 6.06, 0 % reached).
+
+    Every term is in ``info`` (``reward_info``, ``reward_terminal``); :meth:`reward_terms`
+    computes them.
 
     Starting State
     --------------
@@ -471,14 +509,14 @@ class StopScheduleEnv(gym.Env):
 
     Arguments
     ---------
-    action_type : {"continuous", "discrete"}
-    slew_mode : {"physics", "model"}
+    action_type : {"continuous", "discrete"}, default "continuous"
+    slew_mode : {"model", "physics"}, default "model"
     render_mode : {None, "rgb_array"}
     earth : Earth, default Earth.paper()
     layout : SensorLayout or str, default tetrahedron
     imu_rate_hz : float, default 100
     time_budget_s : float, default 300
-    max_stops : int, default 8
+    max_stops : int, default 16
     dwell_min_s, dwell_max_s : float, default 5, 120 (continuous dwell range)
     dwell_choices_s : tuple of float, default (15, 30, 60) (discrete dwells)
     catalogue_deg : array (K, 3) or None, default :func:`default_catalogue_deg`
@@ -496,8 +534,11 @@ class StopScheduleEnv(gym.Env):
     base_errors : SensorErrors or None, the error terms other than the drawn biases and
         white noise (default none); physics mode applies all of them, model mode only the
         scale factors and misalignments
-    reward_mode : {"rate", "penalty"}; criterion : {"worst", "mean"}
-    reward_time_scale_s : float, default 60; terminal_weight : float, default 1
+    reward_mode : {"budget", "penalty", "rate"}, default "budget"; criterion : {"worst",
+        "mean"}, default "worst"
+    reward_time_scale_s : float, default 60 ("rate"); terminal_weight : float, default 1
+    success_bonus : float >= 1, default 1 ("budget": the terminal reward for reaching the
+        target)
     final_estimate : str or None, default "linear": the estimate reported at the end, "linear"
         (:meth:`BiasInformation.estimate`, the joint ML estimate linearised at the encoder
         attitudes, ~free), an ``estimate_biases`` method ("paper", "exact", "joint",
@@ -511,9 +552,35 @@ class StopScheduleEnv(gym.Env):
         :data:`COARSE_PLATFORM` (10 ms: ~10x)
     render_width, render_height : int, default 480, 360
 
+    Registered ids
+    --------------
+    The constructor's defaults are ``rrins_mj/StopSchedule-v1``'s configuration; keyword
+    arguments of ``gym.make`` override any of them. ``max_episode_steps=None`` for all (an
+    episode ends on its own budget and stop limit).
+
+    ===============================  =========  ===========  =========  ========================
+    id                               slew_mode  reward_mode  max_stops  constant (rrins_mj.envs)
+    ===============================  =========  ===========  =========  ========================
+    rrins_mj/StopSchedule-v1         model      budget       16         STOP_SCHEDULE_ID
+    rrins_mj/StopSchedulePhysics-v1  physics    budget       16         STOP_SCHEDULE_PHYSICS_ID
+    rrins_mj/StopSchedule-v0         physics    rate         8          STOP_SCHEDULE_V0_ID
+    ===============================  =========  ===========  =========  ========================
+
+    ``gym.make("rrins_mj/StopSchedule")`` (no version) gives the latest, v1;
+    ``gym.make("rrins_mj/StopSchedule-v0")`` still builds v0 exactly as it was, with
+    Gymnasium's warning that it is out of date. Everything else (continuous actions, 300 s
+    budget, targets, priors, draws, 100 Hz) is the same in all three.
+
     Version History
     ---------------
-    v0: initial version.
+    - v1: the configuration PPO trains well on. The new ``reward_mode="budget"`` (every
+      episode that reaches the target returns more than every one that does not; see
+      Rewards), slews by the slew-time model (``slew_mode="model"``, several hundred times
+      faster; the MuJoCo task is ``rrins_mj/StopSchedulePhysics-v1``) and 16 stops. These are
+      the constructor's defaults.
+    - v0: initial version: MuJoCo physics slews, ``reward_mode="rate"``, 8 stops (then the
+      constructor's defaults; registered with them as explicit arguments). PPO farms its
+      reward with many short stops that never reach the target.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -522,13 +589,13 @@ class StopScheduleEnv(gym.Env):
         self,
         *,
         action_type: str = "continuous",
-        slew_mode: str = "physics",
+        slew_mode: str = "model",
         render_mode: str | None = None,
         earth: Earth | None = None,
         layout: SensorLayout | str | None = None,
         imu_rate_hz: float = 100.0,
         time_budget_s: float = 300.0,
-        max_stops: int = 8,
+        max_stops: int = 16,
         dwell_min_s: float = 5.0,
         dwell_max_s: float = 120.0,
         dwell_choices_s: tuple[float, ...] = (15.0, 30.0, 60.0),
@@ -547,10 +614,11 @@ class StopScheduleEnv(gym.Env):
         init_pitch_deg: tuple[float, float] = (-60.0, 60.0),
         init_heading_deg: tuple[float, float] = (0.0, 360.0),
         base_errors=None,
-        reward_mode: str = "rate",
+        reward_mode: str = "budget",
         criterion: str = "worst",
         reward_time_scale_s: float = 60.0,
         terminal_weight: float = 1.0,
+        success_bonus: float = 1.0,
         final_estimate: str | None = "linear",
         slew_time_model=None,
         dwell_mode: str = "closed",
@@ -640,6 +708,14 @@ class StopScheduleEnv(gym.Env):
         self.base_errors = base_errors
         self.reward_time_scale_s = _positive("reward_time_scale_s", reward_time_scale_s)
         self.terminal_weight = float(terminal_weight)
+        if not math.isfinite(self.terminal_weight):
+            raise ConfigurationError(f"StopScheduleEnv(terminal_weight={terminal_weight!r}) "
+                                     "must be a finite number")
+        self.success_bonus = float(success_bonus)
+        if not (math.isfinite(self.success_bonus) and self.success_bonus >= 1.0):
+            # B >= 1 is what makes every reaching return beat every non-reaching one
+            raise ConfigurationError(f"StopScheduleEnv(success_bonus={success_bonus!r}) must be "
+                                     "a finite number >= 1 (the budget reward's guarantee)")
         self.final_estimate = final_estimate
         self.timestep_s = _positive("timestep_s", timestep_s)
         self.max_slew_s = _positive("max_slew_s", max_slew_s)
@@ -856,6 +932,7 @@ class StopScheduleEnv(gym.Env):
                 stop, slew_s, settle_s, dwell_s = None, self.max_slew_s, 0.0, 0.0
             self._encoder = np.asarray(self._platform.encoder(), dtype=float).copy()
         dt = slew_s + settle_s + dwell_s
+        elapsed_before = self._elapsed
         self._elapsed += dt
 
         if stop is not None:
@@ -873,19 +950,17 @@ class StopScheduleEnv(gym.Env):
             st["encoder"].append(enc)
             st["duration"].append(dwell_s)
             st["command"].append((roll, pitch, heading))
-        progress = self._progress_of(self._u)
+        progress = self._progress_of(self._log10_u)
         gain = progress - self._progress
         self._progress = progress
-        if self.reward_mode == "rate":
-            reward_info = gain * self.reward_time_scale_s / max(dt, 1e-3)
-        else:
-            reward_info = gain - dt / self.time_budget_s
         n_stops = len(self._stops["count"])
         terminated = bool(self._u.max() <= 1.0)
         # the budget is spent when not even 2 IMU samples fit any more
         truncated = (not terminated) and (self._elapsed > self.time_budget_s - self._min_stop_s
                                           or n_stops >= self.max_stops or settling_failed)
-        reward_terminal = 0.0
+        reward_info, reward_terminal = self.reward_terms(
+            gain, dt, elapsed_before, self._elapsed, terminated or truncated, terminated,
+            self._u)
         info = {"slew_time_s": slew_s, "settle_time_s": settle_s, "dwell_s": dwell_s,
                 "step_time_s": dt, "elapsed_s": self._elapsed, "n_stops": n_stops,
                 "stop_collected": stop is not None,
@@ -896,7 +971,6 @@ class StopScheduleEnv(gym.Env):
         if terminated or truncated:
             u = self._u
             rms = math.sqrt(float(u @ u) / u.shape[0])
-            reward_terminal = self.terminal_weight * -math.log10(rms)
             info["final_norm_rms_std"] = rms
             info["target_reached"] = terminated
             info["settling_failed"] = settling_failed
@@ -912,8 +986,46 @@ class StopScheduleEnv(gym.Env):
         cap = int(math.floor(max(time_left_s, 0.0) * self.imu_rate_hz + 1e-6))
         return min(want, cap)
 
-    def _progress_of(self, u) -> float:
-        p = self._log10_u * self._neg_inv_log10_u0          # -log u / log u0, per bias
+    def reward_terms(self, gain: float, dt: float, elapsed_before_s: float, elapsed_s: float,
+                     done: bool, reached: bool, norm_std) -> tuple[float, float]:
+        """``(reward_info, reward_terminal)`` of one step: :meth:`step`'s only reward formula.
+
+        Parameters
+        ----------
+        gain : float
+            ``dP``, the step's change of progress.
+        dt : float
+            The step's slew + settle + dwell time, s.
+        elapsed_before_s, elapsed_s : float
+            Episode time before and after the step, s (``elapsed_s = elapsed_before_s + dt``).
+        done : bool
+            The episode ends with this step (terminated or truncated).
+        reached : bool
+            Every bias reached its target (``terminated``); implies ``done``.
+        norm_std : ndarray, shape (2n,)
+            ``u`` after the step (used only when ``done``).
+
+        See the class docstring (Rewards) for the definitions and the budget mode's guarantee.
+        """
+        if self.reward_mode == "rate":
+            reward_info = gain * self.reward_time_scale_s / max(dt, 1e-3)
+        elif self.reward_mode == "penalty":
+            reward_info = gain - dt / self.time_budget_s
+        else:  # budget: the time fraction min(elapsed, T) / T, so its sum is in [0, 1]
+            T = self.time_budget_s
+            reward_info = gain - (min(elapsed_s, T) - min(elapsed_before_s, T)) / T
+        if not done:
+            return reward_info, 0.0
+        u = np.asarray(norm_std, dtype=float)
+        rms = math.sqrt(float(u @ u) / u.shape[0])
+        shortfall = self.terminal_weight * -math.log10(rms)
+        if self.reward_mode != "budget":
+            return reward_info, shortfall
+        return reward_info, (self.success_bonus if reached else min(0.0, shortfall))
+
+    def _progress_of(self, log10_u) -> float:
+        """Progress ``P`` of the normalised stds whose log10 is ``log10_u``."""
+        p = log10_u * self._neg_inv_log10_u0                # -log u / log u0, per bias
         if self.criterion == "worst":
             return min(1.0, max(0.0, 1.0 + float(p.min())))
         return float(np.clip(1.0 + p, 0.0, 1.0).mean())
