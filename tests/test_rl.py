@@ -1,15 +1,16 @@
-"""RL baseline: a short PPO training run and the evaluation table work (skipped without the
-[rl] extra, stable-baselines3)."""
+"""RL baseline: the script's command line, a short PPO training run and the evaluation table
+(the training tests are skipped without the [rl] extra, stable-baselines3)."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-
-pytest.importorskip("stable_baselines3")
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_schedule.py"
 
@@ -21,7 +22,37 @@ def _load():
     return mod
 
 
+def test_help_does_not_train(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(SCRIPT.parents[1]), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, str(SCRIPT), "--help"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "--timesteps" in out.stdout and "--env-id" in out.stdout
+    assert "rrins_mj/StopSchedule-v1" in out.stdout      # the default id
+    assert "PPO:" not in out.stdout and list(tmp_path.iterdir()) == []
+
+
+def test_defaults_are_the_current_environment():
+    from rrins_mj.envs import STOP_SCHEDULE_ID
+
+    mod = _load()
+    assert mod.ENV_ID == STOP_SCHEDULE_ID
+    env = mod.make_env(**mod.env_kwargs())
+    cfg = mod.env_config(env)
+    assert (cfg["env_id"], cfg["slew_mode"], cfg["reward_mode"], cfg["max_stops"]) == \
+        (STOP_SCHEDULE_ID, "model", "budget", 16)
+    # the constant baseline never reaches the target and scores below every reaching episode
+    row = mod.evaluate(env, mod.CyclePolicy("constant", [mod.CONSTANT_STOP]), [1, 2])
+    ref = mod.evaluate(env, mod.CyclePolicy("g3", [(0, 0, 0, 60), (90, 0, 90, 60),
+                                                   (30, 75, 90, 60)]), [1, 2])
+    env.close()
+    assert row["success_rate"] == 0.0 and row["return_mean"] < 1.0
+    assert ref["success_rate"] == 1.0 and min(r["return"] for r in ref["per_episode"]) >= 1.0
+
+
 def test_short_training_run(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
     mod = _load()
     out = tmp_path / "rl"
     assert mod.main(["--timesteps", "256", "--n-envs", "2", "--eval-episodes", "2",
@@ -29,12 +60,24 @@ def test_short_training_run(tmp_path, capsys):
     res = json.loads((out / "results.json").read_text())
     names = [r["policy"] for r in res["results"]]
     assert names[0] == "ppo" and "paper group 3" in names and "random" in names
+    assert "constant (never reaches)" in names
+    assert res["env_config"]["reward_mode"] == "budget"
     for r in res["results"]:
         assert r["episodes"] == 2
         assert 0.0 < r["elapsed_mean_s"] <= 300.0 + 1e-6
     assert (out / "comparison.png").stat().st_size > 1000
     assert (out / "ppo_policy.zip").exists()
     assert "paper group 3" in capsys.readouterr().out
+
+
+def test_tqdm_progress_callback(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    mod = _load()
+    progress_bar, cb = mod.progress_callback("tqdm")
+    assert progress_bar is False and cb is not None
+    assert mod.progress_callback("none") == (False, None)
+    model, wall, curve = mod.train(128, 0, mod.env_kwargs(), n_envs=2, progress="tqdm")
+    assert model.num_timesteps >= 128
 
 
 def test_optimiser_baseline_reaches_target():
