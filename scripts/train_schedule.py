@@ -280,7 +280,12 @@ def train(timesteps: int, seed: int, kw: dict, n_envs: int = 4, env_id: str = EN
     return model, wall, curve
 
 
-def plot(results, curve, path, title="StopSchedule-v1"):
+def plot(results, curve, path, title="StopSchedule-v1", reach_line=None):
+    """Returns, times and target rates of every policy, and the training curve.
+
+    ``reach_line``: draw the return every reaching episode attains (the budget reward's
+    ``success_bonus``), which no non-reaching episode does.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -292,6 +297,10 @@ def plot(results, curve, path, title="StopSchedule-v1"):
     ax[0].barh(y, [r["return_mean"] for r in results], xerr=[r["return_std"] for r in results],
                color="tab:blue")
     ax[0].set_yticks(y, names)
+    if reach_line is not None:
+        ax[0].axvline(reach_line, color="k", ls="--", lw=1,
+                      label=f"every reaching episode returns ≥ {reach_line:g}")
+        ax[0].legend(loc="lower left", fontsize=8)
     ax[0].set_xlabel("mean episode return")
     ax[0].invert_yaxis()
     ax[1].barh(y, [r["elapsed_mean_s"] for r in results], color="tab:orange")
@@ -392,7 +401,8 @@ def main(argv=None) -> int:
     if not args.no_plot:
         plot(results, curve, args.out / "comparison.png",
              title=f"{config['env_id']} ({config['slew_mode']} slews, {config['reward_mode']} "
-                   "reward)")
+                   "reward)",
+             reach_line=config["success_bonus"] if config["reward_mode"] == "budget" else None)
         print(f"wrote {args.out / 'comparison.png'}")
     print(f"wrote {args.out / 'results.json'}, {args.out / 'ppo_policy.zip'}")
     return 0
