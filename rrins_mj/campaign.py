@@ -54,6 +54,7 @@ import json
 import math
 import multiprocessing
 import os
+import re
 import sys
 import time
 import warnings
@@ -79,6 +80,8 @@ __all__ = ["CampaignResult", "evaluate_run", "register_montecarlo", "run_campaig
            "run_rng", "summarize"]
 
 RUNS_FILE = "runs.jsonl"
+#: Largest campaign run_campaign accepts (records are kept in memory and in runs.jsonl).
+MAX_RUNS = 10_000_000
 MANIFEST_FILE = "campaign.json"
 SUMMARY_FILE = "summary.json"
 _ENU = ("E", "N", "U")
@@ -335,10 +338,44 @@ def _unship(blob: bytes, digest: str | None = None):
 _WORKER: dict = {"ideal": None, "evaluate": None}
 
 
-def _init_worker(blob: bytes, evaluate):
-    """Process-pool initializer: unpack and cache the campaign's ideal run and evaluator."""
+def _init_worker(blob: bytes, evaluate, parent_pid: int | None = None):
+    """Process-pool initializer: unpack and cache the campaign's ideal run and evaluator.
+
+    A worker ignores Ctrl-C (the campaign process handles it and stops the pool) and exits
+    by itself when the campaign process is gone (killed, even by SIGKILL), so nothing is
+    left running.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent_pid is not None:
+        _exit_with_parent(parent_pid)
     _WORKER["ideal"] = _unship(blob)
     _WORKER["evaluate"] = evaluate
+
+
+def _exit_with_parent(pid: int, period_s: float = 0.5) -> None:
+    """End this process when process ``pid`` no longer exists (checked every ``period_s``)."""
+    import threading
+
+    stat = Path(f"/proc/{pid}/stat")
+
+    def gone() -> bool:
+        try:
+            os.kill(pid, 0)
+        except (ProcessLookupError, PermissionError):  # gone, or the pid reused by another
+            return True
+        try:   # dead but not yet reaped (a zombie) counts as gone
+            return stat.read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+        except (OSError, IndexError):
+            return False
+
+    def watch():
+        while not gone():
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _one_run(ideal, index: int, evaluate) -> dict:
@@ -391,26 +428,48 @@ def _manifest(scenario, runs, evaluate) -> dict:
 
 
 def _read_runs(path: Path) -> dict[int, dict]:
-    """Records of ``runs.jsonl`` by run index; a torn last line (interrupted write) is cut."""
+    """Records of ``runs.jsonl`` by run index.
+
+    A line that is not a valid record (a torn write, a corruption) costs only that run: it
+    is moved to ``runs.jsonl.bad`` (kept for inspection, with its line number), a warning
+    names it, and the campaign redoes that run on resume. Every valid line is kept, before
+    and after the bad one.
+    """
     records: dict[int, dict] = {}
     if not path.exists():
         return records
-    good_bytes = 0
+    good, bad = [], []
     with path.open("rb") as fh:
-        for raw in fh:
-            try:
-                rec = json.loads(raw)
-                idx = int(rec["run"])
-                rec["values"]  # noqa: B018 - must exist
-            except (ValueError, KeyError, TypeError):
-                break
-            if not raw.endswith(b"\n"):
-                break
-            records[idx] = rec
-            good_bytes += len(raw)
-    if good_bytes != path.stat().st_size:
-        with path.open("r+b") as fh:
-            fh.truncate(good_bytes)
+        lines = fh.readlines()
+    torn = bool(lines) and not lines[-1].endswith(b"\n")
+    if torn:   # the write of the last run was cut short (a kill): that run is redone
+        lines = lines[:-1]
+    for lineno, raw in enumerate(lines, start=1):
+        try:
+            rec = json.loads(raw)
+            idx = int(rec["run"])
+            if idx < 0 or not isinstance(rec["values"], dict):
+                raise ValueError("not a run record")
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+            bad.append((lineno, raw))
+            continue
+        records[idx] = rec
+        good.append(raw)
+    if torn and not bad:
+        from .fileio import write_bytes_atomic
+
+        write_bytes_atomic(path, b"".join(good))
+    if bad:
+        with (path.parent / (path.name + ".bad")).open("ab") as fh:
+            for lineno, raw in bad:
+                fh.write(f"# line {lineno}: ".encode() + raw.rstrip(b"\n") + b"\n")
+        from .fileio import write_bytes_atomic
+
+        write_bytes_atomic(path, b"".join(good))
+        lines = ", ".join(str(n) for n, _ in bad[:10]) + (" ..." if len(bad) > 10 else "")
+        warnings.warn(f"{path}: {len(bad)} line(s) were not valid run records (line {lines}); "
+                      f"moved to {path.name}.bad, their runs will be redone; the other "
+                      f"{len(good)} runs are kept", RuntimeWarning, stacklevel=3)
     return records
 
 
@@ -785,12 +844,15 @@ def _dask_client(dask):
             "pip install 'rrins-mj[dist]' (or pip install 'dask[distributed]')") from None
     if isinstance(dask, distributed.Client):
         return dask, False
+    if not isinstance(dask, str) or not re.fullmatch(r"[a-z]+://\S+:\d+", dask.strip()):
+        raise ConfigurationError(f"--dask {dask!r} is not a scheduler address; give "
+                                 "PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786")
     try:
-        return distributed.Client(dask, timeout="20s"), True
-    except OSError as exc:
-        raise ConfigurationError(f"cannot connect to the Dask scheduler at {dask!r}: {exc}; "
-                                 "check the address (tcp://host:8786) and that it runs") \
-            from None
+        return distributed.Client(dask.strip(), timeout="20s"), True
+    except (OSError, ValueError, TypeError) as exc:
+        raise ConfigurationError(f"cannot connect to the Dask scheduler at {dask!r}: "
+                                 f"{' '.join(str(exc).split())}; check the address "
+                                 "(tcp://host:8786) and that the scheduler runs") from None
 
 
 def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
@@ -838,12 +900,29 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     scenario = as_scenario(scenario)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ConfigurationError(f"runs must be a positive integer, got {runs!r}")
+    if runs > MAX_RUNS:
+        raise ConfigurationError(f"runs = {runs} is more than {MAX_RUNS:,} (every run's record "
+                                 "is kept in memory and on disk): split the campaign into "
+                                 "several --out directories")
     runs = int(runs)
     if jobs is None:
         jobs = os.cpu_count() or 1
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise ConfigurationError(f"jobs must be a positive integer, got {jobs!r}")
     t_start = time.perf_counter()
+    client_owned = None
+    if dask is not None:   # connect first: a bad address fails before any work or file
+        dask, client_owned = _dask_client(dask)
+    try:
+        return _run_locked(scenario, runs, jobs, out, resume, dask, progress, evaluate, ideal,
+                           plots, t_start)
+    finally:
+        if client_owned:
+            dask.close()
+
+
+def _run_locked(scenario, runs, jobs, out, resume, dask, progress, evaluate, ideal, plots,
+                t_start) -> CampaignResult:
     out = None if out is None else Path(out)
     done: dict[int, dict] = {}
     lock = None
@@ -972,7 +1051,7 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
 def _run_pool(jobs, blob, todo, evaluate, finished):
     ctx = _mp_context()
     ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                             initargs=(blob, evaluate))
+                             initargs=(blob, evaluate, os.getpid()))
     pending = set()
     queue = iter(todo)
     limit = 8 * jobs  # in flight: keeps memory bounded and interruption prompt
@@ -1025,22 +1104,36 @@ def _cmd_montecarlo(args) -> int:
         scenario = scenario.replace(seed=args.seed)
     out = Path(args.out) if args.out else Path("rrins-results") / time.strftime(
         "montecarlo-%Y%m%d-%H%M%S")
+    import signal
+
+    def terminate(signum, frame):
+        raise _Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         res = run_campaign(scenario, args.runs, jobs=args.jobs, out=out, resume=args.resume,
                            dask=args.dask, progress=not args.quiet, plots=not args.no_plots)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Terminated) as exc:
         kept = len(_read_runs(out / RUNS_FILE)) if (out / RUNS_FILE).exists() else 0
         seed = "" if args.seed is None else f" --seed {args.seed}"
-        print(f"\ninterrupted: {kept} of {args.runs} runs kept in {out / RUNS_FILE}; continue "
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"\n{what}: {kept} of {args.runs} runs kept in {out / RUNS_FILE}; continue "
               f"with\n  rrins-mj montecarlo {args.scenario} --runs {args.runs}{seed} --out {out} "
               "--resume", file=sys.stderr)
-        return 130
+        return 143 if isinstance(exc, _Terminated) else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(res.table())
     extra = f" ({res.resumed} resumed)" if res.resumed else ""
     print(f"{len(res.records)} runs{extra} in {res.wall_s:.1f} s (physics {res.ideal_s:.1f} s); "
           f"wrote {out / RUNS_FILE}, {out / SUMMARY_FILE}"
           + "".join(f", {p.name}" for p in res.plots))
     return 0
+
+
+class _Terminated(BaseException):
+    """SIGTERM during a campaign: unwound like Ctrl-C so that the pool stops, the finished
+    runs stay on disk and the lock is released."""
 
 
 def register_montecarlo(subparsers) -> None:

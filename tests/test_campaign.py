@@ -106,6 +106,21 @@ def test_resume_after_interruption_and_torn_line(straight10, scenario, ideal, tm
     assert all(json.loads(x) for x in path.read_text().splitlines())
 
 
+def test_corrupt_middle_line_costs_only_that_run(straight10, scenario, ideal, tmp_path):
+    run_campaign(scenario, 6, jobs=1, out=tmp_path, progress=False, ideal=ideal, plots=False)
+    path = tmp_path / RUNS_FILE
+    lines = path.read_text().splitlines(keepends=True)
+    lines[2] = '{"run": 2, "values": {"truth.accel_bi\x00\n'       # line 3 corrupted
+    path.write_text("".join(lines))
+    with pytest.warns(RuntimeWarning, match=r"line 3\b.*other 5 runs are kept"):
+        full = run_campaign(scenario, 10, jobs=1, out=tmp_path, resume=True, progress=False,
+                            ideal=ideal, plots=False)
+    assert full.resumed == 5                      # runs 0, 1, 3, 4, 5 kept; 2 redone
+    assert _values(full) == _values(straight10)
+    assert "line 3" in (tmp_path / (RUNS_FILE + ".bad")).read_text()
+    assert all(json.loads(x) for x in path.read_text().splitlines())
+
+
 def test_resume_refuses_another_scenario(scenario, ideal, tmp_path):
     run_campaign(scenario, 2, jobs=1, out=tmp_path, progress=False, ideal=ideal, plots=False)
     with pytest.raises(ConfigurationError, match="already holds a campaign"):
