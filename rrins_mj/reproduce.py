@@ -1,33 +1,45 @@
-"""``rrins-mj reproduce``: the paper's simulation (paper.md §4), end to end, through MuJoCo.
+"""``rrins-mj reproduce``: the paper's simulation (docs/method.md §4), end to end, through MuJoCo.
 
 What it does, with no arguments:
 
 1. For each Tab. 2 group, the two-stop schedule of :meth:`Scenario.paper` is slewed on the
    MuJoCo gimbal (:func:`rrins_mj.simulate.simulate_ideal`; the physics is deterministic on a
    quiet base, so it is computed once) and the paper's sensor errors are applied
-   (:func:`rrins_mj.simulate.apply_errors`): biases [1, 2, 3, 4] 1e-4 g and
-   [0.01, 0.02, 0.03, 0.04] deg/h, white noise 5e-6 g and 5e-3 deg/h, 60 s per stop.
+   (:func:`rrins_mj.simulate.apply_errors`): biases [100, 200, 300, 400] µg (the paper's
+   [1, 2, 3, 4] 1e-4 g) and [0.01, 0.02, 0.03, 0.04] °/h, white noise 5 µg and 5e-3 °/h,
+   60 s per stop.
 2. The biases are estimated from the per-stop means with every method of
    :data:`rrins_mj.estimation.METHODS` ("paper" is the paper's linearised per-combination
    solve; "exact", "joint" and the encoder-aided "encoder" go beyond the paper), once with
    noise and once with the noise switched off (the paper method's error that remains is its
-   deterministic linearisation error, paper.md §6.6). Every estimate is set beside the 1-sigma
-   Cramér-Rao bound (:func:`rrins_mj.estimation.bias_crlb`) and the paper's Tab. 3.
-3. The gimbal is slewed through the eight Tab. 4 positions (one scenario, same sensor errors,
+   deterministic linearisation error, docs/method.md §6.6). Every estimate is set beside the
+   1-sigma Cramér-Rao bound (:func:`rrins_mj.estimation.bias_crlb`) and the paper's Tab. 3.
+3. A Monte Carlo of the stop means (``mc_draws``, default 5000 per group): the per-stop means
+   at the simulated stop attitudes are drawn from their exact distribution for constant
+   biases and white noise (:func:`rrins_mj.estimation.bias.stationary_means`) and every
+   method estimates from each draw (:func:`rrins_mj.estimation.bias.estimate_biases_batch`).
+   Its RMS error over the CRLB, per bias, decides whether a method "sits at the bound"
+   (:func:`bound_tolerance`), and its shares of draws decide the paper's percentage claims.
+4. The gimbal is slewed through the eight Tab. 4 positions (one scenario, same sensor errors,
    its own noise draw) and the paper's analytic alignment (:func:`rrins_mj.estimation.align`)
    is run at each, without compensation and with each method's estimates of each group.
+
+Units everywhere in the output: accelerometer biases in µg (1 g = the scenario's gravity,
+9.8 m/s² for the paper), gyro biases in °/h, angles in arcsec; the keys of ``results.json``
+say so (``accel_ug``, ``gyro_dph``, ``phi_arcsec``).
 
 Assumptions stated in every report: the paper gives no IMU rate; we use 100 Hz and read its
 noise figures as the per-sample standard deviation at that rate (so the mean of a 60 s stop
 has a standard error of sigma / sqrt(6000)).
 
-``--runs N`` repeats step 1-3 with N fresh noise draws (seeds from
-``SeedSequence(seed).spawn``), re-using the deterministic MuJoCo segments, and reports the
-mean, the RMS error and the CRLB of every bias.
+``--runs N`` repeats steps 1, 2 and 4 with N fresh noise draws of the whole pipeline (seeds
+from ``SeedSequence(seed).spawn``), re-using the deterministic MuJoCo segments, and reports
+the mean, the RMS error and the CRLB of every bias and the alignment factors over the runs.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import datetime as _dt
 import json
@@ -53,18 +65,48 @@ BEYOND_PAPER = ("encoder",)
 #: Positions of Tab. 4 (1-based) that are level (|roll|, |pitch| <= 5 deg).
 LEVEL_LIMIT_DEG = 5.0
 
+#: One micro-g in units of the g unit (accelerometer biases are reported in µg).
+UG = 1e-6
+#: "Sits at the bound": |RMS / CRLB - 1| <= BOUND_SIGMAS / sqrt(2 N) + BOUND_ALLOWANCE for
+#: every bias, N the Monte Carlo draws (1 / sqrt(2 N) is the relative std of an RMS of N
+#: Gaussian errors; the allowance covers the estimators' non-linearity).
+BOUND_SIGMAS = 3.0
+BOUND_ALLOWANCE = 0.05
+#: Default number of Monte Carlo draws of the stop means per group. 5000 resolve a 10 %
+#: excess over the bound (the tolerance is then 0.080); 500 would not (0.145).
+DEFAULT_MC_DRAWS = 5000
+#: First word of the Monte Carlo's seed, ``SeedSequence([MC_STREAM, seed, group])``: keeps
+#: its stream apart from the noise draws of the runs (``SeedSequence(seed).spawn``).
+MC_STREAM = 0x4D43
+
 NOISE_INTERPRETATION = (
-    "The paper states white noise sigma_a = 5e-6 g and sigma_g = 5e-3 deg/h but no IMU rate. "
-    "We read both as the per-sample standard deviation at the IMU output rate and assume "
-    "100 Hz (our assumption, not the paper's); a 60 s stop then averages N = 6000 samples and "
-    "its mean has a standard error sigma / sqrt(N) = 6.45e-8 g and 6.45e-5 deg/h per sensor."
+    "The paper states white noise sigma_a = 5e-6 g (5 µg) and sigma_g = 5e-3 °/h but no IMU "
+    "rate. We read both as the per-sample standard deviation at the IMU output rate and "
+    "assume 100 Hz (our assumption, not the paper's); a 60 s stop then averages N = 6000 "
+    "samples and its mean has a standard error sigma / sqrt(N) = 0.0645 µg and 6.45e-5 °/h "
+    "per sensor."
 )
+
+
+def bound_tolerance(draws: int) -> float:
+    """Largest |RMS / CRLB - 1| of a method that "sits at the bound" after ``draws`` draws.
+
+    ``BOUND_SIGMAS / sqrt(2 draws) + BOUND_ALLOWANCE`` (3 Monte Carlo standard deviations of
+    the ratio plus 5 %); dimensionless.
+    """
+    return BOUND_SIGMAS / math.sqrt(2.0 * int(draws)) + BOUND_ALLOWANCE
+
+
+#: The rule of :func:`bound_tolerance` in words (printed with every verdict).
+BOUND_RULE = (f"a method sits at the bound when every RMS error / CRLB ratio (8 biases per "
+              f"group) is within 1 ± ({BOUND_SIGMAS:g} / sqrt(2 N) + {BOUND_ALLOWANCE:g}), N "
+              f"the Monte Carlo draws; 1 / sqrt(2 N) is the relative std of an RMS over N draws")
 
 
 # ---------------------------------------------------------------------------- scenarios
 def paper_scenario(group: int = 3, *, dwell_s: float = 60.0, seed: int = 0,
                    imu_rate_hz: float = 100.0) -> Scenario:
-    """The paper's simulation for one Tab. 2 group (paper.md §4).
+    """The paper's simulation for one Tab. 2 group (docs/method.md §4).
 
     Parameters
     ----------
@@ -167,15 +209,15 @@ def _g_unit(scenario: Scenario) -> float:
 
 
 def _est_record(est, truth_a, truth_g, g_unit):
-    """JSON record of one BiasEstimate in report units (1e-4 g, deg/h)."""
+    """JSON record of one BiasEstimate in report units (µg, °/h)."""
     if isinstance(est, str):
         return {"error": est}
-    ua, ug = 1e-4 * g_unit, DPH
+    ua, ug = UG * g_unit, DPH
     a = np.asarray(est.accel, float)
     g = np.asarray(est.gyro, float)
     rec = {
-        "accel_1e-4g": (a / ua).tolist(), "gyro_dph": (g / ug).tolist(),
-        "accel_error_1e-4g": ((a - truth_a) / ua).tolist(),
+        "accel_ug": (a / ua).tolist(), "gyro_dph": (g / ug).tolist(),
+        "accel_error_ug": ((a - truth_a) / ua).tolist(),
         "gyro_error_dph": ((g - truth_g) / ug).tolist(),
         "accel_error_pct": (100.0 * (a - truth_a) / truth_a).tolist(),
         "gyro_error_pct": (100.0 * (g - truth_g) / truth_g).tolist(),
@@ -184,7 +226,7 @@ def _est_record(est, truth_a, truth_g, g_unit):
     if cov is not None:
         s = np.sqrt(np.clip(np.diag(np.asarray(cov, float)), 0.0, None))
         n = len(a)
-        rec["accel_sigma_reported_1e-4g"] = (s[:n] / ua).tolist()
+        rec["accel_sigma_reported_ug"] = (s[:n] / ua).tolist()
         rec["gyro_sigma_reported_dph"] = (s[n:2 * n] / ug).tolist()
     return rec
 
@@ -225,9 +267,17 @@ def _sensor_sets(layout, variants: bool) -> dict:
 
 
 def tab3_estimate(group: int, g_unit: float = 9.8):
-    """The paper's published Tab. 3 estimates of a group as an object with .accel/.gyro (SI)."""
+    """The paper's published Tab. 3 estimates of a group as an object with .accel/.gyro (SI).
+
+    Parameters
+    ----------
+    group : {1, 2, 3}
+        Tab. 2 group.
+    g_unit : float
+        What 1 g is, m/s^2 (the paper: 9.8).
+    """
     a, w = PAPER_TAB3[int(group)]
-    return SimpleNamespace(accel=np.asarray(a) * 1e-4 * g_unit, gyro=np.asarray(w) * DPH,
+    return SimpleNamespace(accel=np.asarray(a) * UG * g_unit, gyro=np.asarray(w) * DPH,
                            method="tab3")
 
 
@@ -297,18 +347,25 @@ def _rngs_for(seed: int, runs: int, groups) -> list[dict]:
 def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None,
               progress: bool = True, dwell_s: float = 60.0, imu_rate_hz: float = 100.0,
               groups=(1, 2, 3), methods=DEFAULT_METHODS, align_positions=PAPER_ALIGN_POSITIONS,
-              figures: bool = True, write: bool = True, echo: bool = True) -> dict:
+              figures: bool = True, write: bool = True, echo: bool = True,
+              mc_draws: int = DEFAULT_MC_DRAWS, wide: bool = False) -> dict:
     """Reproduce the paper's simulation (Tab. 2-4) through the MuJoCo gimbal.
+
+    Accelerometer biases are reported in µg (1 g = the scenario's gravity, 9.8 m/s^2 for the
+    paper), gyro biases in °/h, alignment errors in arcsec.
 
     Parameters
     ----------
     out : path-like or None
         Output directory (created); default ``./rrins-results/<UTC timestamp>/``.
     runs : int
-        Number of noise draws (>= 1). The first is the one tabulated; with ``runs > 1`` the
-        report adds the mean, RMS error and CRLB of every bias over the runs.
+        Number of noise draws of the whole pipeline (>= 1). The first is the one tabulated;
+        with ``runs > 1`` the report adds the mean, RMS error and CRLB of every bias and the
+        alignment factors over the runs.
     seed : int
-        Root seed: run k, group g uses ``SeedSequence(seed).spawn(runs)[k].spawn(G + 1)[g]``.
+        Root seed (>= 0): run k, group g uses
+        ``SeedSequence(seed).spawn(runs)[k].spawn(G + 1)[g]``; the Monte Carlo of the stop
+        means of group g uses ``SeedSequence([MC_STREAM, seed, g])``. Same seed, same numbers.
     jobs : int or None
         Worker processes for the MuJoCo part (one per group and one for the alignment
         schedule); None or 1 = in this process.
@@ -329,13 +386,28 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
     write : bool
         Write results.json and report.md (False: only return the results).
     echo : bool
-        Print the tables to stdout.
+        Print the tables to stdout (every line at most 100 columns unless ``wide``).
+    mc_draws : int
+        Monte Carlo draws of the stop means per group (>= 0; default 5000). They decide
+        whether a method's RMS error sits at the CRLB (:func:`bound_tolerance`) and give the
+        share of draws behind the percentage claims; 0 switches it off and those claims read
+        "untested". Cost: about 1 s per 5000 draws and group.
+    wide : bool
+        Also print the full-width tables (every column of Tab. 3 and Tab. 4 in one table,
+        lines wider than 100 columns).
 
     Returns
     -------
     dict
-        The content of ``results.json`` (every number with its unit in the key, the scenarios
-        as TOML-schema dictionaries), plus ``"out"`` (the directory, str) when written.
+        The content of ``results.json`` (every number with its unit in the key: ``_ug`` µg,
+        ``_dph`` °/h, ``_arcsec`` arcsec, ``_s`` s; the scenarios as TOML-schema dictionaries;
+        ``groups[g]["mc_stop_means"]`` the Monte Carlo), plus ``"out"`` (the directory, str)
+        when written.
+
+    Raises
+    ------
+    ConfigurationError
+        ``runs < 1``, ``mc_draws < 0`` or an unknown group.
     """
     from . import report as rep
     from .exceptions import ConfigurationError
@@ -343,7 +415,10 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
 
     if int(runs) < 1:
         raise ConfigurationError(f"runs={runs!r} must be >= 1")
+    if int(mc_draws) < 0:
+        raise ConfigurationError(f"mc_draws={mc_draws!r} must be >= 0 (0: no Monte Carlo)")
     runs = int(runs)
+    mc_draws = int(mc_draws)
     groups = tuple(int(g) for g in groups)
     for g in groups:
         if g not in PAPER_GROUPS:
@@ -387,10 +462,14 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
             mc.append(r)
     t_estimate = time.perf_counter() - t0
 
+    t0 = time.perf_counter()
     results = _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, seed=seed,
-                        runs=runs, dwell_s=dwell_s, imu_rate_hz=imu_rate_hz)
+                        runs=runs, dwell_s=dwell_s, imu_rate_hz=imu_rate_hz,
+                        mc_draws=mc_draws)
+    t_assemble = time.perf_counter() - t0
     results["claims"] = rep.evaluate_claims(results)
-    results["meta"]["timing_s"] = {"physics": t_physics, "estimation_alignment": t_estimate}
+    results["meta"]["timing_s"] = {"physics": t_physics, "estimation_alignment": t_estimate,
+                                   "monte_carlo_and_bounds": t_assemble}
 
     out_dir = None
     if write or figures:
@@ -409,11 +488,12 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
         (out_dir / "results.json").write_text(json.dumps(results, indent=1, default=_json))
         (out_dir / "report.md").write_text(rep.markdown_report(results))
     if echo:
-        print(rep.text_report(results))
+        print(rep.text_report(results, wide=wide))
         if out_dir is not None:
-            print(f"\nwrote {out_dir}/results.json, report.md"
-                  + (", " + ", ".join(Path(p).name for p in results.get("figures", []))
-                     if figures else ""))
+            names = (["results.json", "report.md"] if write else []) + \
+                [Path(p).name for p in results.get("figures", [])]
+            print()
+            print(rep.wrap(f"wrote to {out_dir}: " + ", ".join(names), indent="  "))
     return results
 
 
@@ -449,12 +529,13 @@ def _simulate_all(todo, *, jobs, progress, simulate_ideal):
 
 # ---------------------------------------------------------------------------- assembly
 def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs, dwell_s,
-              imu_rate_hz) -> dict:
+              imu_rate_hz, mc_draws=0) -> dict:
     from .frames import dcm_to_attitude
 
     any_sc = next(iter(scenarios.values()))
     g_unit = _g_unit(any_sc)
-    ua = 1e-4 * g_unit
+    ua = UG * g_unit
+    mc_est = {}
     res = {
         "meta": {
             "package": "rrins-mj", "version": package_version(), "command": "rrins-mj reproduce",
@@ -463,20 +544,27 @@ def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs,
             "runs": runs, "seed": seed, "dwell_s": dwell_s, "imu_rate_hz": imu_rate_hz,
             "noise_interpretation": NOISE_INTERPRETATION,
             "rate_assumption": f"{imu_rate_hz:g} Hz IMU output rate (our assumption; the "
-                               "paper does not state one)",
+                               "paper states none)",
             "methods": list(methods), "beyond_paper": [m for m in methods if m in BEYOND_PAPER],
             "g_unit_mps2": g_unit,
             "seeding": "run k, group g: SeedSequence(seed).spawn(runs)[k].spawn(G+1)[g]; "
-                       "alignment schedule: ...[G]",
+                       "alignment schedule: ...[G]; Monte Carlo of the stop means, group g: "
+                       f"SeedSequence([{MC_STREAM:#x}, seed, g])",
+            "mc_draws": int(mc_draws),
+            "mc_rule": BOUND_RULE if mc_draws else None,
+            "mc_tolerance": bound_tolerance(mc_draws) if mc_draws else None,
         },
         "units": {
-            "accel_1e-4g": f"1e-4 g with g = {g_unit:g} m/s^2",
-            "gyro_dph": "deg/h", "pct": "percent of the true bias", "arcsec": "arc seconds",
+            "accel_ug": f"micro-g (µg), 1 g = {g_unit:g} m/s^2",
+            "gyro_dph": "deg/h (°/h)", "pct": "percent of the true bias",
+            "arcsec": "arc seconds",
+            "ratio": "RMS error / 1-sigma CRLB (dimensionless)",
+            "share": "fraction of the Monte Carlo draws (0 to 1)",
             "phi": "small-angle attitude error (E, N, U) with C_est = (I - [phi x]) C_true",
             "factor": "uncompensated / compensated error (dimensionless)",
             "time": "s", "angle_deg": "deg",
         },
-        "paper": {"tab3": {str(g): {"accel_1e-4g": list(v[0]), "gyro_dph": list(v[1])}
+        "paper": {"tab3": {str(g): {"accel_ug": list(v[0]), "gyro_dph": list(v[1])}
                            for g, v in PAPER_TAB3.items()},
                   "claims": PAPER_CLAIMS},
         "groups": {},
@@ -497,13 +585,13 @@ def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs,
             "settle_time_s": np.asarray(ideal.settle_time_s).tolist(),
             "samples_per_stop": sm.count.tolist(),
             "pair_observability_D_over_cos3L": _observability(sm.dcm_true, sc.earth),
-            "truth": {"accel_1e-4g": (ta / ua).tolist(), "gyro_dph": (tg / DPH).tolist()},
-            "mean_noise": {"accel_1e-4g": (gm["noise"][0][0] / ua).tolist(),
+            "truth": {"accel_ug": (ta / ua).tolist(), "gyro_dph": (tg / DPH).tolist()},
+            "mean_noise": {"accel_ug": (gm["noise"][0][0] / ua).tolist(),
                            "gyro_dph": (gm["noise"][1][0] / DPH).tolist()},
             "crlb_1sigma": None if crlb is None else
-            {"accel_1e-4g": (crlb[0] / ua).tolist(), "gyro_dph": (crlb[1] / DPH).tolist()},
+            {"accel_ug": (crlb[0] / ua).tolist(), "gyro_dph": (crlb[1] / DPH).tolist()},
             "crlb_1sigma_encoder": None if crlb_enc is None else
-            {"accel_1e-4g": (crlb_enc[0] / ua).tolist(),
+            {"accel_ug": (crlb_enc[0] / ua).tolist(),
              "gyro_dph": (crlb_enc[1] / DPH).tolist()},
             "crlb_error": crlb_err, "crlb_encoder_error": crlb_enc_err,
             "methods": {m: _est_record(e, ta, tg, g_unit) for m, e in gm["est"].items()},
@@ -513,10 +601,16 @@ def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs,
         }
         if runs > 1:
             rec["monte_carlo"] = _mc_stats(mc, g, methods, ta, tg, ua, crlb, crlb_enc)
+        if mc_draws:
+            rec["mc_stop_means"], mc_est[g] = _stop_mean_mc(g, gm, sc, methods, int(mc_draws),
+                                                            seed, crlb, crlb_enc)
         res["groups"][str(g)] = rec
 
     if al_sc is not None and main["align"] is not None:
         res["alignment"] = _align_record(al_sc, main, clean, mc, methods, runs)
+        if mc_draws:
+            res["alignment"]["mc_stop_means"] = _alignment_mc(al_sc, main, mc_est,
+                                                              int(mc_draws), seed)
     return res
 
 
@@ -538,13 +632,13 @@ def _mc_stats(mc, g, methods, ta, tg, ua, crlb, crlb_enc=None):
         A, G = np.array(A), np.array(G)
         out[m] = {
             "runs_ok": len(A),
-            "mean_accel_1e-4g": (A.mean(0) / ua).tolist(),
+            "mean_accel_ug": (A.mean(0) / ua).tolist(),
             "mean_gyro_dph": (G.mean(0) / DPH).tolist(),
-            "bias_accel_1e-4g": ((A.mean(0) - ta) / ua).tolist(),
+            "bias_accel_ug": ((A.mean(0) - ta) / ua).tolist(),
             "bias_gyro_dph": ((G.mean(0) - tg) / DPH).tolist(),
-            "std_accel_1e-4g": (A.std(0, ddof=1) / ua).tolist() if len(A) > 1 else None,
+            "std_accel_ug": (A.std(0, ddof=1) / ua).tolist() if len(A) > 1 else None,
             "std_gyro_dph": (G.std(0, ddof=1) / DPH).tolist() if len(G) > 1 else None,
-            "rms_error_accel_1e-4g": (np.sqrt(((A - ta) ** 2).mean(0)) / ua).tolist(),
+            "rms_error_accel_ug": (np.sqrt(((A - ta) ** 2).mean(0)) / ua).tolist(),
             "rms_error_gyro_dph": (np.sqrt(((G - tg) ** 2).mean(0)) / DPH).tolist(),
         }
         bound = crlb_enc if (m == "encoder" and crlb_enc is not None) else crlb
@@ -554,6 +648,161 @@ def _mc_stats(mc, g, methods, ta, tg, ua, crlb, crlb_enc=None):
                                              / np.maximum(bound[0], 1e-300)).tolist()
             out[m]["rms_over_crlb_gyro"] = (np.sqrt(((G - tg) ** 2).mean(0))
                                             / np.maximum(bound[1], 1e-300)).tolist()
+    return out
+
+
+def _stop_mean_mc(group, gm, scenario, methods, draws, seed, crlb, crlb_enc):
+    """Monte Carlo of the stop means of one group: RMS error / CRLB per method and bias.
+
+    ``draws`` independent sets of per-stop means at the simulated stop attitudes, drawn from
+    their exact distribution for constant biases and white noise (mean = the ideal stationary
+    reading + the true bias, std = the per-sample sigma / sqrt(samples)), estimated with every
+    method at once (the same draws for every method). The encoder method uses the simulated
+    encoder angles (error-free) and is set against the encoder-aided bound, which assumes 1″
+    encoder errors, so its ratios may be below 1. Accelerometers in µg, gyros in °/h.
+
+    Returns the JSON record and ``{method: (accel (N, n) m/s^2, gyro (N, n) rad/s)}``, the
+    estimates of every draw (for the alignment Monte Carlo).
+    """
+    from .estimation.bias import estimate_biases_batch, stationary_means
+
+    sm = gm["sm"]
+    ta, tg = gm["truth"]
+    noise = gm["noise"]
+    ua = UG * _g_unit(scenario)
+    earth, H = scenario.earth, scenario.layout.H
+    rng = np.random.default_rng(np.random.SeedSequence([MC_STREAM, int(seed), int(group)]))
+    f, w = stationary_means(sm.dcm_true, earth, H, ta, tg, noise=noise, rng=rng,
+                            n_runs=draws)
+    tol = bound_tolerance(draws)
+    out = {"draws": draws, "seed": f"SeedSequence([{MC_STREAM:#x}, {int(seed)}, {int(group)}])",
+           "tolerance": tol, "ratio_relative_std": 1.0 / math.sqrt(2.0 * draws),
+           "methods": {}}
+    estimates = {}
+    for m in methods:
+        kw = {}
+        if m == "encoder":
+            if sm.encoder is None:
+                out["methods"][m] = {"error": "no encoder angles in the stop means"}
+                continue
+            kw["encoder"] = sm.encoder
+        bound = crlb_enc if m == "encoder" else crlb
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                est = estimate_biases_batch(f, w, earth=earth, axes=H, method=m, noise=noise,
+                                            **kw)
+        except Exception as exc:  # noqa: BLE001 - reported, never fatal
+            out["methods"][m] = {"error": f"{type(exc).__name__}: {exc}"}
+            continue
+        estimates[m] = (np.asarray(est["accel"], float), np.asarray(est["gyro"], float))
+        ea = np.asarray(est["accel"], float) - ta          # (N, n) m/s^2
+        eg = np.asarray(est["gyro"], float) - tg           # (N, n) rad/s
+        rms_a = np.sqrt(np.mean(ea ** 2, axis=0))
+        rms_g = np.sqrt(np.mean(eg ** 2, axis=0))
+        pa = 100.0 * np.abs(ea) / np.abs(ta)
+        pg = 100.0 * np.abs(eg) / np.abs(tg)
+        rec = {
+            "converged_share": float(np.mean(est["converged"])),
+            "crlb_used": "encoder-known rotations" if m == "encoder" else "attitudes unknown",
+            "mean_error_accel_ug": (ea.mean(0) / ua).tolist(),
+            "mean_error_gyro_dph": (eg.mean(0) / DPH).tolist(),
+            "rms_error_accel_ug": (rms_a / ua).tolist(),
+            "rms_error_gyro_dph": (rms_g / DPH).tolist(),
+            "share_accel_above_2pct": np.mean(pa > 2.0, axis=0).tolist(),
+            "share_gyro_above_4pct": np.mean(pg > 4.0, axis=0).tolist(),
+            "share_all_gyros_within_4pct": float(np.mean(np.all(pg <= 4.0, axis=1))),
+            "share_all_accels_within_2pct": float(np.mean(np.all(pa <= 2.0, axis=1))),
+        }
+        if bound is not None:
+            r = np.r_[rms_a / np.maximum(bound[0], 1e-300), rms_g / np.maximum(bound[1], 1e-300)]
+            n = len(rms_a)
+            dev = r - 1.0
+            k = int(np.argmax(np.abs(dev)))
+            rec.update({
+                "rms_over_crlb_accel": r[:n].tolist(), "rms_over_crlb_gyro": r[n:].tolist(),
+                "max_abs_deviation": float(abs(dev[k])),
+                "worst_bias": (f"acc{k + 1}" if k < n else f"gyro{k - n + 1}"),
+                "at_bound": bool(np.all(np.abs(dev) <= tol)),
+                "relative_to_bound": ("at" if np.all(np.abs(dev) <= tol) else
+                                      "above" if dev[k] > 0 else "below"),
+            })
+        out["methods"][m] = rec
+    return out, estimates
+
+
+def _small_attitude_error(dcm_est, dcm_true):
+    """phi (E, N, U), rad, with ``C_est = (I - [phi x]) C_true``, for orthonormal DCMs whose
+    difference is below 90 deg: the rotation vector of ``(C_est C_true^T)^T`` from its skew
+    part (what :func:`rrins_mj.frames.attitude_error` gives, without its SVD re-orthonormalisation,
+    which costs most of the alignment Monte Carlo)."""
+    R = np.asarray(dcm_true, float) @ np.swapaxes(np.asarray(dcm_est, float), -1, -2)
+    v = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                        R[..., 1, 0] - R[..., 0, 1]], axis=-1)            # sin(theta) * axis
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    scale = np.where(s > 1e-300, np.arcsin(np.clip(s, 0.0, 1.0)) / np.maximum(s, 1e-300), 1.0)
+    return v * scale
+
+
+def _alignment_mc(al_sc, main, estimates, draws, seed) -> dict:
+    """Monte Carlo of the Tab. 4 alignment: improvement factors over ``draws`` draws.
+
+    Draw i: the stop means at the eight simulated Tab. 4 attitudes from their exact
+    distribution (constant biases, white noise; its own stream
+    ``SeedSequence([MC_STREAM, seed, 0])``), aligned without compensation and with the bias
+    estimates of draw i of every group's stop-mean Monte Carlo (``estimates[g][m]``). Factors
+    are |phi_unc| / |phi_comp| per position and the heading factor |phi_U,unc| / |phi_U,comp|
+    (dimensionless).
+    """
+    from .estimation import align
+    from .estimation.bias import stationary_means
+
+    al = main["align"]
+    sm = al["sm"]
+    earth, H, n = al_sc.earth, al_sc.layout.H, al_sc.layout.n
+    ta, tg = _truth(sm, al_sc)
+    noise = _mean_noise(al_sc, sm.count)
+    rng = np.random.default_rng(np.random.SeedSequence([MC_STREAM, int(seed), 0]))
+    f, w = stationary_means(sm.dcm_true, earth, H, ta, tg, noise=noise, rng=rng,
+                            n_runs=draws)                        # (N, P, n)
+    P = f.shape[1]
+    C_true = np.broadcast_to(sm.dcm_true, (draws,) + sm.dcm_true.shape)
+    pos = np.array([[s.roll_deg, s.pitch_deg, s.heading_deg] for s in al_sc.stops])
+    level = (np.abs(pos[:, 0]) <= LEVEL_LIMIT_DEG) & (np.abs(pos[:, 1]) <= LEVEL_LIMIT_DEG)
+
+    def phi(ff, ww):
+        a = align(ff.reshape(-1, n), ww.reshape(-1, n), earth=earth, axes=H)
+        return _small_attitude_error(a.dcm.reshape(draws, P, 3, 3), C_true)   # (N, P, 3) rad
+
+    phi_none = phi(f, w)
+    out = {"draws": draws, "seed": f"SeedSequence([{MC_STREAM:#x}, {int(seed)}, 0])",
+           "sensors": "all sensors by least squares (H^+)", "groups": {}}
+    for g, per in estimates.items():
+        for m, (ea, eg) in per.items():
+            try:
+                phi_c = phi(f - ea[:, None, :], w - eg[:, None, :])
+            except Exception as exc:  # noqa: BLE001 - reported, never fatal
+                out["groups"].setdefault(str(g), {})[m] = {"error": f"{type(exc).__name__}: "
+                                                                     f"{exc}"}
+                continue
+            tot = np.linalg.norm(phi_none, axis=-1) / np.maximum(
+                np.linalg.norm(phi_c, axis=-1), 1e-30)                        # (N, P)
+            head = np.abs(phi_none[..., 2]) / np.maximum(np.abs(phi_c[..., 2]), 1e-30)
+            rms = np.sqrt(np.mean(np.sum(phi_none ** 2, -1), -1) /
+                          np.maximum(np.mean(np.sum(phi_c ** 2, -1), -1), 1e-60))  # (N,)
+            rec = {
+                "median_factor_total": np.median(tot, 0).tolist(),
+                "share_factor_total_above_10": np.mean(tot > 10, 0).tolist(),
+                "share_all_positions_above_10": float(np.mean(np.all(tot > 10, axis=1))),
+                "median_factor_rms": float(np.median(rms)),
+                "share_factor_rms_above_10": float(np.mean(rms > 10)),
+                "median_factor_heading": np.median(head, 0).tolist(),
+            }
+            if level.any():
+                lev_med = np.median(head[:, level], axis=1)                    # (N,)
+                rec["median_heading_level_median"] = float(np.median(lev_med))
+                rec["share_heading_level_median_at_least_50"] = float(np.mean(lev_med >= 50))
+            out["groups"].setdefault(str(g), {})[m] = rec
     return out
 
 
@@ -567,7 +816,7 @@ def _align_record(al_sc, main, clean, mc, methods, runs):
         "level_positions": (np.flatnonzero(level) + 1).tolist(),
         "level_definition": f"|roll| <= {LEVEL_LIMIT_DEG:g} deg and |pitch| <= "
                             f"{LEVEL_LIMIT_DEG:g} deg",
-        "sensors": "all sensors by least squares (H^+), paper.md §3 default",
+        "sensors": "all sensors by least squares (H^+), docs/method.md §3 default",
         "uncompensated": _phi_record(al["none"]["all"]),
         "uncompensated_noise_free": _phi_record(alc["none"]["all"]),
         "compensated": {},
@@ -654,13 +903,14 @@ def _summary(phi_none, phi, level):
 
 
 # ---------------------------------------------------------------------------- paper data
-#: Tab. 3 of the paper: its estimates (accelerometers in 1e-4 g, gyros in deg/h).
+#: Tab. 3 of the paper: its estimates, accelerometers in µg (the paper prints 1e-4 g:
+#: 1.0196e-4 g = 101.96 µg), gyros in °/h.
 PAPER_TAB3 = {
-    1: ((1.0196, 2.0019, 2.9995, 3.9970), (0.0100, 0.0202, 0.0299, 0.0399)),
-    2: ((1.0010, 2.0061, 3.0023, 3.9937), (0.0100, 0.0202, 0.0297, 0.0401)),
-    3: ((1.0005, 2.0029, 2.8358, 4.1755), (0.0099, 0.0201, 0.0296, 0.0404)),
+    1: ((101.96, 200.19, 299.95, 399.70), (0.0100, 0.0202, 0.0299, 0.0399)),
+    2: ((100.10, 200.61, 300.23, 399.37), (0.0100, 0.0202, 0.0297, 0.0401)),
+    3: ((100.05, 200.29, 283.58, 417.55), (0.0099, 0.0201, 0.0296, 0.0404)),
 }
-#: The paper's claims (paper.md §4 and its abstract).
+#: The paper's claims (docs/method.md §4 and its abstract).
 PAPER_CLAIMS = {
     "gyro_within_pct": 4.0,
     "accel_basically_within_pct": 2.0,
@@ -693,40 +943,96 @@ def cmd_reproduce(args) -> int:
         return 0
     res = reproduce(out=args.out, runs=args.runs, seed=args.seed, jobs=args.jobs,
                     progress=not args.quiet, dwell_s=args.dwell_s, imu_rate_hz=args.rate_hz,
-                    figures=not args.no_figures)
+                    figures=not args.no_figures, mc_draws=args.mc_draws, wide=args.wide)
     return 0 if res is not None else 1
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
+    return value
+
+
+def _help_formatter():
+    """The package's help formatter, without the "(default: None)" and "(default: False)"
+    it would append to options whose help says what leaving them out does, and wrapping
+    help text at spaces only (never inside "./rrins-results/")."""
+    import textwrap
+
+    from .cli import HelpFormatter
+
+    class _Formatter(HelpFormatter):
+        def _get_help_string(self, action):
+            if action.default is None or action.default is False:
+                return action.help
+            return super()._get_help_string(action)
+
+        def _split_lines(self, text, width):
+            return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+    return _Formatter
+
+
+_DESCRIPTION = (
+    "Run the paper's simulation through the MuJoCo gimbal: for each Tab. 2 group, the "
+    "two-stop schedule, the bias estimates of four methods (paper, exact, joint, encoder) "
+    "against the truth, the Cramér-Rao bound (CRLB) and the paper's Tab. 3; a Monte Carlo of "
+    "the stop means that decides which methods sit at the CRLB; then the alignment at the "
+    "eight Tab. 4 positions without and with compensation; then a verdict per claim of the "
+    "paper. Writes results.json, report.md and PNG figures.",
+    "Units: accelerometer biases in µg (1 g = 9.8 m/s²), gyro biases in °/h, angles in "
+    "arcsec. Printed lines fit 100 columns; --wide adds the full-width tables.")
+_EPILOG = ("Assumption: the paper states no IMU rate; 100 Hz is used and its noise figures "
+           "are read as per-sample standard deviations at that rate.")
 
 
 def register_reproduce(subparsers):
     """Add the ``reproduce`` sub-command to an argparse sub-parsers object."""
-
-    from .cli import HelpFormatter as _Formatter
+    import textwrap
 
     p = subparsers.add_parser(
-        "reproduce", formatter_class=_Formatter,
+        "reproduce", formatter_class=_help_formatter(),
         help="reproduce the paper's simulation (Tab. 2-4) end to end; no arguments needed",
-        description="Run the paper's simulation through the MuJoCo gimbal: for each Tab. 2 "
-                    "group, the two-stop schedule, the bias estimates of every method against "
-                    "the truth, the CRLB and the paper's Tab. 3; then the alignment at the "
-                    "eight Tab. 4 positions without and with compensation. Writes "
-                    "results.json, report.md and PNG figures.",
-        epilog="Assumption: the paper states no IMU rate; 100 Hz is used and its noise figures "
-               "are read as per-sample standard deviations at that rate.")
+        description="\n\n".join(textwrap.fill(t, 79) for t in _DESCRIPTION),
+        epilog=textwrap.fill(_EPILOG, 79))
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="output directory (default ./rrins-results/<UTC timestamp>/)")
-    p.add_argument("--runs", type=int, default=1, metavar="N",
-                   help="noise draws; N > 1 adds mean, RMS and CRLB per bias")
-    p.add_argument("--seed", type=int, default=0, help="root seed (SeedSequence)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
-                   help="worker processes for the MuJoCo schedules")
-    p.add_argument("--dwell-s", type=float, default=60.0, dest="dwell_s",
-                   help="data per position, s (paper: 60)")
-    p.add_argument("--rate-hz", type=float, default=100.0, dest="rate_hz",
+                   help="output directory; without it, a new ./rrins-results/<UTC "
+                        "timestamp>/")
+    p.add_argument("--runs", type=_positive_int, default=1, metavar="N",
+                   help="noise draws of the whole pipeline (MuJoCo schedules re-used); more "
+                        "than one adds the mean, RMS error and CRLB of every bias and the "
+                        "alignment factors over the draws")
+    p.add_argument("--mc-draws", type=_non_negative_int, default=DEFAULT_MC_DRAWS,
+                   metavar="N", dest="mc_draws",
+                   help="Monte Carlo draws of the stop means per group (exact distribution "
+                        "for constant bias and white noise): they decide whether a method "
+                        "sits at the CRLB and give the share of draws behind the percentage "
+                        "claims; 0 = off, those claims then read 'untested'")
+    p.add_argument("--seed", type=_non_negative_int, default=0,
+                   help="root seed of every noise draw (numpy SeedSequence); the same seed "
+                        "gives the same numbers")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="J",
+                   help="worker processes for the MuJoCo schedules; without it, all in this "
+                        "process")
+    p.add_argument("--dwell-s", type=float, default=60.0, dest="dwell_s", metavar="S",
+                   help="data recorded at each stop, s")
+    p.add_argument("--rate-hz", type=float, default=100.0, dest="rate_hz", metavar="HZ",
                    help="IMU output rate, Hz (not in the paper; our assumption)")
+    p.add_argument("--wide", action="store_true",
+                   help="also print the full-width tables (every column of Tab. 3 and Tab. 4 "
+                        "side by side; lines wider than 100 columns)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--dump-scenario", metavar="FILE", default=None,
-                   help="only write the paper's scenario (group --group) as TOML and exit")
+                   help="only write the paper's scenario of group --group as TOML and exit")
     p.add_argument("--group", type=int, choices=sorted(PAPER_GROUPS), default=3,
                    help="Tab. 2 group for --dump-scenario")
     p.set_defaults(func=cmd_reproduce)
