@@ -12,6 +12,7 @@ the user's backend untouched) and are also given the logs of the tabulated run.
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 from pathlib import Path
 
@@ -69,14 +70,18 @@ def _err(v):
     return fmt_sig(v, 3, sign=True)
 
 
+_GLUE = re.compile(r"(\d) (%|µg|°/h|s\b|Hz\b|arcsec\b)")
+
+
 def wrap(text, indent: str = "", first: str = "", width: int = WIDTH) -> str:
-    """``text`` re-flowed to ``width`` columns; words and numbers are never split or cut.
+    """``text`` re-flowed to ``width`` columns; words and numbers are never split or cut,
+    and a number stays on the line of its unit ("1.23 %", "60 s").
 
     ``first`` starts the first line, ``indent`` the others.
     """
-    return textwrap.fill(" ".join(str(text).split()), width=width, initial_indent=first,
-                         subsequent_indent=indent, break_long_words=False,
-                         break_on_hyphens=False)
+    text = _GLUE.sub("\\1\u00a0\\2", " ".join(str(text).split()))
+    return textwrap.fill(text, width=width, initial_indent=first, subsequent_indent=indent,
+                         break_long_words=False, break_on_hyphens=False).replace("\u00a0", " ")
 
 
 def _factor(v):
