@@ -36,6 +36,10 @@ class HelpFormatter(argparse.HelpFormatter):
                                          initial_indent=indent, subsequent_indent=indent))
         return "\n\n".join(out)
 
+    def _split_lines(self, text, width):
+        # wrap option help at spaces only (never inside a path like ./rrins-results/)
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
     def _get_help_string(self, action):
         text = action.help or ""
         if "default" in text.lower() or action.default in (None, False, argparse.SUPPRESS):

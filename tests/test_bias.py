@@ -389,7 +389,7 @@ def test_result_object():
         assert np.all(np.isfinite(est.stds)) and np.all(est.stds > 0)
         d = json.loads(json.dumps(est.to_dict(EARTH)))
         assert d["method"] == method
-        np.testing.assert_allclose(d["accel_1e-4g"], [1, 2, 3, 4], rtol=0.07)
+        np.testing.assert_allclose(d["accel_ug"], [100, 200, 300, 400], rtol=0.07)
         np.testing.assert_allclose(d["gyro_dph"], [0.01, 0.02, 0.03, 0.04], rtol=0.07)
         assert "observability" in d and d["observability"]["status"] == "ok"
         with pytest.raises(Exception):  # noqa: B017  (frozen dataclass)

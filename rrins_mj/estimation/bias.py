@@ -296,12 +296,13 @@ class BiasEstimate:
         return np.concatenate([self.accel, self.gyro])
 
     def to_dict(self, earth: Earth | None = None) -> dict:
-        """JSON-able result; SI values plus 1e-4 g and deg/h (g from ``earth``, default 9.8)."""
+        """JSON-able result; SI values plus µg and deg/h (1 g = ``earth.gravity``, default
+        9.8 m/s^2)."""
         g = earth.gravity if earth is not None else 9.8
         out = {
             "method": self.method,
             "accel_mps2": self.accel.tolist(), "gyro_radps": self.gyro.tolist(),
-            "accel_1e-4g": (self.accel / (1e-4 * g)).tolist(),
+            "accel_ug": (self.accel / (1e-6 * g)).tolist(),
             "gyro_dph": (self.gyro / DEG_PER_HOUR).tolist(),
             "iterations": int(self.iterations), "converged": bool(self.converged),
             "noise_source": self.noise_source,
@@ -315,7 +316,7 @@ class BiasEstimate:
             out["covariance_si"] = self.covariance.tolist()
             out["std_accel_mps2"] = s[:self.n].tolist()
             out["std_gyro_radps"] = s[self.n:].tolist()
-            out["std_accel_1e-4g"] = (s[:self.n] / (1e-4 * g)).tolist()
+            out["std_accel_ug"] = (s[:self.n] / (1e-6 * g)).tolist()
             out["std_gyro_dph"] = (s[self.n:] / DEG_PER_HOUR).tolist()
         if self.per_combination is not None:
             out["combinations"] = [list(c) for c in self.combinations]
