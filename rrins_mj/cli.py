@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from .fileio import output_dir, output_file, write_text_atomic
-from .helpformat import HelpFormatter
+from .helpformat import ArgumentParser, HelpFormatter
 from .resources import package_version
 
 G_UG = 1e-6  # micro-g, times the g unit
@@ -35,7 +35,7 @@ def _fail(message: str, status: int = 2):
 # ---------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
     from .scenario import load_scenario
-    from .simulate import simulate
+    from .simulate import simulate, simulate_stop_means
 
     scenario = load_scenario(args.scenario)
     if args.seed is not None:
@@ -43,24 +43,48 @@ def cmd_simulate(args) -> int:
     if args.dwell is not None:
         scenario = scenario.replace(dwell_mode=args.dwell)
     out = output_dir(args.out)
+    if args.means_only:
+        sm = simulate_stop_means(scenario, progress=not args.quiet)
+        d = sm.to_dict()
+        d["meta"].update({"earth": scenario.earth.to_dict(), "scenario": scenario.to_dict(),
+                          "g_unit_mps2": scenario.earth.gravity})
+        path = write_text_atomic(out / "stop_means.json", json.dumps(d, indent=1))
+        scenario.save_toml(out / "scenario.toml")
+        print(f"{scenario.name}: {int(sm.count.sum())} dwell samples at "
+              f"{scenario.imu_rate_hz:g} Hz reduced to the means of {sm.n_stops} stops "
+              "(streamed: no log kept)")
+        _print_stops(sm.meta["slew_time_s"], sm.meta["settle_time_s"], sm.duration,
+                     sm.count, sm.dcm_true)
+        print(f"wrote {path}, {out / 'scenario.toml'}; estimate with "
+              f"`rrins-mj estimate {path}`")
+        return 0
     log = simulate(scenario, progress=not args.quiet)
     log_path = log.save(out / "log.npz")
     summary = log.summary()
     summary["scenario"] = scenario.to_dict()
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
     scenario.save_toml(out / "scenario.toml")
-    g = scenario.earth.gravity
+    sm = log.stop_means()
     print(f"{scenario.name}: {summary['samples']} samples at {summary['rate_hz']:g} Hz, "
           f"{summary['duration_s']:.2f} s, {log.n_sensors} gyros + {log.n_sensors} accels")
-    print(f"{'stop':>4} {'roll':>8} {'pitch':>8} {'heading':>8} {'slew s':>7} {'settle s':>8} "
-          f"{'dwell s':>8}  mean accel (g)")
-    for s in summary["stops"]:
-        acc = " ".join(f"{a / g:+.6f}" for a in s["accel_mean_mps2"])
-        print(f"{s['stop']:>4} {s['roll_deg']:8.3f} {s['pitch_deg']:8.3f} "
-              f"{s['heading_deg']:8.3f} {s['slew_time_s']:7.3f} {s['settle_time_s']:8.3f} "
-              f"{s['dwell_s']:8.2f}  {acc}")
+    _print_stops(log.slew_time_s, log.settle_time_s, sm.duration, sm.count, sm.dcm_true)
     print(f"wrote {log_path}, {out / 'summary.json'}, {out / 'scenario.toml'}")
     return 0
+
+
+def _print_stops(slew_s, settle_s, dwell_s, count, dcm_true) -> None:
+    """The per-stop table of ``simulate``: attitude reached, slew, settle, dwell, samples."""
+    import numpy as np
+
+    from .frames import dcm_to_attitude
+
+    r, p, h = (np.round(np.degrees(x), 3) + 0.0 for x in dcm_to_attitude(dcm_true))
+    h = np.where(h >= 360.0, h - 360.0, h)
+    print(f"  {'stop':>4} {'roll °':>9} {'pitch °':>9} {'heading °':>9} {'slew s':>7} "
+          f"{'settle s':>8} {'dwell s':>9} {'samples':>9}")
+    for k in range(len(count)):
+        print(f"  {k + 1:>4} {r[k]:9.3f} {p[k]:9.3f} {h[k]:9.3f} {slew_s[k]:7.3f} "
+              f"{settle_s[k]:8.3f} {dwell_s[k]:9.2f} {int(count[k]):>9}")
 
 
 # ---------------------------------------------------------------------- render
@@ -127,19 +151,15 @@ def cmd_estimate(args) -> int:
     import numpy as np
 
     from .estimation import METHODS, estimate_biases
-    from .log import ImuLog
 
     if args.json:
         output_file(args.json, option="--json")
-    log = ImuLog.load(args.log)
-    sm = log.stop_means()
-    earth = earth_for_log(args, log)
+    sm, earth, g_unit = _stop_means_of(args)
     methods = list(METHODS) if args.method == "all" else [args.method]
     truth_a = truth_g = None
     if "accel_bias_true" in sm.meta:
         truth_a = np.asarray(sm.meta["accel_bias_true"]).mean(axis=0)
         truth_g = np.asarray(sm.meta["gyro_bias_true"]).mean(axis=0)
-    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
     result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {},
               "dropped_samples_per_stop": np.asarray(sm.meta["dropped_samples"]).tolist()}
     if np.any(sm.meta["dropped_samples"]):
@@ -180,6 +200,40 @@ def cmd_estimate(args) -> int:
               "verdict above): exit status 1", file=sys.stderr)
         return 1
     return 0
+
+
+def _stop_means_of(args):
+    """(StopMeans, Earth, what 1 g means) of the log or stop-means file ``args.log``."""
+    from .log import ImuLog
+    from .stopmeans import StopMeans
+
+    path = Path(args.log)
+    if path.suffix == ".json":
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigurationError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ConfigurationError(f"{path} is not a readable JSON stop-means file "
+                                     f"({_one_line(exc)})") from None
+        try:
+            sm = StopMeans.from_dict(d)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{path}: {exc}") from None
+        earth = earth_from_args(args)
+        if earth is None and sm.meta.get("earth") is not None:
+            from .earth import Earth
+
+            earth = Earth.from_dict(sm.meta["earth"])
+        if earth is None:
+            raise ConfigurationError(f"{path} states no Earth model; give the site with --lat "
+                                     "DEG [--height M] (WGS-84) or --earth paper")
+        return sm, earth, float(sm.meta.get("g_unit_mps2", earth.gravity))
+    log = ImuLog.load(path)
+    sm = log.stop_means()
+    earth = earth_for_log(args, log)
+    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
+    return sm, earth, g_unit
 
 
 def _print_wrapped(text: str, indent: str = "", width: int = 98) -> None:
@@ -441,7 +495,7 @@ def cmd_examples(args) -> int:
 
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="rrins-mj", formatter_class=HelpFormatter,
         description="Redundant rotating INS on a MuJoCo gimbal: simulate the sensors through a "
                     "schedule of stops, estimate the zero biases, align.",
@@ -464,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     s.add_argument("--dwell", choices=["closed", "physics"], default=None,
                    help="override the dwell mode (closed-form samples or MuJoCo-stepped)")
+    s.add_argument("--means-only", action="store_true",
+                   help="stream the dwells and keep only each stop's means (DIR/stop_means.json, "
+                        "bounded memory for any dwell length) instead of the full log")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)
 
@@ -487,7 +544,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "JSON.\n\nExit status: 0 every estimate consistent, 1 an "
                                    "estimate is not to be trusted (its verdict says why), 2 a "
                                    "user error (bad log, bad option, unobservable schedule).")
-    e.add_argument("log", help="log.npz written by `rrins-mj simulate`")
+    e.add_argument("log", help="log.npz written by `rrins-mj simulate`, or the stop_means.json "
+                              "of `rrins-mj simulate --means-only`")
     e.add_argument("--method", default="joint",
                    choices=["paper", "exact", "joint", "encoder", "all"],
                    help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")

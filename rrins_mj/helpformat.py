@@ -50,3 +50,14 @@ class HelpFormatter(argparse.HelpFormatter):
             shown = " ".join(str(v) for v in action.default)
             return f"{text} (default: {shown})"
         return f"{text} (default: %(default)s)"
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse parser whose errors are one line (what is wrong, where to read more), exit 2.
+
+    Sub-parsers made with ``add_subparsers`` are of this class too.
+    """
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see `{self.prog} "
+                     "--help`)\n")

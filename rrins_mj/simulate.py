@@ -8,11 +8,12 @@ Gauss-Markov, random walk, quantisation residual) carries over the whole run.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ModelError
+from .exceptions import ConfigurationError, ModelError
 from .log import DWELL, ImuLog
 from .resources import package_version
 from .scenario import Scenario, as_scenario
@@ -28,6 +29,65 @@ def make_platform(scenario: Scenario, **overrides):
     platform = Platform(**kw)
     platform.reset(*scenario.start_attitude_deg)
     return platform
+
+
+def samples_upper_bound(scenario: Scenario) -> int:
+    """Most IMU samples a run of ``scenario`` can produce: every dwell, and every slew taking
+    its longest allowed time (``max_slew_s``)."""
+    rate = scenario.imu_rate_hz
+    dwell = sum(int(round(st.dwell_s * rate)) for st in scenario.stops)
+    return int(dwell + len(scenario.stops) * int(np.ceil(scenario.max_slew_s * rate)))
+
+
+def memory_estimate_bytes(scenario: Scenario, *, dwell_mode: str | None = None) -> int:
+    """Peak memory of simulating ``scenario`` into an :class:`ImuLog`, bytes (an estimate).
+
+    Per sample: the log's arrays (time, 4 n outputs, encoders, attitude, labels and, with
+    time-varying errors, 2 n true biases), the same again while the segments are joined, the
+    error model's 4 n working values and, for MuJoCo-stepped dwells, the segment's 6 n + 12.
+    """
+    n = scenario.layout.n
+    per = 8 * (1 + 4 * n + 3 + 9 + 2 * n) + 3                 # the log, bytes per sample
+    per = 2 * per + 8 * 4 * n                                  # joining + the error model
+    if (dwell_mode or scenario.dwell_mode) == "physics":
+        per += 8 * (6 * n + 12)
+    return int(samples_upper_bound(scenario) * per)
+
+
+def available_memory_bytes() -> int | None:
+    """Memory the system can give this process now (``MemAvailable``), bytes; None if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(scenario: Scenario, *, dwell_mode: str | None = None,
+                 fraction: float = 0.8) -> None:
+    """Refuse, before any work, a run that cannot fit in memory.
+
+    Raises
+    ------
+    ConfigurationError
+        With the estimate, what is available and what to change.
+    """
+    need = memory_estimate_bytes(scenario, dwell_mode=dwell_mode)
+    have = available_memory_bytes()
+    if have is not None and need > fraction * have:
+        N = samples_upper_bound(scenario)
+        raise ConfigurationError(
+            f"scenario {scenario.name!r}: {N:.3g} IMU samples (dwells "
+            f"{scenario.total_dwell_s:g} s at {scenario.imu_rate_hz:g} Hz) need about "
+            f"{need / 2**30:.3g} GiB of memory, {have / 2**30:.3g} GiB are available: shorten "
+            "the dwells or lower imu_rate_hz; the stop means alone need no log: "
+            "`rrins-mj simulate --means-only` (rrins_mj.simulate_stop_means) streams them")
 
 
 def scenario_rng(scenario: Scenario, run: int | None = None) -> np.random.Generator:
@@ -52,6 +112,7 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
     """
     scenario = as_scenario(scenario)
     mode = dwell_mode or scenario.dwell_mode
+    check_memory(scenario, dwell_mode=mode)
     if platform is None:
         platform = make_platform(scenario)
     else:
@@ -172,3 +233,145 @@ def simulate(scenario: Scenario, *, rng: np.random.Generator | None = None,
     ideal = simulate_ideal(scenario, platform=platform, dwell_mode=dwell_mode,
                            progress=progress)
     return apply_errors(ideal, scenario_rng(scenario) if rng is None else rng)
+
+
+#: Samples per chunk of a streamed dwell (bounded memory: ~100 MB of working arrays).
+STREAM_CHUNK = 200_000
+
+
+def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None = None,
+                        platform=None, dwell_mode: str | None = None,
+                        chunk_samples: int = STREAM_CHUNK, progress: bool = False):
+    """The stop means of a run, streamed: bounded memory whatever the dwell length.
+
+    The same physics and the same sensor-error draws as :func:`simulate` (the error model's
+    state runs through every slew and dwell), but each dwell is generated, corrupted and
+    reduced ``chunk_samples`` at a time, so a day-long dwell at 1 kHz (8.64e7 samples) needs
+    a few hundred MB instead of a log of tens of GB. Means and sample standard deviations
+    are combined chunk by chunk (Chan's pairwise update), so they equal those of
+    ``simulate(scenario).stop_means()`` to rounding, not bit for bit.
+
+    Parameters
+    ----------
+    scenario : Scenario or path
+    rng : numpy.random.Generator, optional
+        Overrides the scenario's seed.
+    platform : Platform, optional
+        A platform to reuse (reset to the scenario's start).
+    dwell_mode : {"closed", "physics"}, optional
+        Overrides ``scenario.dwell_mode``.
+    chunk_samples : int
+        Samples per chunk.
+    progress : bool
+        Progress bar over the stops.
+
+    Returns
+    -------
+    StopMeans
+        As :meth:`rrins_mj.log.ImuLog.stop_means`: accel, gyro (K, n), their sample std,
+        count, the true attitude and encoder angles of each stop, the dwell lengths, the axes,
+        ``meta["accel_bias_true"]`` / ``["gyro_bias_true"]`` (K, n) and the slew and settle
+        times ``meta["slew_time_s"]``, ``meta["settle_time_s"]`` (K,).
+    """
+    from .errors import SensorErrorModel
+    from .frames import orthonormalize
+    from .stopmeans import StopMeans
+
+    scenario = as_scenario(scenario)
+    if not (isinstance(chunk_samples, (int, np.integer)) and chunk_samples >= 1):
+        raise ConfigurationError(f"chunk_samples={chunk_samples!r} must be an integer >= 1")
+    mode = dwell_mode or scenario.dwell_mode
+    if platform is None:
+        platform = make_platform(scenario)
+    else:
+        platform.reset(*scenario.start_attitude_deg)
+    rate = scenario.imu_rate_hz
+    model = SensorErrorModel(scenario.errors, scenario.layout.H, rate,
+                             scenario_rng(scenario) if rng is None else rng)
+    K, n = len(scenario.stops), scenario.layout.n
+    out = {k: np.zeros((K, n)) for k in ("accel", "gyro", "accel_std", "gyro_std",
+                                         "accel_bias_true", "gyro_bias_true")}
+    count = np.zeros(K, dtype=np.int64)
+    C = np.zeros((K, 3, 3))
+    enc = np.zeros((K, 3))
+    slew_t, settle_t = np.zeros(K), np.zeros(K)
+    iterator = range(K)
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc=f"stop means {scenario.name}", unit="stop")
+    const_a, const_g = scenario.errors.accel_bias, scenario.errors.gyro_bias
+    for k in iterator:
+        stop = scenario.stops[k]
+        seg = platform.slew_to(*stop.attitude_deg)
+        slew_t[k], settle_t[k] = seg.slew_time_s, seg.settle_time_s
+        if len(seg.t):     # the slew's samples advance the error model's state
+            model.apply(seg.f_b, seg.omega_b, n_samples=len(seg.t))
+        N = int(round(stop.dwell_s * rate))
+        acc = {"accel": _Moments(n), "gyro": _Moments(n), "accel_bias_true": _Moments(n),
+               "gyro_bias_true": _Moments(n), "C": _Moments((3, 3)), "enc": _Moments(3)}
+        done = 0
+        while done < N:
+            m = min(int(chunk_samples), N - done)
+            d = platform.dwell(m / rate, mode=mode)
+            o = model.apply(d.f_b[:1] if d.stationary else d.f_b,
+                            d.omega_b[:1] if d.stationary else d.omega_b, n_samples=len(d.t))
+            acc["accel"].add(o.accel)
+            acc["gyro"].add(o.gyro)
+            acc["accel_bias_true"].add(np.broadcast_to(const_a, o.accel.shape)
+                                       if o.accel_bias_true is None else o.accel_bias_true)
+            acc["gyro_bias_true"].add(np.broadcast_to(const_g, o.gyro.shape)
+                                      if o.gyro_bias_true is None else o.gyro_bias_true)
+            acc["C"].add(np.asarray(d.C_bn[:1] if d.stationary else d.C_bn), weight=len(d.t))
+            acc["enc"].add(np.asarray(d.encoder[:1] if d.stationary else d.encoder),
+                           weight=len(d.t))
+            done += len(d.t)
+        count[k] = done
+        for name in ("accel", "gyro"):
+            out[name][k], out[f"{name}_std"][k] = acc[name].mean, acc[name].std
+        out["accel_bias_true"][k] = acc["accel_bias_true"].mean
+        out["gyro_bias_true"][k] = acc["gyro_bias_true"].mean
+        C[k], enc[k] = acc["C"].mean, acc["enc"].mean
+    meta = {"rate_hz": rate, "dropped_samples": np.zeros(K, dtype=np.int64),
+            "accel_bias_true": out["accel_bias_true"], "gyro_bias_true": out["gyro_bias_true"],
+            "slew_time_s": slew_t, "settle_time_s": settle_t, "streamed": True}
+    return StopMeans(accel=out["accel"], gyro=out["gyro"], count=count,
+                     accel_std=out["accel_std"], gyro_std=out["gyro_std"],
+                     dcm_true=orthonormalize(C), encoder=enc, duration=count / rate,
+                     axes=scenario.layout.H, meta=meta)
+
+
+class _Moments:
+    """Running mean and sample variance of rows, combined chunk by chunk (Chan et al.)."""
+
+    def __init__(self, shape):
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        self.n = 0
+        self.mean_ = np.zeros(shape)
+        self.m2 = np.zeros(shape)
+
+    def add(self, x, weight: int | None = None) -> None:
+        """Add the rows of ``x`` (or one row standing for ``weight`` identical samples)."""
+        x = np.asarray(x, dtype=float)
+        if weight is not None:          # one stationary row repeated `weight` times
+            nb, mb, m2b = int(weight), x[0], np.zeros_like(x[0])
+        else:
+            nb = x.shape[0]
+            mb = x.mean(axis=0)
+            m2b = ((x - mb) ** 2).sum(axis=0)
+        if nb == 0:
+            return
+        na = self.n
+        delta = mb - self.mean_
+        tot = na + nb
+        self.mean_ = self.mean_ + delta * (nb / tot)
+        self.m2 = self.m2 + m2b + delta**2 * (na * nb / tot)
+        self.n = tot
+
+    @property
+    def mean(self):
+        return self.mean_
+
+    @property
+    def std(self):
+        return np.sqrt(self.m2 / (self.n - 1)) if self.n > 1 else np.zeros_like(self.m2)

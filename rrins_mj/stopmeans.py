@@ -7,6 +7,7 @@ plain arrays.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -131,3 +132,65 @@ class StopMeans:
         return StopMeans(self.accel[idx], self.gyro[idx], self.count[idx],
                          pick(self.accel_std), pick(self.gyro_std), pick(self.dcm_true),
                          pick(self.encoder), pick(self.duration), self.axes, dict(self.meta))
+
+    # ------------------------------------------------------------------ files
+    _ARRAY_FIELDS: ClassVar[tuple] = ("accel", "gyro", "count", "accel_std", "gyro_std",
+                                      "dcm_true", "encoder", "duration", "axes")
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (SI; arrays as nested lists, NaN as null); :meth:`from_dict` reads it."""
+        def plain(v):
+            if v is None:
+                return None
+            a = np.asarray(v, dtype=float)
+            return np.where(np.isfinite(a), a, np.nan).tolist() if a.size else a.tolist()
+
+        d = {k: plain(getattr(self, k)) for k in self._ARRAY_FIELDS}
+        d["count"] = [int(c) for c in self.count]
+        d["meta"] = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
+                     for k, v in self.meta.items()}
+        d["format"] = "rrins-mj stop means"
+        d["units"] = {"accel": "m/s^2", "gyro": "rad/s", "encoder": "rad", "duration": "s"}
+        return _nan_to_none(d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StopMeans:
+        """Inverse of :meth:`to_dict`.
+
+        Raises
+        ------
+        ConfigurationError
+            When it is not a stop-means dictionary or a field is malformed.
+        """
+        if not isinstance(d, dict) or d.get("format") != "rrins-mj stop means":
+            raise ConfigurationError("not an rrins-mj stop-means file (format field missing)")
+        kw = {}
+        for k in cls._ARRAY_FIELDS:
+            v = d.get(k)
+            if v is None:
+                kw[k] = None
+                continue
+            try:
+                kw[k] = np.array(v, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigurationError(f"stop-means field {k!r} is not numeric") from None
+        if kw["accel"] is None or kw["gyro"] is None or kw["count"] is None:
+            raise ConfigurationError("a stop-means file needs accel, gyro and count")
+        meta = d.get("meta") or {}
+        if not isinstance(meta, dict):
+            raise ConfigurationError("stop-means field 'meta' must be an object")
+        for key in ("accel_bias_true", "gyro_bias_true", "dropped_samples", "slew_time_s",
+                    "settle_time_s"):
+            if key in meta and meta[key] is not None:
+                meta[key] = np.asarray(meta[key], dtype=float)
+        return cls(meta=meta, **kw)
+
+
+def _nan_to_none(x):
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nan_to_none(v) for v in x]
+    if isinstance(x, float) and x != x:
+        return None
+    return x

@@ -30,10 +30,9 @@ def sig(x, digits: int = 3, *, signed: bool = False, missing: str = "-") -> str:
                                              "inf" if x > 0 else "-inf")
     if x == 0.0:
         return f"{0.0:{plus}.{max(digits - 1, 0)}f}"
+    x = float(f"{x:.{max(digits - 1, 0)}e}")           # round first: 0.00999999 -> 0.0100
     mag = math.floor(math.log10(abs(x)))
     if -3 <= mag < 6:
         decimals = max(digits - 1 - mag, 0)
-        text = f"{x:{plus}.{decimals}f}"
-        # rounding may carry into a new digit (9.995 -> 10.00): keep the digit count
-        return text
+        return f"{x:{plus}.{decimals}f}"
     return f"{x:{plus}.{digits - 1}e}"
