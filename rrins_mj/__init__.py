@@ -43,6 +43,7 @@ from . import resources as _resources
 from .earth import Earth
 from .exceptions import (
     ConfigurationError,
+    InconsistentEstimateWarning,
     ModelError,
     RrinsError,
     ScenarioError,
@@ -67,6 +68,7 @@ _LAZY = {
     "Scenario": "scenario",
     "load_scenario": "scenario",
     "ImuLog": "log",
+    "simulate_stop_means": "simulate",
     "StopMeans": "stopmeans",
     "Platform": "platform",
     "estimate_biases": "estimation",
@@ -93,7 +95,7 @@ _LAZY = {
 }
 
 __all__ = [
-    "ConfigurationError", "Earth", "ModelError", "RrinsError", "ScenarioError",
+    "ConfigurationError", "Earth", "InconsistentEstimateWarning", "ModelError", "RrinsError", "ScenarioError",
     "SensorLayout", "SettlingError", "UnobservableScheduleError",
     "UnobservableScheduleWarning", "attitude_error", "attitude_to_dcm", "cone",
     "dcm_to_attitude", "dodecahedron", "get_layout", "simulate", "tetrahedron", *_LAZY,
