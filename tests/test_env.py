@@ -730,3 +730,18 @@ def test_success_bonus_and_terminal_weight_are_checked():
         StopScheduleEnv(success_bonus=0.5)
     with pytest.raises(ConfigurationError, match="terminal_weight"):
         StopScheduleEnv(terminal_weight=float("nan"))
+
+
+def test_non_finite_actions_are_refused():
+    import gymnasium as gym
+
+    env = gym.make("rrins_mj/StopSchedule-v1")
+    env.reset(seed=0)
+    for bad in ([np.nan, 0, 0, 0], [0, 0, np.inf, 0]):
+        with pytest.raises(ConfigurationError, match="NaN or inf"):
+            env.step(np.array(bad, dtype=np.float32))
+    env = gym.make("rrins_mj/StopSchedule-v1", action_type="discrete")
+    env.reset(seed=0)
+    for bad in (np.nan, 2.5):
+        with pytest.raises(ConfigurationError, match="integer"):
+            env.step(bad)

@@ -812,14 +812,28 @@ class StopScheduleEnv(gym.Env):
     def decode_action(self, action) -> tuple[float, float, float, float]:
         """The stop an action asks for: (roll, pitch, heading) in rad and dwell in s."""
         if self.action_type == "continuous":
-            a = [min(1.0, max(-1.0, x)) for x in np.asarray(action, dtype=float).reshape(4)
-                 .tolist()]
+            try:
+                raw = np.asarray(action, dtype=float).reshape(4).tolist()
+            except (TypeError, ValueError):
+                raise ConfigurationError(f"action {action!r} must be 4 numbers in [-1, 1] "
+                                         "(roll, pitch, heading, dwell)") from None
+            if not all(math.isfinite(x) for x in raw):
+                raise ConfigurationError(f"action {raw} holds NaN or inf; give 4 finite "
+                                         "numbers in [-1, 1] (roll, pitch, heading, dwell)")
+            a = [min(1.0, max(-1.0, x)) for x in raw]
             roll = math.pi * a[0]
             pitch = math.radians(self.pitch_limit_deg) * a[1]
             heading = (math.pi * a[2]) % _TWO_PI
             dwell = self.dwell_min_s + 0.5 * (a[3] + 1.0) * (self.dwell_max_s - self.dwell_min_s)
             return float(roll), float(pitch), float(heading), float(dwell)
-        i = int(np.asarray(action).reshape(()))
+        try:
+            i = np.asarray(action).reshape(())
+            if not np.isfinite(i) or i != np.round(i):
+                raise ValueError
+            i = int(i)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"action {action!r} must be an integer in "
+                                     f"Discrete({self.action_space.n})") from None
         if not 0 <= i < self.action_space.n:
             raise ConfigurationError(f"action {i} is outside Discrete({self.action_space.n})")
         k, j = divmod(i, len(self.dwell_choices_s))
