@@ -15,7 +15,7 @@ Frames
     ``f_b`` specific force in b, ``omega_ie_n`` Earth rate in n, ``C_bn`` maps b to n
     (``v_n = C_bn @ v_b``), ``C_nb = C_bn.T``.
 Attitude
-    ``C_bn = Rz(-heading) Rx(pitch) Ry(roll)`` (paper.md §5): heading clockwise from north,
+    ``C_bn = Rz(-heading) Rx(pitch) Ry(roll)`` (docs/method.md §5): heading clockwise from north,
     pitch about body x, roll about body y. The gimbal's joints (outer about world z, middle
     about x, inner about y) are (-heading, pitch, roll). Attitude errors are small-angle
     vectors ``phi = (phi_E, phi_N, phi_U)`` with ``C_est = (I - [phi x]) C_true``.

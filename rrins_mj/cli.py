@@ -548,7 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
                               "of `rrins-mj simulate --means-only`")
     e.add_argument("--method", default="joint",
                    choices=["paper", "exact", "joint", "encoder", "all"],
-                   help="estimator (paper.md §2 / exact / joint ML / encoder-aided)")
+                   help="estimator (docs/method.md §2 / exact / joint ML / encoder-aided)")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     add_earth_options(e)
     e.set_defaults(func=cmd_estimate)

@@ -2,7 +2,7 @@
 
 The same :class:`Earth` feeds the simulator (MuJoCo ``opt.gravity`` and the analytic Earth
 rate added to each gyro) and the estimators (the invariant equations need the true g and L).
-Deliberately mismatching the two is a supported study (paper.md §6.5).
+Deliberately mismatching the two is a supported study (docs/method.md §6.5).
 """
 
 from __future__ import annotations

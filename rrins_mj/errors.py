@@ -437,7 +437,7 @@ class SensorErrors:
 
     @classmethod
     def paper(cls, g: float = 9.8) -> SensorErrors:
-        """The paper's simulation (paper.md §4): biases and white noise only, 4 sensors.
+        """The paper's simulation (docs/method.md §4): biases and white noise only, 4 sensors.
 
         Accelerometer biases [1, 2, 3, 4] x 1e-4 g, gyro biases [0.01, 0.02, 0.03, 0.04] deg/h,
         white noise 5e-6 g and 5e-3 deg/h per sample at the output rate (the paper does not

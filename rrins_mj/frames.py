@@ -1,4 +1,4 @@
-"""Attitude conventions (paper.md §5) and small-angle attitude errors.
+"""Attitude conventions (docs/method.md §5) and small-angle attitude errors.
 
 ``C_bn`` maps body to navigation (ENU): ``v_n = C_bn @ v_b``.
 ``C_bn = Rz(-heading) @ Rx(pitch) @ Ry(roll)``: heading clockwise from north, pitch about body

@@ -1,6 +1,6 @@
 """Stop-schedule optimisation: which stops, in which order, with how long a dwell.
 
-The bound minimised is the Cramér-Rao bound on the 2n zero biases (paper.md §6.4, the model of
+The bound minimised is the Cramér-Rao bound on the 2n zero biases (docs/method.md §6.4, the model of
 :mod:`rrins_mj.estimation.observability`), with the time of every slew predicted by the
 :class:`~rrins_mj.slewtime.SlewTimeModel` fitted on the MuJoCo gimbal. A schedule of K stops
 visited from ``start`` costs
@@ -84,7 +84,7 @@ __all__ = [
 ]
 
 CRITERIA = ("A", "D", "E", "max-std")
-#: The paper's per-sample white noise: accelerometer in g, gyro in deg/h (paper.md §4).
+#: The paper's per-sample white noise: accelerometer in g, gyro in deg/h (docs/method.md §4).
 PAPER_SIGMA_F_G = 5e-6
 PAPER_SIGMA_W_DPH = 5e-3
 #: Dwell that defines the "noise" reference, s (the paper's 1 min per position).
@@ -223,7 +223,7 @@ def stop_information(dcm_bn, *, earth: Earth, axes=None, sigma) -> np.ndarray:
     -------
     M : ndarray, shape (..., 2n, 2n)
         ``W - W A (A^T W A)^-1 A^T W`` with ``W = diag(sigma^-2)`` and ``A`` the attitude
-        Jacobian (paper.md §6.4); units 1/(m/s^2)^2 and 1/(rad/s)^2.
+        Jacobian (docs/method.md §6.4); units 1/(m/s^2)^2 and 1/(rad/s)^2.
     """
     return _stop_info(np.asarray(dcm_bn, float), earth, get_layout(axes).H, sigma)
 
@@ -398,7 +398,7 @@ class ScheduleResult:
     slew_times_s, dwell_times_s : ndarray, shape (K,)
         Predicted slew into each stop and its dwell, s.
     pair_d : float or None
-        ``D / cos^3 L`` (paper.md §6.2) for two stops, else None.
+        ``D / cos^3 L`` (docs/method.md §6.2) for two stops, else None.
     method : str
         "grid+polish", "differential_evolution", "evaluate", "random".
     evaluations : int
@@ -682,7 +682,7 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
         Module docstring. Default "D" (the D-optimal pair is the paper's |D| = 1 family).
     axes : layout spec or None (tetrahedron)
     encoder : None, float (rad) or EncoderModel
-        Encoder-aided bound (paper.md §6.4) instead of an unknown attitude per stop.
+        Encoder-aided bound (docs/method.md §6.4) instead of an unknown attitude per stop.
     slew_model : SlewTimeModel or None
         Default :meth:`SlewTimeModel.default` (fitted on the MuJoCo gimbal).
     start : (roll, pitch, heading), deg

@@ -156,7 +156,7 @@ class Stop:
     Parameters
     ----------
     roll_deg, pitch_deg, heading_deg : float
-        Commanded IMU attitude, deg (paper.md §5 convention); |pitch| <= 85 deg.
+        Commanded IMU attitude, deg (docs/method.md §5 convention); |pitch| <= 85 deg.
     dwell_s : float
         Time spent collecting data once the gimbal has settled, s (> 0).
     label : str
@@ -202,7 +202,7 @@ class Stop:
         return d
 
 
-#: The paper's Tab. 2 position pairs, [roll, pitch, heading] deg (paper.md §4).
+#: The paper's Tab. 2 position pairs, [roll, pitch, heading] deg (docs/method.md §4).
 PAPER_GROUPS = {
     1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
     2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
@@ -303,7 +303,7 @@ class Scenario:
     # ------------------------------------------------------------------ presets
     @classmethod
     def paper(cls, group: int = 3, *, dwell_s: float = 60.0, **kw) -> Scenario:
-        """The paper's simulation (paper.md §4) for Tab. 2 group 1, 2 or 3."""
+        """The paper's simulation (docs/method.md §4) for Tab. 2 group 1, 2 or 3."""
         if group not in PAPER_GROUPS:
             raise ScenarioError("group", f"{group!r} is not one of {sorted(PAPER_GROUPS)}")
         stops = tuple(Stop(*att, dwell_s=dwell_s, label=f"group {group} position {i + 1}")

@@ -183,7 +183,7 @@ class SlewTimeModel:
         Parameters
         ----------
         att_from, att_to : array_like, shape (..., 3)
-            (roll, pitch, heading), rad (paper.md §5); joints = (-heading, pitch, roll).
+            (roll, pitch, heading), rad (docs/method.md §5); joints = (-heading, pitch, roll).
 
         Returns
         -------

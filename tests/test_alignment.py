@@ -1,4 +1,4 @@
-"""Alignment (paper.md §3) against closed-form stationary data and the error theory of §6.1.
+"""Alignment (docs/method.md §3) against closed-form stationary data and the error theory of §6.1.
 
 Data are the exact stationary means m = H C_nb v_n + b (+ Gaussian noise of one stop's mean
 where stated), built here independently of the module under test.
@@ -125,7 +125,7 @@ def test_section_6_1_formulas_written_out():
                        -eps_n[:, 0] / (W * math.cos(L)) + grad_n[:, 0] * math.tan(L) / g], -1)
     pred = predicted_alignment_error(C, ACC_BIAS, GYRO_BIAS, earth=EARTH)
     assert np.allclose(pred, expect, rtol=1e-12, atol=0)
-    # at L = 40 deg an east gyro bias of 0.01 deg/h is about 3 arcmin of heading (paper.md §6.1)
+    # at L = 40 deg an east gyro bias of 0.01 deg/h is about 3 arcmin of heading (docs/method.md §6.1)
     assert abs(0.01 * DEG_PER_HOUR / (W * math.cos(L)) / ARCSEC / 60 - 3.0) < 0.05
 
 
@@ -205,7 +205,7 @@ def test_compensation_improvement_per_position():
 
 
 def test_three_sensor_factor():
-    """paper.md §3: a 3-sensor combination is 3-10x worse uncompensated than all four.
+    """docs/method.md §3: a 3-sensor combination is 3-10x worse uncompensated than all four.
 
     True on average over attitudes: the body-frame bias vector is 3.16-4.69x longer for the
     four combinations, so the RMS error over uniformly random attitudes is too (accelerometer

@@ -130,7 +130,7 @@ def test_scalar_slew_time_equals_model_predict():
 
 # ------------------------------------------------------------------------------- information
 def _full_bias_cov(C, w, t, prior, delta_info, att_info, encoder):
-    """Bias covariance from the full stacked Fisher matrix of paper.md §6.4 (no Schur trick).
+    """Bias covariance from the full stacked Fisher matrix of docs/method.md §6.4 (no Schur trick).
 
     Unknowns [u (2n), phi_c (3, encoder only), delta_1..delta_K (3 each)], with m_k depending
     on u through diag(t) and on the stop's attitude error phi_k = phi_c + delta_k (encoder) or
@@ -472,7 +472,7 @@ def test_invalid_arguments_name_the_field():
 
 
 def test_the_best_pair_earns_the_most():
-    """Group 3 (|D|/cos^3 L = 1, paper.md §6.2) beats the paper's other pairs in the env."""
+    """Group 3 (|D|/cos^3 L = 1, docs/method.md §6.2) beats the paper's other pairs in the env."""
     env = StopScheduleEnv(slew_mode="model", max_stops=2)
     ret, worst = {}, {}
     for g, pair in PAPER_GROUPS.items():

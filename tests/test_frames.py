@@ -1,4 +1,4 @@
-"""Attitude convention (paper.md §5) and the Earth model."""
+"""Attitude convention (docs/method.md §5) and the Earth model."""
 
 import math
 

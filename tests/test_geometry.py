@@ -1,4 +1,4 @@
-"""Geometry identities of the sensor layouts (paper.md §1)."""
+"""Geometry identities of the sensor layouts (docs/method.md §1)."""
 
 import itertools
 import math

@@ -1,4 +1,4 @@
-"""Observability of the biases: D of paper.md §6.2, the CRLB of §6.4, the schedule checks."""
+"""Observability of the biases: D of docs/method.md §6.2, the CRLB of §6.4, the schedule checks."""
 
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ def test_D_is_the_determinant_of_the_linearised_body_system(q1, q2):
 def test_paper_groups_D():
     d = [pair_observability(*paper_group_dcm(g)) for g in (1, 2, 3)]
     assert d[2] == pytest.approx(-1.0, abs=1e-12)          # the best pair
-    assert d[1] == pytest.approx(-0.0872, abs=5e-4)        # near-singular (paper.md: -0.09)
+    assert d[1] == pytest.approx(-0.0872, abs=5e-4)        # near-singular (docs/method.md: -0.09)
     assert d[0] == pytest.approx(0.3915, abs=5e-4)
 
 

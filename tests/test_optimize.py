@@ -1,5 +1,5 @@
 """Schedule optimiser: batched Fisher vs the estimation module, criteria, the two-stop optimum
-against paper.md §6.2 and the paper's groups, the n-stop search, determinism, CLI."""
+against docs/method.md §6.2 and the paper's groups, the n-stop search, determinism, CLI."""
 
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ def test_criteria_match_their_definitions():
 
 
 def test_unobservable_schedule_is_inf():
-    # a pure heading rotation: D = 0, singular (paper.md §6.2)
+    # a pure heading rotation: D = 0, singular (docs/method.md §6.2)
     r = evaluate_schedule([(0, 0, 0), (0, 0, 90)], 60.0, earth=EARTH, criterion="A")
     assert r.pair_d == pytest.approx(0.0, abs=1e-12)
     assert not np.isfinite(r.value)

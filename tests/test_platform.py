@@ -13,7 +13,7 @@ from rrins_mj.exceptions import ConfigurationError, ModelError, SettlingError
 from rrins_mj.geometry import dodecahedron
 from rrins_mj.platform import DWELL, SETTLE, SLEW, Platform, Segment
 
-#: paper.md §4, Tab. 4: [roll, pitch, heading] deg
+#: docs/method.md §4, Tab. 4: [roll, pitch, heading] deg
 TAB4_DEG = [[30, 75, 90], [20, -65, 80], [0, 0, 0], [160, 20, 80], [0, 5, 90], [90, 0, 90],
             [20, 80, 80], [0, 0, 90]]
 

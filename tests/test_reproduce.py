@@ -119,7 +119,7 @@ def test_cli_wide_prints_the_full_tables(tmp_path, capsys):
 # ------------------------------------------------------------------ Tab. 3
 def test_paper_method_linearisation_error_noise_off():
     """Group 3's acc3/acc4 errors are the paper method's deterministic linearisation error
-    (paper.md §6.6): they remain with the noise off, match the published Tab. 3, and the
+    (docs/method.md §6.6): they remain with the noise off, match the published Tab. 3, and the
     exact and joint solutions remove them."""
     res = reproduce(groups=(3,), dwell_s=5.0, align_positions=None, figures=False,
                     write=False, echo=False, progress=False)

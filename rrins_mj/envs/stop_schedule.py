@@ -1,7 +1,7 @@
 """``rrins_mj/StopSchedule-v1``: learn the stop sequence that calibrates an RRINS fastest.
 
 See :class:`StopScheduleEnv` (its docstring lists every registered id and the version history).
-The bias information is accumulated stop by stop (paper.md §6.4): each stop k adds the Schur
+The bias information is accumulated stop by stop (docs/method.md §6.4): each stop k adds the Schur
 complement of its own attitude unknowns, ``J_k = A_k - B_k (D_kᵀ R_k⁻¹ D_k + P_φ)⁻¹ B_kᵀ``, to
 an (2n, 2n) information matrix, so a step costs a few small dense operations whatever the number
 of stops.
@@ -104,7 +104,7 @@ def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarra
 def default_catalogue_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
     """The discrete action catalogue: the 24 cube orientations, then the paper's positions.
 
-    The paper's Tab. 2 / Tab. 4 positions (paper.md §4) are appended in Tab. 4 order, except
+    The paper's Tab. 2 / Tab. 4 positions (docs/method.md §4) are appended in Tab. 4 order, except
     those that equal a cube orientation ([0, 0, 0], [90, 0, 90], [0, 0, 90]); the Tab. 2 pairs
     are all among the Tab. 4 positions. Result: 29 attitudes.
 
@@ -222,7 +222,7 @@ class BiasInformation:
     """Fisher information on the normalised biases, accumulated one stop at a time.
 
     Unknowns ``u = [b_a / t_a; b_g / t_g]`` (2n), each bias divided by its target std so that
-    the matrix is well scaled, plus one unknown small attitude error per stop (paper.md §6.4).
+    the matrix is well scaled, plus one unknown small attitude error per stop (docs/method.md §6.4).
     In joint mode the per-stop attitudes are independent and each stop's contribution is the
     Schur complement of its own attitude block; in encoder mode ``phi_k = phi_c + delta_k``
     with one common unknown ``phi_c`` and the encoder's error ``delta_k ~ N(0, sigma_e^2 I)``
@@ -359,13 +359,13 @@ class StopScheduleEnv(gym.Env):
 
     Description
     -----------
-    A redundant rotating INS (n gyros and n accelerometers, tetrahedral by default, paper.md
+    A redundant rotating INS (n gyros and n accelerometers, tetrahedral by default, docs/method.md
     §1) sits on a three-axis MuJoCo gimbal. Before a mission its 2n zero biases must be
     estimated from the means of the sensor outputs at a few stationary stops; each stop costs
     the slew to reach it (servo dynamics and settling: far stops cost more) plus its dwell.
     At every step the agent picks the next stop's attitude and dwell. The environment slews
     there, collects the dwell's samples through the sensor error model, reduces them to the
-    stop's means, and updates the Cramér-Rao information on the biases (paper.md §6.4:
+    stop's means, and updates the Cramér-Rao information on the biases (docs/method.md §6.4:
     each stop's attitude is unknown; optional encoder aid). Two stops can be optimal (§6.2),
     but more, shorter or better-ordered stops may do better for the same time.
 

@@ -1,4 +1,4 @@
-"""Stationary initial alignment of a redundant IMU (paper.md §3) and its error theory (§6.1).
+"""Stationary initial alignment of a redundant IMU (docs/method.md §3) and its error theory (§6.1).
 
 Three things live here:
 
@@ -456,7 +456,7 @@ def alignment_sensitivity(dcm_bn, *, earth, axes=None, sensors=None, orthonormal
 
 def predicted_alignment_error(dcm_bn, accel_bias_residual, gyro_bias_residual, *, earth,
                               axes=None, sensors=None, orthonormalization="triad"):
-    """First-order alignment error caused by residual biases (paper.md §6.1).
+    """First-order alignment error caused by residual biases (docs/method.md §6.1).
 
     The residuals are mapped to body vectors by ``H^+`` (or the subset's pseudo-inverse,
     ``H_c^-1`` for a 3-sensor combination), into n by ``C_bn``, and then (``"triad"``)
@@ -510,7 +510,7 @@ def _unpack_stopmeans(f, w, noise):
 
 def align(f, w=None, *, earth, axes=None, bias=None, sensors=None, noise=None,
           orthonormalization="triad") -> Alignment:
-    """Analytic coarse alignment from stationary means (paper.md §3, eqs. 25-27).
+    """Analytic coarse alignment from stationary means (docs/method.md §3, eqs. 25-27).
 
     Parameters
     ----------
@@ -617,7 +617,7 @@ def fine_align(f, w=None, encoder=None, *, earth, axes=None, bias=None, sensors=
        ``1 1^T (x) Sigma_b + blockdiag(R_k + G_k Q G_k^T)``, ``R_k`` the noise of the means,
        ``Q`` the encoder-angle covariance and ``G_k`` the sensitivity of stop k's means to its
        encoder angles. ``(J^T S^-1 J)^-1`` is the predicted error. Encoder errors matter:
-       1 arcsec of angle is 4.8e-6 g of apparent accelerometer bias (paper.md §6.4).
+       1 arcsec of angle is 4.8e-6 g of apparent accelerometer bias (docs/method.md §6.4).
 
     Parameters
     ----------

@@ -3,7 +3,7 @@
 Four estimators behind one entry point, :func:`estimate_biases`:
 
 ``"paper"``
-    The paper's method exactly (paper.md §2): per 3-sensor combination, the invariant
+    The paper's method exactly (docs/method.md §2): per 3-sensor combination, the invariant
     equations linearised by dropping the terms quadratic in the biases, 3 equations per stop
     in the 6 unknowns ``[a_c; eps_c]``; columns scaled by g (accelerometer unknowns) and
     omega_ie (gyro unknowns) before solving; a 6x6 solve for two stops, least squares for
@@ -44,7 +44,7 @@ Four estimators behind one entry point, :func:`estimate_biases`:
     Gauss-Newton with each stop's attitude eliminated by a Schur complement (so the solve is
     2n x 2n whatever K), started from zero biases and a TRIAD coarse alignment of each stop's
     raw means. Eliminating the attitude of a stop leaves the three invariant equations of
-    paper.md §6.3 on the least-squares body vectors plus the parity equations (8 means - 3
+    docs/method.md §6.3 on the least-squares body vectors plus the parity equations (8 means - 3
     attitude angles = 3 invariants + 2 parity). ``formulation="invariant"`` implements §6.3
     literally (those equations, noise-weighted, Gauss-Newton on the biases alone); its
     information matrix is identical to the ML's and the estimates agree to ~1e-8 of the noise
@@ -108,7 +108,7 @@ __all__ = [
 #: The estimators of :func:`estimate_biases`.
 METHODS = ("paper", "exact", "joint", "encoder")
 
-#: Paper Tab. 2 position pairs, (roll, pitch, heading) in degrees (paper.md §4).
+#: Paper Tab. 2 position pairs, (roll, pitch, heading) in degrees (docs/method.md §4).
 PAPER_GROUPS_DEG = {
     1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
     2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
@@ -120,7 +120,7 @@ _DEFAULT_MAX_ITER = {"paper": 1, "exact": 30, "joint": 30, "encoder": 30}
 
 # --------------------------------------------------------------------------- test data
 def paper_biases(earth: Earth) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's simulated biases (paper.md §4).
+    """The paper's simulated biases (docs/method.md §4).
 
     Returns
     -------
@@ -895,7 +895,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         Compute the covariance (for "paper"/"exact" by a numerical Jacobian).
     formulation : {"ml", "invariant"}
         "joint" only. "ml": maximum likelihood over biases and stop attitudes. "invariant":
-        paper.md §6.3 literally, the invariant equations on the least-squares body vectors
+        docs/method.md §6.3 literally, the invariant equations on the least-squares body vectors
         plus the parity equations, noise-weighted, Gauss-Newton on the biases alone. Both
         have the same information matrix (the CRLB) and agree to ~1e-8 of the noise.
     fail_below, warn_below : float

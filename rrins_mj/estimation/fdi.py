@@ -2,7 +2,7 @@
 
 Arrays in, arrays out: no MuJoCo here, so the same functions run on a real RRINS log.
 
-Parity (paper.md §6.3)
+Parity (docs/method.md §6.3)
 ----------------------
 For a layout with axis matrix ``H`` (n, 3) and parity matrix ``V`` (d = n - 3, n) with
 orthonormal rows and ``V H = 0``, the parity residual of one kind of sensor (accelerometers
@@ -94,7 +94,7 @@ left: the biases are still determined by the invariant equations (2 observable s
 the paper's per-combination method), but the estimate has no redundancy (chi-square dof
 ``2nK - 2n - 3K = 0`` for two stops), nothing checks it, a further fault goes unseen, and the
 alignment uses ``H_c^-1``, which keeps the common-mode part of the biases that the
-4-sensor least squares cancels (paper.md §6.1).
+4-sensor least squares cancels (docs/method.md §6.1).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Observability of the zero biases from a stop schedule: Cramér-Rao bound, D, checks.
 
-Model (paper.md §6.4): at stop k the mean of the 2n sensor outputs is
+Model (docs/method.md §6.4): at stop k the mean of the 2n sensor outputs is
 
     m_k = [H C_nb_k f_n; H C_nb_k omega_ie_n] + [b_a; b_g] + e_k,   e_k ~ N(0, R_k),
 
@@ -67,7 +67,7 @@ ARCSEC = math.pi / 180.0 / 3600.0
 #: Default standard deviation of one gimbal encoder angle error, rad (1 arcsec).
 DEFAULT_ENCODER_SIGMA = ARCSEC
 #: The reference pair of the observability index: paper Tab. 2 Group 3, (roll, pitch, heading)
-#: in deg; D/cos^3 L = -1, the best possible pair (paper.md §6.2).
+#: in deg; D/cos^3 L = -1, the best possible pair (docs/method.md §6.2).
 BEST_PAIR_DEG = ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0))
 #: Within this of the poles (|cos L| below it, ~0.06 deg of latitude) no stationary schedule
 #: separates heading from the gyro biases: the Earth rate is parallel to gravity.
@@ -119,7 +119,7 @@ class EncoderModel:
 
 def paper_noise(earth: Earth, n_samples: int = 6000, sigma_f_g: float = 5e-6,
                 sigma_w_dph: float = 5e-3) -> tuple[float, float]:
-    """Standard deviation of one stop's mean for the paper's white noise (paper.md §4).
+    """Standard deviation of one stop's mean for the paper's white noise (docs/method.md §4).
 
     Parameters
     ----------
@@ -302,7 +302,7 @@ def _fisher_core(C, H, earth, std, enc: EncoderModel | None):
 
 
 def bias_fisher(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
-    """Reduced Fisher information of the 2n biases (attitudes eliminated), paper.md §6.4.
+    """Reduced Fisher information of the 2n biases (attitudes eliminated), docs/method.md §6.4.
 
     Parameters
     ----------
@@ -330,7 +330,7 @@ def bias_fisher(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) ->
 
 
 def bias_crlb(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
-    """Cramér-Rao lower bound on the covariance of the 2n zero biases (paper.md §6.4).
+    """Cramér-Rao lower bound on the covariance of the 2n zero biases (docs/method.md §6.4).
 
     Parameters
     ----------
@@ -360,7 +360,7 @@ def pair_rotation(dcm1, dcm2):
 
     The rotation is ``R = C_bn1 C_nb2`` (the nav-frame reference vectors of stop 2 seen from
     the body of stop 1: ``C_nb2 v = C_nb1 R v``). It is this orientation that gives the
-    signs of paper.md (Group 3: D/cos^3 L = -1, Group 2: -0.09).
+    signs of docs/method.md (Group 3: D/cos^3 L = -1, Group 2: -0.09).
 
     Returns
     -------
@@ -381,7 +381,7 @@ def pair_rotation(dcm1, dcm2):
 
 
 def pair_observability(dcm1, dcm2, earth: Earth | None = None):
-    """``D / cos^3 L`` of paper.md §6.2 for two stops: ``2 k_E (1 - k_E^2) sin t (1 - cos t)``.
+    """``D / cos^3 L`` of docs/method.md §6.2 for two stops: ``2 k_E (1 - k_E^2) sin t (1 - cos t)``.
 
     Parameters
     ----------
