@@ -95,7 +95,8 @@ _LAZY = {
 }
 
 __all__ = [
-    "ConfigurationError", "Earth", "InconsistentEstimateWarning", "ModelError", "RrinsError", "ScenarioError",
+    "ConfigurationError", "Earth", "InconsistentEstimateWarning", "ModelError", "RrinsError",
+    "ScenarioError",
     "SensorLayout", "SettlingError", "UnobservableScheduleError",
     "UnobservableScheduleWarning", "attitude_error", "attitude_to_dcm", "cone",
     "dcm_to_attitude", "dodecahedron", "get_layout", "simulate", "tetrahedron", *_LAZY,

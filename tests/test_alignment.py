@@ -125,7 +125,8 @@ def test_section_6_1_formulas_written_out():
                        -eps_n[:, 0] / (W * math.cos(L)) + grad_n[:, 0] * math.tan(L) / g], -1)
     pred = predicted_alignment_error(C, ACC_BIAS, GYRO_BIAS, earth=EARTH)
     assert np.allclose(pred, expect, rtol=1e-12, atol=0)
-    # at L = 40 deg an east gyro bias of 0.01 deg/h is about 3 arcmin of heading (docs/method.md §6.1)
+    # at L = 40 deg an east gyro bias of 0.01 deg/h is about 3 arcmin of heading
+    # (docs/method.md §6.1)
     assert abs(0.01 * DEG_PER_HOUR / (W * math.cos(L)) / ARCSEC / 60 - 3.0) < 0.05
 
 

@@ -381,7 +381,8 @@ def pair_rotation(dcm1, dcm2):
 
 
 def pair_observability(dcm1, dcm2, earth: Earth | None = None):
-    """``D / cos^3 L`` of docs/method.md §6.2 for two stops: ``2 k_E (1 - k_E^2) sin t (1 - cos t)``.
+    """``D / cos^3 L`` (docs/method.md §6.2) for two stops: ``2 k_E (1 - k_E^2) sin t
+    (1 - cos t)``.
 
     Parameters
     ----------
