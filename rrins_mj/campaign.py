@@ -72,6 +72,7 @@ from .exceptions import (
     UnobservableScheduleError,
     UnobservableScheduleWarning,
 )
+from .fileio import write_text_atomic
 from .plotting import save_figure, subplots
 from .resources import package_version
 from .units import ARCSEC, DPH
@@ -519,9 +520,7 @@ def _prepare_out(out: Path, scenario, runs, evaluate, resume: bool) -> dict[int,
     manifest["updated"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     if manifest.get("created") is None:
         manifest["created"] = manifest["updated"]
-    tmp = man_path.with_name(man_path.name + ".part")
-    tmp.write_text(json.dumps(manifest, indent=2))
-    tmp.replace(man_path)
+    write_text_atomic(man_path, json.dumps(manifest, indent=2))
     return done
 
 
@@ -1039,7 +1038,7 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
                             summary=summary, out=out, ideal_s=ideal_s, resumed=resumed,
                             wall_s=time.perf_counter() - t_start)
     if out is not None:
-        (out / SUMMARY_FILE).write_text(json.dumps(
+        write_text_atomic(out / SUMMARY_FILE, json.dumps(
             {"runs": runs, "completed": len(recs), "seed": int(scenario.seed),
              "version": package_version(), "units": _manifest(scenario, runs, evaluate)["units"],
              "statistics": summary}, indent=1, allow_nan=False))

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ConfigurationError, RrinsError
+from .fileio import output_file, write_text_atomic
 from .resources import package_version, regress_dir
 from .scenario import canonical_dict
 from .units import ARCSEC, DPH
@@ -369,9 +370,7 @@ def _write_golden(path: Path, name: str, scenario, quantities: dict, old: dict |
         "scenario": scenario.to_dict(),
         "quantities": table,
     }
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
 
 def run_regression(names=None, *, update: bool = False, directory=None, note: str | None = None,
@@ -462,12 +461,13 @@ def run_regression(names=None, *, update: bool = False, directory=None, note: st
 
 # ------------------------------------------------------------------------------- CLI
 def _cmd_regress(args) -> int:
+    if args.json:
+        output_file(args.json, option="--json")
     report = run_regression(args.names or None, update=args.update, directory=args.dir,
                             note=args.note, progress=not args.quiet)
     print(report.table(verbose=args.verbose))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(report.to_dict(), indent=1))
+        write_text_atomic(args.json, json.dumps(report.to_dict(), indent=1, allow_nan=False))
         print(f"wrote {args.json}")
     return report.exit_status
 

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ConfigurationError
+from .fileio import write_text_atomic
 from .frames import gimbal_angles
 
 JOINTS = ("outer", "middle", "inner")
@@ -236,7 +237,7 @@ class SlewTimeModel:
     def save(self, path) -> Path:
         """Write the coefficients as JSON."""
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
         return path
 
     @classmethod

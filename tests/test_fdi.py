@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import scipy.stats
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rrins_mj import Earth, SensorLayout, attitude_to_dcm, dodecahedron, tetrahedron
@@ -592,8 +592,7 @@ def test_random_layouts_parity_properties(n, seed):
     rng = np.random.default_rng(seed)
     H = rng.standard_normal((n, 3))
     layout = SensorLayout(H)
-    if np.min(np.linalg.svd(layout.H, compute_uv=False)) < 0.2:
-        return
+    assume(np.min(np.linalg.svd(layout.H, compute_uv=False)) >= 0.2)
     sigma = rng.uniform(0.5, 2.0, n)
     # motion cancels: any body vectors, any bias
     x = rng.standard_normal((20, 3))
