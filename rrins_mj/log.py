@@ -23,8 +23,6 @@ reads it back bit for bit. Arrays, with N samples, n sensors and K stops:
 from __future__ import annotations
 
 import json
-import zipfile
-import zlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -322,7 +320,7 @@ class ImuLog:
             raise ConfigurationError(
                 f"{path} is not an rrins-mj log: not a NumPy .npz archive (a text or pickled "
                 "file); logs are written by `rrins-mj simulate` (log.npz)") from None
-        except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        except Exception as exc:  # noqa: BLE001 - zip and npy parsers raise many kinds
             raise ConfigurationError(f"{path} is not a readable .npz log (truncated or "
                                      f"corrupted: {_short(exc)})") from None
         if not isinstance(z, np.lib.npyio.NpzFile):
@@ -338,9 +336,9 @@ class ImuLog:
                 for k in _OPTIONAL:
                     kw[k] = z[k] if k in z.files else None
                 meta_text = z["meta_json"]
-            except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+            except Exception as exc:  # noqa: BLE001 - numpy's header parser can raise anything
                 raise ConfigurationError(f"{path} is corrupted (an array cannot be read: "
-                                         f"{_short(exc)})") from None
+                                         f"{type(exc).__name__}: {_short(exc)})") from None
         try:
             meta = json.loads(str(meta_text))
         except ValueError as exc:

@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -446,10 +447,11 @@ def _errors_to_dict(errors, g_unit: float, *, compact: bool) -> dict:
 def _check_keys(table: dict, allowed: set, where: str):
     if not isinstance(table, dict):
         raise ScenarioError(where, f"must be a table, got {type(table).__name__}")
-    extra = sorted(set(table) - allowed)
+    extra = sorted(set(table) - allowed, key=str)
     if extra:
         prefix = f"{where}." if where else ""
-        raise ScenarioError(f"{prefix}{extra[0]}",
+        name = extra[0] if re.fullmatch(r"[A-Za-z0-9_-]+", str(extra[0])) else repr(extra[0])
+        raise ScenarioError(f"{prefix}{name}",
                             f"unknown field; allowed: {', '.join(sorted(allowed))}")
 
 
