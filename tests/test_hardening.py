@@ -152,3 +152,27 @@ def test_estimate_json_says_where_the_noise_came_from(tmp_path):
     assert "noise of the stop means: StopMeans" in r.stdout
     est = json.loads(out.read_text())["methods"]["joint"]["estimate"]
     assert est["consistency"]["dof"] == 2 and est["trusted"] is True
+
+
+@pytest.mark.parametrize("method", ["exact", "joint"])
+def test_no_silent_wrong_answer_at_mems_biases_on_two_stops(method):
+    """Two stops cannot always separate 10-40 deg/h gyro biases (the invariant equations have
+    several roots): every estimate is either right (within 5 sigma) or marked not to be
+    trusted, never wrong and trusted."""
+    C = paper_group_dcm(3)
+    noise = paper_noise(EARTH)
+    sd = np.sqrt(np.diag(rm.bias_crlb(C, earth=EARTH, noise=noise)))
+    rng = np.random.default_rng(3)
+    flagged = 0
+    for _ in range(12):
+        bg = rng.uniform(-40, 40, 4) * DPH
+        ba = rng.uniform(-10, 10, 4) * 1e-3 * 9.8
+        f, w = stationary_means(C, EARTH, None, ba, bg, noise=noise, rng=rng)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            est = rm.estimate_biases(f, w, earth=EARTH, method=method, noise=noise,
+                                     covariance=False)
+        good = np.all(np.abs(est.as_vector() - np.r_[ba, bg]) / sd < 5.0)
+        assert good or not est.trusted
+        flagged += not est.trusted
+    assert flagged >= 1          # and at these biases the ambiguity is real and said

@@ -486,12 +486,12 @@ def _per_combination(f, w, layout, earth, *, exact, max_iter, tol, std=None):
 
 
 # --------------------------------------------------------------------------- joint ML
-def _joint(f, w, std, layout, earth, *, max_iter, tol, C0=None):
-    """ML over [biases, per-stop attitude], batch over leading dims."""
+def _joint(f, w, std, layout, earth, *, max_iter, tol, C0=None, b0=None):
+    """ML over [biases, per-stop attitude], batch over leading dims (start: b0, C0)."""
     H, n = layout.H, layout.n
     m = np.concatenate([f, w], axis=-1)                         # (..., K, 2n)
     C = coarse_dcm(f, w, earth, layout) if C0 is None else np.array(C0, float)
-    b = np.zeros(m.shape[:-2] + (2 * n,))
+    b = np.zeros(m.shape[:-2] + (2 * n,)) if b0 is None else np.array(b0, float)
     W = 1.0 / np.broadcast_to(std, m.shape) ** 2
     idx = np.arange(2 * n)
     scale = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
@@ -560,6 +560,70 @@ def _joint_invariant(f, w, std, layout, earth, *, max_iter, tol):
     z, info, _ = system(b)
     return {"accel": b[..., :n], "gyro": b[..., n:], "residuals": z, "fisher": info,
             "iterations": it, "converged": converged}
+
+
+#: Gyro biases above this fraction of the Earth rate make the invariant equations of a few
+#: stops ambiguous (several bias sets can fit): the joint estimate is then checked by
+#: restarting it from other starting points.
+AMBIGUITY_GYRO_FRACTION = 0.05
+AMBIGUITY_STARTS = 12
+
+
+def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol):
+    """Restart the joint ML from other gyro biases when the biases are large.
+
+    Returns ``(out, ambiguity)``: ``out`` replaced by a restart whose chi-square is lower (the
+    first solve found a local minimum), and ``ambiguity`` None or ``(max_sigma, n_alt)`` when
+    other solutions fit as well (chi-square within 9 of the best) yet differ by more than 3
+    of their sigmas: the stops cannot tell such biases apart.
+    """
+    n = layout.n
+    bg = np.asarray(out["gyro"])
+    if np.max(np.abs(bg)) <= AMBIGUITY_GYRO_FRACTION * earth.rate:
+        return out, None
+    rng = np.random.default_rng(20261215)           # fixed: the estimator is deterministic
+    S = AMBIGUITY_STARTS
+    span = 2.0 * np.max(np.abs(bg))
+    b0 = np.zeros((S, 2 * n))
+    b0[:, :n] = out["accel"]
+    b0[:, n:] = rng.uniform(-span, span, (S, n))
+    ff = np.broadcast_to(f, (S,) + f.shape)
+    ww = np.broadcast_to(w, (S,) + w.shape)
+    C0 = coarse_dcm(ff - b0[:, None, :n], ww - b0[:, None, n:], earth, layout)
+    alt = _joint(ff, ww, std, layout, earth, max_iter=max_iter, tol=tol, C0=C0, b0=b0)
+    chi2 = np.where(alt["converged"] & np.isfinite(alt["chi2"]), alt["chi2"], np.inf)
+    best = int(np.argmin(chi2))
+    if chi2[best] < float(out["chi2"]) - 1e-6 * max(1.0, float(out["chi2"])):
+        out = {k: (v[best] if isinstance(v, np.ndarray) and v.shape[:1] == (S,) else v)
+               for k, v in alt.items()}
+    b_best = np.r_[out["accel"], out["gyro"]]
+    sd = np.sqrt(np.clip(np.diag(_sym_inv(out["fisher"])), 0.0, None))
+    fits = chi2 <= float(out["chi2"]) + 9.0
+    if not np.any(fits):
+        return out, None
+    b_alt = np.concatenate([alt["accel"], alt["gyro"]], axis=-1)[fits]
+    dev = np.max(np.abs(b_alt - b_best) / np.maximum(sd, 1e-300), axis=-1)
+    far = dev > 3.0
+    if np.any(far):
+        return out, (float(dev.max()), int(np.count_nonzero(far)))
+    return out, None
+
+
+def _cross_check(out, f, w, std, layout, earth, tol):
+    """With large gyro biases the per-combination equations have several roots: compare the
+    estimate with the (restarted) joint ML one; returns the largest difference in the joint's
+    sigmas when the joint estimate is unambiguous, else None."""
+    j = _joint(f, w, std, layout, earth, max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+    j, amb = _joint_multistart(f, w, std, layout, earth, j,
+                               max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+    if amb is not None:
+        return amb
+    if not np.all(j["converged"]):
+        return None
+    sd = np.sqrt(np.clip(np.diag(_sym_inv(j["fisher"])), 0.0, None))
+    d = np.r_[out["accel"] - j["accel"], out["gyro"] - j["gyro"]]
+    dev = float(np.max(np.abs(d) / np.maximum(sd, 1e-300)))
+    return ("differs", dev) if dev > 5.0 else None
 
 
 def _invariant_system(b, f, w, var, layout, earth, Z=None):
@@ -975,11 +1039,22 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                                out["per_combination"], combos,
                                out["residuals"], out["iterations"], bool(out["converged"]),
                                report, C_chk, noise_source, extras=extras)
+            cross = None
+            if method == "exact" and \
+                    np.max(np.abs(out["gyro"])) > AMBIGUITY_GYRO_FRACTION * earth.rate:
+                cross = _cross_check(out, f, w, std, layout, earth, tol)
+            ambiguity = cross if isinstance(cross, tuple) and cross[0] != "differs" else None
             return _with_verdict(est, f, w, std, layout, earth, noise_source,
-                                 iterated=method == "exact" and max_iter > 1)
+                                 iterated=method == "exact" and max_iter > 1,
+                                 ambiguity=ambiguity,
+                                 cross=cross[1] if ambiguity is None and cross else None)
+        ambiguity = None
         if method == "joint":
             if formulation == "ml":
                 out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
+                if max_iter > 1:
+                    out, ambiguity = _joint_multistart(f, w, std, layout, earth, out,
+                                                       max_iter=max_iter, tol=tol)
                 chi2 = float(out["chi2"])
             else:
                 out = _joint_invariant(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
@@ -1001,10 +1076,15 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
     est = BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
                        out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
                        noise_source, chi2, dof)
-    return _with_verdict(est, f, w, std, layout, earth, noise_source, iterated=max_iter > 1)
+    if ambiguity is not None:
+        est = dataclasses.replace(est, extras={**est.extras, "ambiguity_sigma": ambiguity[0],
+                                               "ambiguous_solutions": ambiguity[1]})
+    return _with_verdict(est, f, w, std, layout, earth, noise_source, iterated=max_iter > 1,
+                         ambiguity=ambiguity)
 
 
-def _with_verdict(est, f, w, std, layout, earth, noise_source, *, iterated=True):
+def _with_verdict(est, f, w, std, layout, earth, noise_source, *, iterated=True,
+                  ambiguity=None, cross=None):
     """Attach the consistency verdict; warn when the estimate is not to be trusted."""
     # a one-step (linearised) estimate is not iterated: only its residuals can be judged
     cons = _consistency(est.method, est.accel, est.gyro, f, w, std, layout, earth,
@@ -1013,6 +1093,20 @@ def _with_verdict(est, f, w, std, layout, earth, noise_source, *, iterated=True)
         # the noise is a guess: a chi-square against it proves nothing either way
         cons = dataclasses.replace(cons, p_value=None, ok=cons.converged,
                                    reason="" if cons.converged else cons.reason)
+    if ambiguity is not None:
+        why = (f"ambiguous: {ambiguity[1]} other set(s) of biases fit the data as well and "
+               f"differ by up to {ambiguity[0]:.3g} sigma; gyro biases of "
+               f"{np.max(np.abs(est.gyro)) / DEG_PER_HOUR:.3g} deg/h (the Earth rate is "
+               f"{earth.rate / DEG_PER_HOUR:.4g} deg/h) are too large for these stops to "
+               "separate: add stops (three or more, well spread)")
+        cons = dataclasses.replace(cons, ok=False,
+                                   reason="; ".join(r for r in (cons.reason, why) if r))
+    if cross is not None and cross > 5.0:
+        why = (f"it differs from the maximum-likelihood (joint) estimate by {cross:.3g} sigma: "
+               "with gyro biases this large the per-combination equations have several "
+               "roots; use method 'joint'")
+        cons = dataclasses.replace(cons, ok=False,
+                                   reason="; ".join(r for r in (cons.reason, why) if r))
     est = dataclasses.replace(est, consistency=cons)
     if not cons.ok:
         warnings.warn(f"the {est.method!r} bias estimate is not to be trusted: {cons.reason}",
