@@ -21,6 +21,7 @@ from .exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsEr
 from .fileio import output_dir, output_file, write_text_atomic
 from .helpformat import ArgumentParser, HelpFormatter
 from .resources import package_version
+from .units import DPH
 
 G_UG = 1e-6  # micro-g, times the g unit
 
@@ -171,7 +172,9 @@ def cmd_estimate(args) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                est = estimate_biases(sm, earth=earth, method=m)
+                est = estimate_biases(sm, earth=earth, method=m,
+                                      gyro_bias_bound=None if args.gyro_bias_bound is None
+                                      else args.gyro_bias_bound * DPH)
             except RrinsError as exc:
                 if len(methods) == 1:
                     raise
@@ -550,6 +553,10 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=["paper", "exact", "joint", "encoder", "all"],
                    help="estimator (docs/method.md §2 / exact / joint ML / encoder-aided)")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    e.add_argument("--gyro-bias-bound", type=float, default=None, metavar="DPH",
+                   help="largest gyro bias the sensors can have, deg/h (data sheet): with "
+                        "biases near the Earth rate, solutions beyond it are not taken as "
+                        "ambiguities")
     add_earth_options(e)
     e.set_defaults(func=cmd_estimate)
 

@@ -566,10 +566,10 @@ def _joint_invariant(f, w, std, layout, earth, *, max_iter, tol):
 #: stops ambiguous (several bias sets can fit): the joint estimate is then checked by
 #: restarting it from other starting points.
 AMBIGUITY_GYRO_FRACTION = 0.05
-AMBIGUITY_STARTS = 12
+AMBIGUITY_STARTS = 32
 
 
-def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol):
+def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol, bound=None):
     """Restart the joint ML from other gyro biases when the biases are large.
 
     Returns ``(out, ambiguity)``: ``out`` replaced by a restart whose chi-square is lower (the
@@ -583,7 +583,7 @@ def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol):
         return out, None
     rng = np.random.default_rng(20261215)           # fixed: the estimator is deterministic
     S = AMBIGUITY_STARTS
-    span = 2.0 * np.max(np.abs(bg))
+    span = max(3.0 * np.max(np.abs(bg)), 2.0 * earth.rate) if bound is None else float(bound)
     b0 = np.zeros((S, 2 * n))
     b0[:, :n] = out["accel"]
     b0[:, n:] = rng.uniform(-span, span, (S, n))
@@ -599,6 +599,8 @@ def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol):
     b_best = np.r_[out["accel"], out["gyro"]]
     sd = np.sqrt(np.clip(np.diag(_sym_inv(out["fisher"])), 0.0, None))
     fits = chi2 <= float(out["chi2"]) + 9.0
+    if bound is not None:    # solutions outside the user's bound on the gyro biases do not count
+        fits &= np.all(np.abs(alt["gyro"]) <= bound, axis=-1)
     if not np.any(fits):
         return out, None
     b_alt = np.concatenate([alt["accel"], alt["gyro"]], axis=-1)[fits]
@@ -609,13 +611,26 @@ def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol):
     return out, None
 
 
-def _cross_check(out, f, w, std, layout, earth, tol):
+def _attitudes_after_estimate(f, w, std, layout, earth, tol):
+    """Stop attitudes of a (restarted) joint estimate, or None when it does not converge."""
+    try:
+        j = _joint(f, w, std, layout, earth, max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+        j, _ = _joint_multistart(f, w, std, layout, earth, j,
+                                 max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(j["converged"]) or not np.all(np.isfinite(j["dcm"])):
+        return None
+    return orthonormalize(j["dcm"])
+
+
+def _cross_check(out, f, w, std, layout, earth, tol, bound=None):
     """With large gyro biases the per-combination equations have several roots: compare the
     estimate with the (restarted) joint ML one; returns the largest difference in the joint's
     sigmas when the joint estimate is unambiguous, else None."""
     j = _joint(f, w, std, layout, earth, max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
     j, amb = _joint_multistart(f, w, std, layout, earth, j,
-                               max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+                               max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol, bound=bound)
     if amb is not None:
         return amb
     if not np.all(j["converged"]):
@@ -921,7 +936,8 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                     check: bool = True, max_iter: int | None = None, tol: float = 1e-13,
                     linearised: bool = False, covariance: bool = True,
                     formulation: str = "ml", fail_below: float = 0.01,
-                    warn_below: float = 0.2) -> BiasEstimate:
+                    warn_below: float = 0.2,
+                    gyro_bias_bound: float | None = None) -> BiasEstimate:
     """Estimate the zero biases of n accelerometers and n gyros from K stationary stops.
 
     Parameters
@@ -964,6 +980,13 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         have the same information matrix (the CRLB) and agree to ~1e-8 of the noise.
     fail_below, warn_below : float
         Thresholds of the observability index (see ``check_observability``).
+    gyro_bias_bound : float, optional
+        The largest gyro bias the sensors can have, rad/s (e.g. from the data sheet). With
+        gyro biases above 5 % of the Earth rate the invariant equations of a few stops can
+        have several solutions; "joint" (and the cross-check of "exact") then restarts from
+        other gyro biases within this bound (default: 3 times the estimate or twice the Earth
+        rate, whichever is larger) and marks the estimate ambiguous, not to be trusted, when
+        another solution within it fits as well.
 
     Returns
     -------
@@ -1017,8 +1040,24 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         C_chk = C_base @ E
     report = check_observability(C_chk, earth=earth, axes=layout, noise=noise,
                                  encoder=enc, method=method, fail_below=fail_below,
-                                 warn_below=warn_below, raise_error=check, warn=check,
-                                 stacklevel=3)
+                                 warn_below=warn_below, raise_error=False, warn=False)
+    if check and report.status == "fail" and report.reason != "pole" and K >= 2 and \
+            method != "encoder":
+        # the coarse attitudes of the raw means can be wrong by degrees when the gyro biases
+        # are large (their heading comes from the gyros): judge the schedule again on the
+        # attitudes of a joint estimate before refusing it
+        C_est = _attitudes_after_estimate(f, w, std, layout, earth, tol)
+        if C_est is not None:
+            again = check_observability(C_est, earth=earth, axes=layout, noise=noise,
+                                        method=method, fail_below=fail_below,
+                                        warn_below=warn_below, raise_error=False, warn=False)
+            if again.status != "fail":
+                C_chk, report = C_est, again
+    if check and report.status != "ok":   # raise or warn, with the full message
+        report = check_observability(C_chk, earth=earth, axes=layout, noise=noise,
+                                     encoder=enc, method=method, fail_below=fail_below,
+                                     warn_below=warn_below, raise_error=True, warn=True,
+                                     stacklevel=3)
     try:
         if method in ("paper", "exact"):
             out = _per_combination(f, w, layout, earth, exact=method == "exact",
@@ -1042,7 +1081,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
             cross = None
             if method == "exact" and \
                     np.max(np.abs(out["gyro"])) > AMBIGUITY_GYRO_FRACTION * earth.rate:
-                cross = _cross_check(out, f, w, std, layout, earth, tol)
+                cross = _cross_check(out, f, w, std, layout, earth, tol, gyro_bias_bound)
             ambiguity = cross if isinstance(cross, tuple) and cross[0] != "differs" else None
             return _with_verdict(est, f, w, std, layout, earth, noise_source,
                                  iterated=method == "exact" and max_iter > 1,
@@ -1054,7 +1093,8 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                 out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
                 if max_iter > 1:
                     out, ambiguity = _joint_multistart(f, w, std, layout, earth, out,
-                                                       max_iter=max_iter, tol=tol)
+                                                       max_iter=max_iter, tol=tol,
+                                                       bound=gyro_bias_bound)
                 chi2 = float(out["chi2"])
             else:
                 out = _joint_invariant(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
