@@ -25,7 +25,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import hostile_cases as hc  # noqa: E402
 
-#: Subset cases not handled well yet, with the failure mode seen when the set was made.
+#: Subset cases not handled well yet, with the failure mode seen when the set was made (main at
+#: 764816a, where the other 57 subset cases are handled; code from before the input-hardening
+#: commits fails most of the subset).
 KNOWN_UNHANDLED = {
     "scn-max-slew-tiny",       # exit 1 (SettlingError) instead of 2 for an unsettleable max_slew_s
     "mc-manifest-list",        # campaign.json holding a JSON list: internal AttributeError, exit 1
