@@ -24,7 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 AREAS = ["physics", "errors", "simulate", "estimation", "efficiency", "alignment", "env",
-         "optimize", "campaign", "reproduce", "fdi"]
+         "optimize", "campaign", "reproduce", "fdi", "findings"]
 
 
 def _load(area):
