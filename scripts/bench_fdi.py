@@ -1,8 +1,22 @@
 #!/usr/bin/env python3
 """Speed of the parity fault detector on 8-channel data (4 accelerometers + 4 gyros of the
-tetrahedron) and on the dodecahedron's 12 channels, plus the invariant isolation.
+tetrahedron) and on the dodecahedron's 12 channels, plus the invariant isolation; and its
+statistics, measured:
 
-Usage: ``python3 scripts/bench_fdi.py [--quick] [--json out.json]``
+* ``false_alarm``: the per-sample GLR test on the tetrahedron's white noise (the paper's
+  per-sample sigmas, 100 Hz) at a design false-alarm probability of 0.01: the measured rate of
+  each kind over N independent samples, with its binomial 1-sigma sqrt(p (1 - p) / N).
+* ``detection``: a step in sensor 2 of the tetrahedron sized so that the theoretical
+  detection probability of a 1 s (100-sample) window at P_fa = 1e-3 is 0.500; measured over M
+  independent (non-overlapping) windows, with its binomial 1-sigma.
+* ``example_fault_gyro_step``: ``examples/fault-gyro-step.toml`` (dodecahedron, 0.05 deg/h
+  step on gyro 3 at 150 s) with ``rrins-mj detect``'s defaults: the file's own draw (what the
+  CLI prints) and R further runs with fresh noise (the physics simulated once): share of runs
+  whose gyro alarm isolates gyro 3, accelerometer false alarms, alarm time and size (mean,
+  std, min, max).
+
+Usage: ``python3 scripts/bench_fdi.py [--quick] [--samples N] [--windows M] [--runs R]
+[--json out.json]``
 """
 
 from __future__ import annotations
@@ -24,7 +38,117 @@ def _best_time(fn, repeats):
     return best
 
 
-def bench_fdi(quick: bool = False) -> dict:
+def false_alarm_rate(samples: int, pfa: float = 0.01, seed: int = 101) -> dict:
+    """Measured per-sample false-alarm rate of the tetrahedron's GLR test (module docstring)."""
+    from rrins_mj import tetrahedron
+    from rrins_mj.earth import DEG_PER_HOUR
+    from rrins_mj.estimation import fdi
+
+    sf, sw = 5e-6 * 9.8, 5e-3 * DEG_PER_HOUR
+    layout = tetrahedron()
+    rng = np.random.default_rng(seed)
+    hits = {"accel": 0, "gyro": 0}
+    done, chunk = 0, 1_000_000
+    while done < samples:
+        m = min(chunk, samples - done)
+        a = sf * rng.standard_normal((m, 4))
+        w = sw * rng.standard_normal((m, 4))
+        rep = fdi.detect_faults(a, w, layout=layout, noise=(sf, sw), rate_hz=100.0,
+                                false_alarm=pfa, baseline_s=0, window_s=None)
+        for k in hits:
+            kr = getattr(rep, k)
+            hits[k] += int(np.sum(kr.statistic > kr.threshold))
+        done += m
+    out = {"samples": samples, "design": pfa,
+           "binomial_sigma": math.sqrt(pfa * (1 - pfa) / samples)}
+    for k, h in hits.items():
+        out[f"{k}_rate"] = h / samples
+    out["pooled_rate"] = (hits["accel"] + hits["gyro"]) / (2 * samples)
+    return out
+
+
+def detection_rate(windows: int, pfa: float = 1e-3, n_window: int = 100, sensor: int = 1,
+                   seed: int = 301) -> dict:
+    """Measured detection probability of a step sized for a theoretical P_D of 0.5."""
+    from scipy.optimize import brentq
+
+    from rrins_mj import tetrahedron
+    from rrins_mj.estimation import fdi
+
+    sigma = 5e-6 * 9.8
+    layout = tetrahedron()
+
+    def theory(k):
+        return fdi.detection_probability(k * sigma, sensor, layout=layout, sigma=sigma,
+                                         n_samples=n_window, false_alarm=pfa)
+
+    k = brentq(lambda k: theory(k) - 0.5, 1e-3, 10.0, xtol=1e-12)
+    rng = np.random.default_rng(seed)
+    hits, done, chunk = 0, 0, 10_000
+    while done < windows:
+        m = min(chunk, windows - done)
+        a = sigma * rng.standard_normal((m * n_window, 4))
+        a = fdi.inject_step_fault(a, sensor, k * sigma, 0)
+        rep = fdi.detect_faults(a, a, layout=layout, noise=(sigma, sigma), rate_hz=100.0,
+                                window_s=n_window / 100.0, stride=n_window, false_alarm=pfa,
+                                baseline_s=0)
+        st = rep.accel.statistic
+        hits += int(np.sum(st > rep.accel.threshold))
+        done += m
+    p = hits / windows
+    return {"windows": windows, "window_samples": n_window, "design_false_alarm": pfa,
+            "sensor": sensor + 1, "step_sigmas": k, "theory": theory(k), "measured": p,
+            "binomial_sigma": math.sqrt(0.25 / windows)}
+
+
+def example_fault_runs(runs: int) -> dict:
+    """``examples/fault-gyro-step.toml`` through ``rrins-mj detect``'s defaults, R runs."""
+    import warnings
+    from pathlib import Path
+
+    from rrins_mj.estimation import fdi
+    from rrins_mj.scenario import load_scenario
+    from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+    from rrins_mj.units import DPH
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "fault-gyro-step.toml"
+    sc = load_scenario(path)
+    ideal = simulate_ideal(sc)
+
+    def one(rng):
+        log = apply_errors(ideal, rng)
+        noise, _ = log.white_noise()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rep = fdi.detect_faults(log, noise=noise)
+        g = rep.gyro
+        size = (float(g.size_by_sensor[g.isolated]) / DPH
+                if g.detected and g.isolated is not None and g.size_by_sensor is not None
+                else math.nan)
+        return {"gyro_detected": bool(g.detected),
+                "gyro_isolated": None if g.isolated is None else int(g.isolated) + 1,
+                "alarm_s": math.nan if g.first_alarm_time is None else float(g.first_alarm_time),
+                "size_dph": size, "accel_alarm": bool(rep.accel.detected)}
+
+    own = one(scenario_rng(sc))
+    rec = [one(scenario_rng(sc, i)) for i in range(runs)]
+
+    def stats(key):
+        x = np.array([r[key] for r in rec], float)
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            return None
+        return {"mean": float(x.mean()), "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
+                "min": float(x.min()), "max": float(x.max())}
+
+    return {"scenario": str(path.name), "file_seed_run": own, "runs": runs,
+            "share_gyro3_isolated": float(np.mean([r["gyro_isolated"] == 3 for r in rec])),
+            "share_accel_alarm": float(np.mean([r["accel_alarm"] for r in rec])),
+            "alarm_s": stats("alarm_s"), "size_dph": stats("size_dph")}
+
+
+def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int | None = None,
+              runs: int | None = None) -> dict:
     """Throughput of :func:`rrins_mj.estimation.fdi.detect_faults` (best of repeats).
 
     Returns
@@ -34,7 +158,10 @@ def bench_fdi(quick: bool = False) -> dict:
         {"per_sample": ..., "window_1s": ...} samples per second (one sample = 8 readings)
         with the GLR test (d = 1); ``dodeca_12ch_samples_per_s`` likewise (GLR, d = 3, six
         hypotheses); ``threshold_glr_dodeca_ms`` the exact GLR threshold (cold, quadrature +
-        root find); ``isolate_by_invariants_us`` one call on 2 stops of the tetrahedron.
+        root find); ``isolate_by_invariants_us`` one call on 2 stops of the tetrahedron;
+        ``false_alarm`` (``samples``, default 2 000 000; 200 000 quick), ``detection``
+        (``windows``, default 40 000; 4000 quick) and ``example_fault_gyro_step`` (``runs``,
+        default 200; 10 quick): see the module docstring.
     """
     from rrins_mj import Earth, attitude_to_dcm, dodecahedron, tetrahedron
     from rrins_mj.estimation import fdi
@@ -70,15 +197,28 @@ def bench_fdi(quick: bool = False) -> dict:
     t = _best_time(lambda: [fdi.isolate_by_invariants(f, wm, earth=earth, layout=T, noise=sem)
                             for _ in range(inner)], repeats)
     out["isolate_by_invariants_us"] = t / inner * 1e6
+    out["false_alarm"] = false_alarm_rate(int(samples or (200_000 if quick else 2_000_000)))
+    out["detection"] = detection_rate(int(windows or (4000 if quick else 40_000)))
+    out["example_fault_gyro_step"] = example_fault_runs(int(runs or (10 if quick else 200)))
     return out
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--json", default=None)
+    p.add_argument("--quick", action="store_true", help="small sizes: a smoke run")
+    p.add_argument("--samples", type=int, default=None,
+                   help="samples for the false-alarm rate (default 2000000)")
+    p.add_argument("--windows", type=int, default=None,
+                   help="windows for the detection probability (default 40000)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="runs of examples/fault-gyro-step.toml (default 200)")
+    p.add_argument("--json", default=None, help="also write the result to this file")
     args = p.parse_args(argv)
-    res = bench_fdi(args.quick)
+    for name in ("samples", "windows", "runs"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            p.error(f"--{name} must be >= 1")
+    res = bench_fdi(args.quick, samples=args.samples, windows=args.windows, runs=args.runs)
     text = json.dumps(res, indent=2)
     print(text)
     if args.json:
