@@ -2,7 +2,14 @@
 differential evolution for 3, 4 and 6 stops, and the best schedules with their bounds for the
 same total time.
 
-    python scripts/bench_optimize.py [--quick] [--criterion D] [--budget 130]
+End to end (``end_to_end``): the optimised three-stop schedule and the paper's Group 3 with
+its dwells filling the same budget, each as a Monte Carlo campaign through the MuJoCo model
+(``rrins_mj.run_campaign``: the physics simulated once, fresh sensor noise per run, the
+paper's biases and noise): RMS error of the joint estimator per accelerometer and gyro bias
+(micro-g, deg/h), the CRLB beside it, and the relative Monte-Carlo 1-sigma of an RMS over R
+runs, 1/sqrt(2 R).
+
+    python scripts/bench_optimize.py [--quick] [--criterion D] [--budget 130] [--runs R]
 
 ``bench_optimize(quick) -> dict`` returns plain numbers (wired into scripts/benchmark.py).
 """
@@ -14,11 +21,54 @@ import json
 import time
 
 from rrins_mj.earth import Earth
-from rrins_mj.optimize import compare_stop_counts, comparison_table, paper_group_results
+from rrins_mj.optimize import (
+    compare_stop_counts,
+    comparison_table,
+    optimize_schedule,
+    paper_group_results,
+)
+
+
+def end_to_end(schedules: dict, runs: int, *, jobs: int = 2) -> dict:
+    """Joint-estimator RMS errors through the MuJoCo pipeline for each schedule.
+
+    Parameters
+    ----------
+    schedules : dict of str -> ScheduleResult
+    runs : int
+        Campaign runs per schedule.
+    """
+    import math
+    import warnings
+
+    from rrins_mj.campaign import run_campaign
+    from rrins_mj.scenario import Scenario
+
+    out = {"runs": runs, "rms_relative_sigma": 1.0 / math.sqrt(2 * runs)}
+    for name, res in schedules.items():
+        sc = res.to_scenario(Scenario.paper(3))
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            camp = run_campaign(sc, runs, jobs=jobs, progress=False, plots=False)
+        sm = camp.summary
+        n = res.stds.size // 2
+        row = {"schedule": [[s.roll_deg, s.pitch_deg, s.heading_deg, s.dwell_s]
+                            for s in res.stops],
+               "start_deg": list(res.start_deg), "wall_s": time.perf_counter() - t0}
+        for kind, key in (("accel", "accel_err_ug"), ("gyro", "gyro_err_dph")):
+            stats = [sm[f"joint.{key}.{i + 1}"] for i in range(n)]
+            row[f"joint_{kind}_rms"] = [st["rms"] for st in stats]
+            row[f"joint_{kind}_crlb"] = [st.get("crlb") for st in stats]
+            row[f"joint_{kind}_runs"] = [st["n"] for st in stats]
+        row["unit"] = {"accel": "ug", "gyro": "deg/h"}
+        out[name] = row
+    return out
 
 
 def bench_optimize(quick: bool = True, *, criterion: str = "D", budget_s: float = 130.0,
-                   counts=(2, 3, 4, 6), seed: int = 0, verbose: bool = False) -> dict:
+                   counts=(2, 3, 4, 6), seed: int = 0, verbose: bool = False,
+                   runs: int | None = None) -> dict:
     """Optimise 2/3/4/6-stop schedules for one total time; time each search.
 
     Parameters
@@ -35,7 +85,11 @@ def bench_optimize(quick: bool = True, *, criterion: str = "D", budget_s: float 
         ``optimize_<K>stops_s`` (wall s), ``..._value`` (criterion, normalised std),
         ``..._evaluations``, ``..._slews_s``, ``..._max_norm_std_accel/gyro``, the schedules
         (deg, s), ``two_stop_pair_d``, the paper groups' values for the same total time, and
-        ``optimize_<K>stops_distinct_*`` for 4+ stops forced >= 20 deg apart.
+        ``optimize_<K>stops_distinct_*`` for 4+ stops forced >= 20 deg apart,
+        ``two_stop_min_max_norm_std_accel`` (the smallest worst normalised accelerometer std
+        of any pair: the two-stop "max-std" optimum) and each group's worst one, and
+        ``end_to_end`` (:func:`end_to_end` for the optimised 3 stops and Group 3 over ``runs``
+        campaign runs each; default 2000, 50 with ``quick``; 0 skips it).
     """
     earth = Earth.paper()
     kw = dict(earth=earth, criterion=criterion, grid_deg=10.0 if quick else 5.0,
@@ -70,6 +124,19 @@ def bench_optimize(quick: bool = True, *, criterion: str = "D", budget_s: float 
         out[f"{k}_slews_s"] = float(r.slew_times_s.sum())
     for g, r in groups.items():
         out[f"paper_group{g}_value"] = r.value
+    # the smallest worst accelerometer std any pair reaches (the pair chosen for it)
+    pair = optimize_schedule(2, time_budget_s=budget_s, **dict(kw, criterion="max-std"))
+    n = pair.normalized_stds.size // 2
+    out["two_stop_min_max_norm_std_accel"] = float(pair.normalized_stds[:n].max())
+    out["two_stop_min_max_norm_std_schedule"] = [[s.roll_deg, s.pitch_deg, s.heading_deg,
+                                                  s.dwell_s] for s in pair.stops]
+    for g, r in groups.items():
+        out[f"paper_group{g}_max_norm_std_accel"] = float(r.normalized_stds[:n].max())
+    runs = int(runs if runs is not None else (50 if quick else 2000))
+    three = [r for r in results if r.n_stops == 3]
+    if runs > 0 and three and 3 in groups:
+        out["end_to_end"] = end_to_end({"optimised_3_stops": three[0],
+                                        "paper_group3": groups[3]}, runs)
     if verbose:
         base = {f"paper group {g}": r for g, r in groups.items()}
         base.update({f"distinct ({r.n_stops} stops)": r for r in distinct})
@@ -78,14 +145,26 @@ def bench_optimize(quick: bool = True, *, criterion: str = "D", budget_s: float 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--criterion", default="D")
-    ap.add_argument("--budget", type=float, default=130.0)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="10 deg grid, 60 DE generations, 50 campaign runs: a smoke run")
+    ap.add_argument("--criterion", default="D", choices=("A", "D", "E", "max-std"),
+                    help="optimality criterion (default D)")
+    ap.add_argument("--budget", type=float, default=130.0,
+                    help="total time, slews plus dwells, s (default 130)")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="campaign runs per schedule for the end-to-end errors (default 2000; "
+                         "0 skips them)")
+    ap.add_argument("--json", help="also write the result to this file")
     args = ap.parse_args(argv)
+    if args.runs is not None and args.runs < 0:
+        ap.error("--runs must be >= 0")
     res = bench_optimize(args.quick, criterion=args.criterion, budget_s=args.budget,
-                         verbose=True)
+                         verbose=True, runs=args.runs)
     print(json.dumps({k: v for k, v in res.items() if not k.endswith("_schedule")}, indent=1))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=2)
     return 0
 
 
