@@ -7,7 +7,13 @@ Targets: >= 100 steps/s with physics slews, >= 5000 steps/s with the slew-time
 model. Random actions from a seeded generator (sampled before the clock starts); episodes
 reset automatically when they end (reset time included). ``steps_per_s`` is per second of
 this process's CPU time (one core; robust on a shared machine), ``steps_per_wall_s`` per
-wall-clock second. Usage::
+wall-clock second.
+
+``coarse_slew_error``: what ``COARSE_PLATFORM`` (10 ms MuJoCo step) costs in fidelity: slew +
+settle time of R random moves (seeded; roll and heading over the circle, pitch within +-80
+deg, visited in sequence) against the same moves at a 1 ms step with the same settling
+tolerances (``FAST_PLATFORM`` at 1 ms) and against the default Platform; mean and largest
+difference, s. Usage::
 
     python3 scripts/bench_env.py [--quick]
 """
@@ -42,6 +48,36 @@ def _run(env, n_steps: int, seed: int = 0) -> dict:
             "steps_per_s": round(n_steps / max(dc, 1e-9), 1)}
 
 
+def coarse_slew_error(moves: int, seed: int = 0) -> dict:
+    """Slew + settle time of COARSE_PLATFORM against 1 ms references, over random moves."""
+    from rrins_mj.envs.stop_schedule import COARSE_PLATFORM, FAST_PLATFORM
+    from rrins_mj.platform import Platform
+
+    rng = np.random.default_rng(seed)
+    att = np.column_stack([rng.uniform(-180, 180, moves), rng.uniform(-80, 80, moves),
+                           rng.uniform(0, 360, moves)])
+    times = {}
+    for name, kw in (("coarse_10ms", COARSE_PLATFORM),
+                     ("same_tolerances_1ms", {**FAST_PLATFORM, "timestep": 0.001}),
+                     ("default_1ms", {})):
+        p = Platform(**kw)
+        t = []
+        for a in att:
+            seg = p.slew_to(*a)
+            t.append(seg.slew_time_s + seg.settle_time_s)
+        p.close()
+        times[name] = np.array(t)
+    out = {"moves": moves, "seed": seed}
+    for ref in ("same_tolerances_1ms", "default_1ms"):
+        d = times["coarse_10ms"] - times[ref]
+        out[f"vs_{ref}"] = {"mean_s": float(d.mean()),
+                            "mean_sigma_s": float(d.std(ddof=1) / np.sqrt(moves)),
+                            "max_abs_s": float(np.abs(d).max()),
+                            "max_abs_relative": float(np.max(np.abs(d) / times[ref]))}
+    out["mean_move_s"] = {k: float(v.mean()) for k, v in times.items()}
+    return out
+
+
 def bench_env(quick: bool = False) -> dict:
     """Measure the environment's step rate.
 
@@ -54,6 +90,7 @@ def bench_env(quick: bool = False) -> dict:
         1 ms step, 10 nrad settling), ``physics_fast_steps_per_s`` (``FAST_PLATFORM``: 5 ms,
         1 urad), ``physics_coarse_steps_per_s`` (``COARSE_PLATFORM``: 10 ms, 1 urad), the
         targets, and details. ``physics_meets_target`` is judged on the default fidelity.
+        ``coarse_slew_error``: :func:`coarse_slew_error` over 200 moves (20 quick).
     """
     import gymnasium as gym
 
@@ -83,6 +120,7 @@ def bench_env(quick: bool = False) -> dict:
         details[key] = _run(env, n_phys)
         out[f"{key}_steps_per_s"] = details[key]["steps_per_s"]
         env.close()
+    out["coarse_slew_error"] = coarse_slew_error(20 if quick else 200)
     out["details"] = details
     out["quick"] = bool(quick)
     out["model_meets_target"] = bool(out["model_steps_per_s"] >= 5000)
@@ -92,7 +130,7 @@ def bench_env(quick: bool = False) -> dict:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="fewer steps and moves: a smoke run")
     args = ap.parse_args()
     res = bench_env(args.quick)
     print(json.dumps(res, indent=2, default=lambda o: np.asarray(o).tolist()))
