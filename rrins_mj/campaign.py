@@ -428,6 +428,10 @@ def _manifest(scenario, runs, evaluate) -> dict:
                       "angles": "arcsec"}}
 
 
+def _no_constant(name):
+    raise ValueError(f"{name} is not valid JSON")
+
+
 def _read_runs(path: Path) -> dict[int, dict]:
     """Records of ``runs.jsonl`` by run index.
 
@@ -447,7 +451,7 @@ def _read_runs(path: Path) -> dict[int, dict]:
         lines = lines[:-1]
     for lineno, raw in enumerate(lines, start=1):
         try:
-            rec = json.loads(raw)
+            rec = json.loads(raw, parse_constant=_no_constant)
             idx = int(rec["run"])
             if idx < 0 or not isinstance(rec["values"], dict):
                 raise ValueError("not a run record")
@@ -501,8 +505,11 @@ def _prepare_out(out: Path, scenario, runs, evaluate, resume: bool) -> dict[int,
                                      "check it is the same campaign; use a new directory")
         try:
             old = json.loads(man_path.read_text())
-        except ValueError as exc:
+        except (ValueError, UnicodeDecodeError) as exc:
             raise ConfigurationError(f"cannot read {man_path}: {exc}") from None
+        if not isinstance(old, dict) or not isinstance(old.get("scenario", {}), dict):
+            raise ConfigurationError(f"{man_path} is not a campaign manifest; resume needs the "
+                                     "campaign.json rrins-mj wrote, or use a new directory")
         diff = _diff_keys(_canonical(old.get("scenario", {})), _canonical(manifest["scenario"]))
         if diff:
             raise ConfigurationError(

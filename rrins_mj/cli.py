@@ -17,7 +17,12 @@ import textwrap
 import warnings
 from pathlib import Path
 
-from .exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
+from .exceptions import (
+    ConfigurationError,
+    InconsistentEstimateWarning,
+    RrinsError,
+    SettlingError,
+)
 from .fileio import output_dir, output_file, write_text_atomic
 from .helpformat import ArgumentParser, HelpFormatter
 from .resources import package_version
@@ -153,7 +158,7 @@ def cmd_estimate(args) -> int:
 
     from .estimation import METHODS, estimate_biases
 
-    if args.json:
+    if args.json is not None:
         output_file(args.json, option="--json")
     sm, earth, g_unit = _stop_means_of(args)
     methods = list(METHODS) if args.method == "all" else [args.method]
@@ -377,8 +382,15 @@ def cmd_detect(args) -> int:
     from .log import ImuLog
     from .units import DPH
 
-    if args.json:
+    if args.json is not None:
         output_file(args.json, option="--json")
+    if not (math.isfinite(args.window_s) and args.window_s > 0):
+        raise ConfigurationError(f"--window-s {args.window_s!r} must be a positive number of s")
+    if not (math.isfinite(args.baseline_s) and args.baseline_s >= 0):
+        raise ConfigurationError(f"--baseline-s {args.baseline_s!r} must be a number of s >= 0")
+    if not (0 < args.false_alarm < 1):
+        raise ConfigurationError(f"--false-alarm {args.false_alarm!r} must be a probability "
+                                 "in (0, 1)")
     log = ImuLog.load(args.log)
     sm = log.stop_means()
     earth = earth_for_log(args, log)
@@ -619,7 +631,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except ConfigurationError as exc:
+    except (ConfigurationError, SettlingError) as exc:   # settling: the scenario's limits
         _fail(_one_line(exc), 2)
     except RrinsError as exc:
         _fail(_one_line(exc), 1)

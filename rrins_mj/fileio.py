@@ -75,6 +75,8 @@ def output_dir(path, *, option: str = "--out") -> Path:
         One line naming ``option``: the path is a file, a parent is a file, it cannot be
         created or it is not writable (permissions, a read-only file system).
     """
+    if not str(path).strip():
+        raise ConfigurationError(f"{option} needs a directory name")
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ConfigurationError(f"{option} {path}: exists and is not a directory; give a "
@@ -93,6 +95,8 @@ def output_dir(path, *, option: str = "--out") -> Path:
 
 def output_file(path, *, option: str) -> Path:
     """Check an output file's path (not a directory; its directory creatable and writable)."""
+    if not str(path).strip():
+        raise ConfigurationError(f"{option} needs a file name")
     path = Path(path)
     if path.is_dir():
         raise ConfigurationError(f"{option} {path}: is a directory; give a file name")

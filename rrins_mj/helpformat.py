@@ -59,5 +59,6 @@ class ArgumentParser(argparse.ArgumentParser):
     """
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see `{self.prog} "
+        root = self.prog.split()[0]
+        self.exit(2, f"{root}: error: {' '.join(message.split())} (see `{self.prog} "
                      "--help`)\n")

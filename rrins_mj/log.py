@@ -58,6 +58,13 @@ def _check_arrays(path, kw: dict, meta: dict) -> None:
             raise ConfigurationError(
                 f"{path}: array {k} has dtype {a.dtype}; rrins-mj logs hold floating-point "
                 "SI values (convert scaled integer outputs to rad/s and m/s^2 first)")
+        if a is not None and a.dtype.itemsize < 4:
+            raise ConfigurationError(
+                f"{path}: array {k} has dtype {a.dtype}, too coarse for inertial data (half "
+                "precision rounds the Earth rate to about 1e-7 rad/s, above the biases); "
+                "store float64 (or at least float32)")
+        if a is not None and a.dtype != np.float64:
+            kw[k] = a.astype(np.float64)
     for k in _INT:
         if kw[k].dtype.kind not in "iu":
             raise ConfigurationError(f"{path}: array {k} has dtype {kw[k].dtype}; it must hold "
@@ -87,6 +94,21 @@ def _check_arrays(path, kw: dict, meta: dict) -> None:
         raise ConfigurationError(f"{path}: stop_index runs from {int(si.min())} to "
                                  f"{int(si.max())} but the log has K = {K} stops "
                                  "(slew_time_s); the arrays do not belong together")
+    for key in ("errors", "scenario", "earth", "units"):
+        if key in meta and not isinstance(meta[key], dict):
+            raise ConfigurationError(f"{path}: metadata {key!r} must be a JSON object, got "
+                                     f"{type(meta[key]).__name__}")
+    errs = meta.get("errors") or {}
+    for key in ("accel_bias", "gyro_bias", "accel_noise", "gyro_noise"):
+        if key in errs:
+            try:
+                v = np.asarray(errs[key], dtype=float)
+                ok = np.all(np.isfinite(v))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ConfigurationError(f"{path}: metadata errors.{key} must hold finite "
+                                         "numbers (SI)")
     axes = meta.get("axes")
     n = kw["gyro"].shape[1] if kw["gyro"].ndim == 2 else None
     if axes is not None:
@@ -150,7 +172,13 @@ class ImuLog:
 
     @property
     def rate_hz(self) -> float:
-        return float(self.meta.get("imu_rate_hz", 1.0 / np.median(np.diff(self.t))))
+        rate = self.meta.get("imu_rate_hz")
+        if rate is None:
+            if self.n_samples < 2:
+                raise ConfigurationError("the log states no imu_rate_hz and has one sample: "
+                                         "its rate is unknown")
+            return float(1.0 / np.median(np.diff(self.t)))
+        return float(rate)
 
     @property
     def axes(self) -> np.ndarray | None:
@@ -341,6 +369,9 @@ class ImuLog:
                                          f"{type(exc).__name__}: {_short(exc)})") from None
         try:
             meta = json.loads(str(meta_text))
+        except RecursionError:
+            raise ConfigurationError(f"{path}: its metadata (meta_json) is nested too deeply "
+                                     "to be rrins-mj metadata") from None
         except ValueError as exc:
             raise ConfigurationError(f"{path}: its metadata (meta_json) is not valid JSON "
                                      f"({_short(exc)})") from None

@@ -554,6 +554,8 @@ def _errors_from(d: dict, n: int, earth: Earth):
             continue
         scale = 1e-6 * g_unit if factor == "ug" else factor
         want = (n, 3) if fname.endswith("misalignment") else (n,)
+        if _has_bool(d[key]):
+            raise ScenarioError(f"errors.{key}", f"must be numbers, got {d[key]!r}")
         try:
             arr = np.asarray(d[key], dtype=float)
             arr = np.broadcast_to(arr, want).copy()
@@ -576,6 +578,12 @@ def _errors_from(d: dict, n: int, earth: Earth):
         raise
     except Exception as exc:  # the SensorErrors validation names its field
         raise ScenarioError("errors", str(exc)) from None
+
+
+def _has_bool(x) -> bool:
+    if isinstance(x, (list, tuple)):
+        return any(_has_bool(v) for v in x)
+    return isinstance(x, (bool, np.bool_))
 
 
 def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
@@ -680,6 +688,9 @@ def load_scenario(path) -> Scenario:
         For a missing file, invalid TOML, or an invalid field (named in the message).
     """
     path = Path(path)
+    if path.exists() and not (path.is_file() or path.is_dir()):
+        raise ScenarioError(str(path), "is not a regular file (a pipe or a device?); give a "
+                            "scenario TOML file")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:

@@ -138,7 +138,7 @@ def test_wrong_units_are_refused_with_the_likely_cause(case):
 def test_one_sample_stop_is_refused_not_silently_reweighted():
     sm = rm.StopMeans(*stationary_means(paper_group_dcm(3), EARTH), count=[1, 6000],
                       accel_std=np.full((2, 4), 1e-5), gyro_std=np.full((2, 4), 1e-8))
-    with pytest.raises(rm.ConfigurationError, match="fewer than 2 samples"):
+    with pytest.raises(rm.ConfigurationError, match="fewer than 10 samples"):
         rm.estimate_biases(sm, earth=EARTH)
 
 

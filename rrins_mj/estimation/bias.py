@@ -677,6 +677,9 @@ def _invariant_system(b, f, w, var, layout, earth, Z=None):
 
 
 # --------------------------------------------------------------------------- verdict
+#: Fewest samples a stop needs for the noise of its mean to be measured from its own spread
+#: (the sample std of 10 samples is within about +-25 % of the truth).
+MIN_NOISE_SAMPLES = 10
 #: An estimate whose chi-square p-value is below this is flagged as not to be trusted.
 CONSISTENCY_P_MIN = 1e-3
 
@@ -847,12 +850,13 @@ def _unpack(f, w, axes, noise, encoder, dcm_encoder):
         if encoder is None and dcm_encoder is None and sm.encoder is not None:
             encoder = sm.encoder
         if noise is None and sm.accel_sem is not None and sm.gyro_sem is not None:
-            few = np.flatnonzero(np.asarray(sm.count) < 2)
+            few = np.flatnonzero(np.asarray(sm.count) < MIN_NOISE_SAMPLES)
             if few.size:
                 raise ConfigurationError(
-                    f"stop(s) {(few + 1).tolist()} have fewer than 2 samples: the noise of "
-                    "their means cannot be measured from the data; dwell longer, or pass "
-                    "noise=(sigma_f, sigma_w), the standard deviation of each stop's mean")
+                    f"stop(s) {(few + 1).tolist()} have fewer than {MIN_NOISE_SAMPLES} "
+                    "samples: the noise of their means cannot be measured reliably from the "
+                    "data; dwell longer, or pass noise=(sigma_f, sigma_w), the standard "
+                    "deviation of each stop's mean")
             sf, sw = sm.accel_sem, sm.gyro_sem
             if np.all(np.isfinite(sf)) and np.all(sf > 0) and np.all(np.isfinite(sw)) \
                     and np.all(sw > 0):
@@ -865,8 +869,12 @@ def _unpack(f, w, axes, noise, encoder, dcm_encoder):
 
 
 def _validate(f, w, layout, batch=False):
-    f = np.asarray(f, dtype=float)
-    w = np.asarray(w, dtype=float)
+    try:
+        f = np.asarray(f, dtype=float)
+        w = np.asarray(w, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError("f and w must be numeric arrays of per-stop means (m/s^2, "
+                                 "rad/s)") from None
     nd = 3 if batch else 2
     what = "(M, K, n)" if batch else "(K, n)"
     if f.ndim != nd or w.shape != f.shape:
@@ -1008,6 +1016,10 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         f, w, axes, noise, encoder, dcm_encoder)
     layout = _layout(axes)
     f, w = _validate(f, w, layout)
+    if not earth.rate > 0:
+        raise ConfigurationError(f"Earth.rate = {earth.rate!r} rad/s: the bias estimators need "
+                                 "a rotating Earth (the gyros see nothing else); give the "
+                                 "site's Earth rate, 7.292e-5 rad/s")
     _check_units(f, w, layout, earth)
     if not (isinstance(tol, (int, float, np.floating)) and np.isfinite(tol) and tol > 0):
         raise ConfigurationError(f"tol={tol!r} must be a positive number (the convergence "
@@ -1028,6 +1040,10 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
             raise ConfigurationError("method 'encoder' needs the gimbal encoder angles "
                                      "(encoder=(K, 3) rad) or dcm_encoder=(K, 3, 3)")
         E = _encoder_dcm(encoder, dcm_encoder, K)
+        if not np.all(np.isfinite(E)):
+            raise ConfigurationError("method 'encoder' needs finite gimbal encoder angles; the "
+                                     "log's are NaN or inf (a recorded log without encoders?): "
+                                     "use method 'joint'")
         enc = EncoderModel.coerce(encoder_sigma)
         if enc is None:
             raise ConfigurationError("encoder_sigma must be a std in rad or an EncoderModel")
