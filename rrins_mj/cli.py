@@ -61,9 +61,9 @@ def cmd_simulate(args) -> int:
 
 # ---------------------------------------------------------------------- render
 def cmd_render(args) -> int:
-    import os
+    from ._gl import prefer_egl_if_headless
 
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    prefer_egl_if_headless()  # before the first mujoco import
     from .render import render_schedule
     from .scenario import load_scenario
 
@@ -312,8 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", formatter_class=HelpFormatter,
                        help="render the gimbal through the schedule (PNG sheet or GIF)",
-                       description="Headless rendering (MUJOCO_GL=egl) of the gimbal at each "
-                                   "stop: a PNG contact sheet, or an animated GIF of the slews.")
+                       description="Offscreen rendering of the gimbal at each stop: a PNG contact "
+                                   "sheet, or an animated GIF of the slews.\nOn a headless "
+                                   "Linux machine with EGL, MUJOCO_GL=egl is used unless "
+                                   "MUJOCO_GL is set.")
     r.add_argument("scenario", help="scenario TOML file")
     r.add_argument("--out", required=True, metavar="FILE", help="output .png or .gif")
     r.add_argument("--width", type=int, default=480, help="frame width, pixels")

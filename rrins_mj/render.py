@@ -1,18 +1,17 @@
 """Offscreen pictures of the gimbal: frames at given attitudes, contact sheets and GIFs.
 
-Headless machines: with no ``$DISPLAY`` the EGL backend is selected (``MUJOCO_GL=egl``) before
-MuJoCo is imported. If MuJoCo was already imported without ``MUJOCO_GL`` (e.g. through
-``rrins_mj.platform``), the renderer falls back to MuJoCo's EGL context class for the
-renderers made here.
+OpenGL backend: MuJoCo's own choice (``MUJOCO_GL``, else GLFW; CGL on macOS) is kept, except
+on a headless Linux machine that has EGL, where ``MUJOCO_GL=egl`` is set if it is unset before
+MuJoCo is imported (:func:`rrins_mj._gl.prefer_egl_if_headless`). If MuJoCo was imported
+first with ``MUJOCO_GL`` unset (e.g. through ``rrins_mj.platform``) on such a machine, the
+renderers made here use MuJoCo's EGL context class; MuJoCo's default is left as it was.
 """
 
 from __future__ import annotations
 
-import os
-import sys
+from ._gl import egl_available, headless, prefer_egl_if_headless
 
-if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")
+prefer_egl_if_headless()
 
 import math  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -26,21 +25,20 @@ from .exceptions import ConfigurationError, ModelError  # noqa: E402
 DEFAULT_CAMERA = "gimbal_view"
 
 
-def _headless_fallback() -> None:
-    """Use the EGL context class if MuJoCo picked the GLFW default on a headless machine."""
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or sys.platform != "linux":
-        return
+def _headless_egl_context():
+    """MuJoCo's EGL context class if MuJoCo was imported with ``MUJOCO_GL`` unset (so it
+    picked GLFW) on a headless Linux machine that has EGL; else None (use MuJoCo's choice)."""
     try:
         from mujoco.rendering.classic import gl_context
     except ImportError:  # pragma: no cover - other MuJoCo layouts
-        return
-    if getattr(gl_context, "_MUJOCO_GL", "") in ("", "enable", "enabled", "on", "true", "1",
-                                                  "glfw"):
-        try:
-            from mujoco.egl import GLContext
-        except Exception:  # no EGL on this machine
-            return
-        gl_context.GLContext = GLContext
+        return None
+    if getattr(gl_context, "_MUJOCO_GL", None) != "" or not headless() or not egl_available():
+        return None
+    try:
+        from mujoco.egl import GLContext
+    except Exception:  # pragma: no cover - EGL library present but unusable
+        return None
+    return GLContext
 
 
 def _renderer_for(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
@@ -50,9 +48,18 @@ def _renderer_for(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
             f"image {width}x{height} exceeds the model's offscreen buffer "
             f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} (scene.xml "
             "<visual><global offwidth offheight>)")
-    _headless_fallback()
+    egl = _headless_egl_context()
     try:
-        return mujoco.Renderer(model, height=height, width=width)
+        if egl is None:
+            return mujoco.Renderer(model, height=height, width=width)
+        from mujoco.rendering.classic import gl_context
+
+        saved = gl_context.GLContext  # swapped for this renderer only
+        gl_context.GLContext = egl
+        try:
+            return mujoco.Renderer(model, height=height, width=width)
+        finally:
+            gl_context.GLContext = saved
     except Exception as exc:
         raise ModelError(
             f"cannot create an OpenGL context for offscreen rendering ({exc}); on a headless "

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 import warnings
 
 import gymnasium as gym
@@ -679,7 +678,9 @@ class StopScheduleEnv(gym.Env):
         self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
 
         if render_mode == "rgb_array":
-            os.environ.setdefault("MUJOCO_GL", "egl")  # before the first mujoco import
+            from .._gl import prefer_egl_if_headless
+
+            prefer_egl_if_headless()  # before the first mujoco import
         self._platform = None          # physics mode only
         self._render_platform = None   # model mode: built on the first render()
         self._slew_model = slew_time_model
