@@ -32,7 +32,8 @@ def _slew_samples(stops_rad):
 
     platform = Platform()
     try:
-        return [int(np.count_nonzero(platform.slew_to(*s).label == SLEW)) for s in stops_rad]
+        return [int(np.count_nonzero(platform.slew_to(*np.degrees(s)).label == SLEW))
+                for s in stops_rad]
     finally:
         platform.close()
 
