@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ConfigurationError
-from .fileio import atomic_path
+from .fileio import atomic_path, output_file
 from .frames import orthonormalize
 from .stopmeans import StopMeans
 
@@ -303,16 +303,7 @@ class ImuLog:
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else \
                 path.with_suffix(".npz")
-        if path.is_dir():
-            raise ConfigurationError(f"cannot write the log to {path}: it is a directory")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except (FileExistsError, NotADirectoryError):
-            raise ConfigurationError(f"cannot write the log to {path}: {path.parent} is not a "
-                                     "directory") from None
-        except OSError as exc:
-            raise ConfigurationError(f"cannot write the log to {path}: "
-                                     f"{exc.strerror or exc}") from None
+        output_file(path, option="log")
         arrays = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
         for k in _OPTIONAL:
             if getattr(self, k) is not None:

@@ -31,7 +31,6 @@ The Monte-Carlo 1-sigma of a ratio is about 1/sqrt(2M).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 
@@ -148,8 +147,9 @@ def main(argv=None) -> int:
     res = bench_efficiency(args.quick, args.draws, args.seed)
     _print(res)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        from benchutil import write_json
+
+        write_json(args.json, res)
     return 0
 
 

@@ -290,8 +290,9 @@ def main(argv=None) -> int:
                          draws=args.draws, seed=args.seed)
     _print(res)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        from benchutil import write_json
+
+        write_json(args.json, res)
     return 0
 
 

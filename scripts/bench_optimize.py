@@ -163,8 +163,9 @@ def main(argv=None) -> int:
                          verbose=True, runs=args.runs)
     print(json.dumps({k: v for k, v in res.items() if not k.endswith("_schedule")}, indent=1))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+        from benchutil import write_json
+
+        write_json(args.json, res)
     return 0
 
 

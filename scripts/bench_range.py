@@ -22,7 +22,6 @@ and scale:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import warnings
@@ -112,8 +111,9 @@ def main(argv=None) -> int:
     res = bench_range(args.quick, None if args.quick else args.draws, args.seed)
     print(_table(res))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        from benchutil import write_json
+
+        write_json(args.json, res)
     return 0
 
 

@@ -18,5 +18,11 @@ def bench_main(fn, doc: str, argv=None) -> int:
     return 0
 
 
+def write_json(path, result: dict) -> None:
+    """Write a benchmark's result dictionary as JSON (numpy numbers as floats)."""
+    with open(path, "w") as fh:
+        json.dump(result, fh, indent=2, default=float)
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit("import bench_main from the bench_<area>.py scripts")
