@@ -25,15 +25,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import hostile_cases as hc  # noqa: E402
 
-#: Subset cases not handled well yet, with the failure mode seen when the set was made (main at
-#: 764816a, where the other 57 subset cases are handled; code from before the input-hardening
-#: commits fails most of the subset).
-KNOWN_UNHANDLED = {
-    "scn-max-slew-tiny",       # exit 1 (SettlingError) instead of 2 for an unsettleable max_slew_s
-    "mc-manifest-list",        # campaign.json holding a JSON list: internal AttributeError, exit 1
-    "det-opt-window-nan",      # detect --window-s nan: internal ValueError, exit 1
-    "api-est-arrays-strings",  # estimate_biases on strings: bare ValueError, not an RrinsError
-}
+#: Subset cases not handled well yet (none: every case of the corpus is handled; add a case's id
+#: here, with its failure mode, while a fix is pending).
+KNOWN_UNHANDLED: set[str] = set()
 
 SUBSET = [c for c in hc.CASES if c.quick]
 _JOBS = max(1, min(2, os.cpu_count() or 1))
