@@ -43,6 +43,12 @@ def _descendants(pid: int) -> set[int]:
     return out
 
 
+def _default_sigint():
+    """A process started in the background inherits SIGINT ignored, and Python then keeps it
+    ignored: restore the default so that the child sees Ctrl-C as a terminal would send it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -60,7 +66,7 @@ def test_signal_leaves_nothing_running_and_keeps_every_finished_run(sig, tmp_pat
     proc = subprocess.Popen([sys.executable, "-m", "rrins_mj", "montecarlo", str(path),
                              "--runs", "5000", "--jobs", "2", "--out", str(out), "--quiet",
                              "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True, preexec_fn=_default_sigint)
     runs = out / "runs.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
