@@ -61,16 +61,16 @@ from .simulate import simulate  # noqa: E402
 
 # name -> module that defines it; loaded on first attribute access (PEP 562)
 _LAZY = {
-    "SensorErrors": "errors",
-    "SensorErrorModel": "errors",
-    "SensorFault": "errors",
+    "SensorErrors": "sensor_errors",
+    "SensorErrorModel": "sensor_errors",
+    "SensorFault": "sensor_errors",
     "Stop": "scenario",
     "Scenario": "scenario",
     "load_scenario": "scenario",
     "ImuLog": "log",
     "simulate_stop_means": "simulate",
     "StopMeans": "stopmeans",
-    "Platform": "platform",
+    "Platform": "gimbal",
     "estimate_biases": "estimation",
     "BiasEstimate": "estimation",
     "bias_crlb": "estimation",
@@ -88,10 +88,10 @@ _LAZY = {
     "parity_residuals": "estimation",
     "inject_step_fault": "estimation",
     "StopScheduleEnv": "envs",
-    "optimize_schedule": "optimize",
+    "optimize_schedule": "studies.optimize",
     "SlewTimeModel": "slewtime",
-    "run_campaign": "campaign",
-    "run_regression": "regress",
+    "run_campaign": "studies.campaign",
+    "run_regression": "studies.regress",
 }
 
 __all__ = [

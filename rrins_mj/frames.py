@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Names of the navigation axes (East, North, Up), in the order of every ENU vector.
+ENU_AXES = ("E", "N", "U")
+
 
 def rot_x(angle):
     """Right-handed rotation matrix about x, shape (..., 3, 3)."""

@@ -217,7 +217,7 @@ PAPER_ALIGN_POSITIONS = (
 
 
 def _default_errors():
-    from .errors import SensorErrors
+    from .sensor_errors import SensorErrors
 
     return SensorErrors.paper()
 
@@ -408,7 +408,7 @@ _PLATFORM_DEFAULTS = {"timestep_s": 0.001, "max_slew_s": 60.0}
 
 def _errors_to_dict(errors, g_unit: float, *, compact: bool) -> dict:
     """The ``[errors]`` table: every field, or (compact) the fewest overrides of a preset."""
-    from .errors import SensorErrors
+    from .sensor_errors import SensorErrors
 
     def edge(fname, factor, value):
         scale = 1e-6 * g_unit if factor == "ug" else factor
@@ -489,7 +489,7 @@ def _fault_to_dict(flt, g_unit: float) -> dict:
 
 
 def _faults_from(raw, n: int, g_unit: float) -> tuple:
-    from .errors import FAULT_KINDS, FAULT_TYPES, SensorFault
+    from .sensor_errors import FAULT_KINDS, FAULT_TYPES, SensorFault
 
     if not isinstance(raw, list):
         raise ScenarioError("errors.faults", "must be an array of tables ([[errors.faults]])")
@@ -533,7 +533,7 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
 
 
 def _errors_from(d: dict, n: int, earth: Earth):
-    from .errors import SensorErrors
+    from .sensor_errors import SensorErrors
 
     _check_keys(d, set(_ERROR_KEYS) | {"preset", "g_unit_mps2", "faults"}, "errors")
     preset = d.get("preset", "paper")

@@ -1,8 +1,8 @@
-"""Run a :class:`~rrins_mj.scenario.Scenario` on the MuJoCo :class:`~rrins_mj.platform.Platform`.
+"""Run a :class:`~rrins_mj.scenario.Scenario` on the MuJoCo :class:`~rrins_mj.gimbal.Platform`.
 
 For each stop: slew under the servos until settling is detected (physics), then dwell
 (closed-form stationary samples, or MuJoCo stepped through the dwell); the ideal per-site
-readings go through one :class:`~rrins_mj.errors.SensorErrorModel` whose state (noise stream,
+readings go through one :class:`~rrins_mj.sensor_errors.SensorErrorModel` whose state (noise stream,
 Gauss-Markov, random walk, quantisation residual) carries over the whole run.
 """
 
@@ -20,8 +20,8 @@ from .scenario import Scenario, as_scenario
 
 
 def make_platform(scenario: Scenario, **overrides):
-    """The :class:`~rrins_mj.platform.Platform` a scenario asks for (reset to its start)."""
-    from .platform import Platform
+    """The :class:`~rrins_mj.gimbal.Platform` a scenario asks for (reset to its start)."""
+    from .gimbal import Platform
 
     kw = dict(earth=scenario.earth, layout=scenario.layout, imu_rate_hz=scenario.imu_rate_hz,
               timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s)
@@ -161,7 +161,7 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
     errors : SensorErrors, optional
         Overrides ``ideal.scenario.errors`` (e.g. per-run drawn biases).
     """
-    from .errors import SensorErrorModel
+    from .sensor_errors import SensorErrorModel
 
     scenario = ideal.scenario
     errors = scenario.errors if errors is None else errors
@@ -273,8 +273,8 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
         ``meta["accel_bias_true"]`` / ``["gyro_bias_true"]`` (K, n) and the slew and settle
         times ``meta["slew_time_s"]``, ``meta["settle_time_s"]`` (K,).
     """
-    from .errors import SensorErrorModel
     from .frames import orthonormalize
+    from .sensor_errors import SensorErrorModel
     from .stopmeans import StopMeans
 
     scenario = as_scenario(scenario)

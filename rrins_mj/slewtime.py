@@ -3,7 +3,7 @@
 The schedule optimiser and the Gymnasium environment's ``slew_mode="model"`` need the time of a
 slew (motion plus settling) thousands of times per second, far faster than stepping MuJoCo.
 :class:`SlewTimeModel` predicts it in closed form from the joint-angle change, with
-coefficients fitted to slews measured on :class:`~rrins_mj.platform.Platform`
+coefficients fitted to slews measured on :class:`~rrins_mj.gimbal.Platform`
 (``scripts/fit_slewtime.py`` writes them to ``rrins_mj/data/slewtime.json``).
 
 Model (per joint ``i`` = outer, middle, inner; ``d_i = |dq_i|`` in rad, the continuous outer
@@ -267,7 +267,7 @@ class SlewTimeModel:
 
         Parameters
         ----------
-        platform : rrins_mj.platform.Platform
+        platform : rrins_mj.gimbal.Platform
             Used from its current state; left at the last stop.
         n_samples : int
             Number of slews.
@@ -381,7 +381,7 @@ class SlewTimeModel:
 
         Parameters
         ----------
-        platform : rrins_mj.platform.Platform
+        platform : rrins_mj.gimbal.Platform
         n_samples : int
         rng : numpy.random.Generator
         meta : dict, optional

@@ -6,9 +6,9 @@ Usage::
     python scripts/bench_campaign.py [--quick] [--runs N] [--jobs J] [--json out.json]
 
 ``bench_campaign(quick) -> dict`` (for scripts/benchmark.py) runs
-:func:`rrins_mj.campaign.run_campaign` on the paper's group 3 scenario (two stops, 60 s each,
-100 Hz: 12 000 dwell samples per run; every estimator, the CRLB and the alignment errors per
-run) with 2 worker processes, writing ``runs.jsonl`` and ``summary.json`` to a temporary
+:func:`rrins_mj.studies.campaign.run_campaign` on the paper's group 3 scenario (two stops,
+60 s each, 100 Hz: 12 000 dwell samples per run; every estimator, the CRLB and the alignment
+errors per run) with 2 worker processes, writing ``runs.jsonl`` and ``summary.json`` to a temporary
 directory (plots off: they are a fixed cost of a few seconds, timed separately as
 ``plots_s``). Returns:
 
@@ -33,8 +33,8 @@ from pathlib import Path
 
 def bench_campaign(quick: bool = False, *, runs: int | None = None, jobs: int = 2) -> dict:
     """Time a Monte Carlo campaign of the paper's group 3 (``quick``: 200 runs, else 1000)."""
-    from rrins_mj.campaign import run_campaign, write_plots
     from rrins_mj.scenario import Scenario
+    from rrins_mj.studies.campaign import run_campaign, write_plots
 
     runs = runs or (200 if quick else 1000)
     scenario = Scenario.paper(3, dwell_s=60.0, seed=2026)

@@ -21,7 +21,7 @@ import json
 import time
 
 from rrins_mj.earth import Earth
-from rrins_mj.optimize import (
+from rrins_mj.studies.optimize import (
     compare_stop_counts,
     comparison_table,
     optimize_schedule,
@@ -41,8 +41,8 @@ def end_to_end(schedules: dict, runs: int, *, jobs: int = 2) -> dict:
     import math
     import warnings
 
-    from rrins_mj.campaign import run_campaign
     from rrins_mj.scenario import Scenario
+    from rrins_mj.studies.campaign import run_campaign
 
     out = {"runs": runs, "rms_relative_sigma": 1.0 / math.sqrt(2 * runs)}
     for name, res in schedules.items():

@@ -31,7 +31,7 @@ def stop_hold(dwell_s: float = 1.0, random_stops: int = 100, seed: int = 0) -> d
 
     from rrins_mj import frames
     from rrins_mj.earth import Earth
-    from rrins_mj.platform import Platform
+    from rrins_mj.gimbal import Platform
 
     platform = Platform(earth=Earth.paper())
     hold, settle, rel = [], [], []
@@ -83,7 +83,7 @@ def bench_physics(quick: bool = False) -> dict:
         ``bare_step_us`` (wall time of one bare ``mj_step``), ``stop_hold``
         (:func:`stop_hold`).
     """
-    from rrins_mj.platform import Platform
+    from rrins_mj.gimbal import Platform
 
     sim_s = 5.0 if quick else 30.0
     repeats = 2 if quick else 3

@@ -28,7 +28,7 @@ def bench_reproduce(quick: bool) -> dict:
         ``estimation_alignment_s``, ``figures_s`` (0 when skipped), ``quick``.
     """
     from rrins_mj.exceptions import UnobservableScheduleWarning
-    from rrins_mj.reproduce import reproduce
+    from rrins_mj.studies.reproduce import reproduce
 
     kw = dict(dwell_s=10.0, figures=False) if quick else {}
     with tempfile.TemporaryDirectory() as out, warnings.catch_warnings():

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from rrins_mj.helpformat import HelpFormatter
+from rrins_mj.cli.formatting import HelpFormatter
 
 
 def bench_main(fn, doc: str, argv=None) -> int:

@@ -22,14 +22,14 @@ DEFAULT_OUT = Path(__file__).resolve().parents[1] / "rrins_mj" / "data" / "slewt
 def fit_platform(n_samples: int = 120, seed: int = 0) -> SlewTimeModel:
     """Measure ``n_samples`` slews on a default Platform (paper Earth) and fit."""
     from rrins_mj.earth import Earth
-    from rrins_mj.platform import Platform
+    from rrins_mj.gimbal import Platform
 
     platform = Platform(earth=Earth.paper())
     platform.reset(0.0, 0.0, 0.0)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     model = SlewTimeModel.fit(platform, n_samples, rng=rng,
-                              meta={"seed": seed, "source": "rrins_mj.platform.Platform "
+                              meta={"seed": seed, "source": "rrins_mj.gimbal.Platform "
                                     "(default model, paper Earth, timestep 0.001 s)"})
     model.meta["measure_wall_s"] = round(time.perf_counter() - t0, 2)
     return model
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         model = SlewTimeModel(rate=(1.0, 1.0, 1.0), accel=(2.0, 2.0, 2.0), settle_s=0.5,
                               meta={"provisional": True,
                                     "note": "placeholder, not measured: rerun without "
-                                            "--provisional once rrins_mj.platform exists"})
+                                            "--provisional once rrins_mj.gimbal exists"})
     else:
         model = fit_platform(args.samples, args.seed)
     model.save(args.out)

@@ -20,7 +20,7 @@ Baselines, each played on the same evaluation seeds:
 * ``constant (never reaches)``: the same action every step (level, heading 0, 60 s): the
   biases never become observable, so it shows the return of a policy that never reaches;
 * ``random``: uniform random actions (seeded);
-* ``optimiser (K stops)``: :func:`rrins_mj.optimize.optimize_schedule` with the env's
+* ``optimiser (K stops)``: :func:`rrins_mj.studies.optimize.optimize_schedule` with the env's
   criterion (largest std / target: ``criterion="max-std"``, ``reference`` = the env's
   targets) at the mean sensor noise, for the shortest total time whose bound is below
   ``--opt-margin`` of the targets (bisection on the budget), repeated until the episode ends.
@@ -167,7 +167,7 @@ def evaluate(env, policy, seeds):
 # ------------------------------------------------------------------------------ optimiser
 def optimiser_policy(env, n_stops: int, *, margin: float, seed: int):
     """Shortest-time optimised schedule whose bound is below ``margin`` of the env targets."""
-    from rrins_mj.optimize import optimize_schedule
+    from rrins_mj.studies.optimize import optimize_schedule
 
     base = env.unwrapped
     n = base.layout.n

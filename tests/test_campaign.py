@@ -9,11 +9,12 @@ import sys
 import numpy as np
 import pytest
 
-import rrins_mj.campaign as campaign
-from rrins_mj.campaign import RUNS_FILE, evaluate_run, run_campaign, run_rng, summarize
+import rrins_mj.studies.campaign as campaign
+from rrins_mj.cli import montecarlo as cli_montecarlo
 from rrins_mj.exceptions import ConfigurationError
 from rrins_mj.scenario import Scenario, Stop
 from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+from rrins_mj.studies.campaign import RUNS_FILE, evaluate_run, run_campaign, run_rng, summarize
 
 DWELL_S = 5.0
 
@@ -224,7 +225,7 @@ def test_cli_montecarlo(scenario, tmp_path, capsys):
     path = scenario.replace(seed=5).save_toml(tmp_path / "sc.toml")
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
-    campaign.register_montecarlo(sub)
+    cli_montecarlo.register(sub)
     args = parser.parse_args(["montecarlo", str(path), "--runs", "3", "--jobs", "1",
                               "--out", str(tmp_path / "mc"), "--quiet", "--no-plots"])
     assert args.func(args) == 0

@@ -16,8 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rrins_mj as rm
-from rrins_mj import errors as _errors
-from rrins_mj.errors import (
+from rrins_mj import sensor_errors as _errors
+from rrins_mj.exceptions import ConfigurationError
+from rrins_mj.geometry import tetrahedron
+from rrins_mj.sensor_errors import (
     DEG_PER_HOUR,
     ImuSamples,
     SensorErrorModel,
@@ -30,8 +32,6 @@ from rrins_mj.errors import (
     vrw_from_m_s_per_rt_h,
     vrw_to_m_s_per_rt_h,
 )
-from rrins_mj.exceptions import ConfigurationError
-from rrins_mj.geometry import tetrahedron
 
 RATE = 100.0
 DT = 1.0 / RATE

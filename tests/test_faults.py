@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import rrins_mj as rm
-from rrins_mj.errors import SensorErrorModel, SensorErrors, SensorFault
 from rrins_mj.exceptions import ConfigurationError, ScenarioError
 from rrins_mj.geometry import dodecahedron, tetrahedron
 from rrins_mj.scenario import Stop, load_scenario, scenario_from_dict
+from rrins_mj.sensor_errors import SensorErrorModel, SensorErrors, SensorFault
 from rrins_mj.units import DPH
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "fault-gyro-step.toml"

@@ -10,7 +10,7 @@ from rrins_mj import frames
 from rrins_mj.earth import Earth
 from rrins_mj.exceptions import ModelError
 from rrins_mj.geometry import cone, dodecahedron, tetrahedron
-from rrins_mj.platform import (
+from rrins_mj.gimbal import (
     ACTUATOR_NAMES,
     ENCODER_NAMES,
     JOINT_NAMES,

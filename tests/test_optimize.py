@@ -9,12 +9,15 @@ import math
 import numpy as np
 import pytest
 
+from rrins_mj.cli import optimize as cli_optimize
 from rrins_mj.earth import Earth
 from rrins_mj.estimation import bias_crlb
 from rrins_mj.estimation.observability import bias_fisher
 from rrins_mj.exceptions import ConfigurationError
 from rrins_mj.frames import attitude_to_dcm
-from rrins_mj.optimize import (
+from rrins_mj.scenario import PAPER_GROUPS, Scenario, load_scenario
+from rrins_mj.slewtime import SlewTimeModel
+from rrins_mj.studies.optimize import (
     CRITERIA,
     PAPER_SIGMA_F_G,
     PAPER_SIGMA_W_DPH,
@@ -25,11 +28,8 @@ from rrins_mj.optimize import (
     optimize_schedule,
     paper_group_results,
     random_schedule,
-    register_optimize,
     schedule_information,
 )
-from rrins_mj.scenario import PAPER_GROUPS, Scenario, load_scenario
-from rrins_mj.slewtime import SlewTimeModel
 from rrins_mj.units import ARCSEC, DPH
 
 EARTH = Earth.paper()
@@ -191,7 +191,7 @@ def test_bad_arguments():
 def test_cli_optimize(tmp_path, capsys):
     ap = argparse.ArgumentParser(prog="rrins-mj")
     sub = ap.add_subparsers(dest="command")
-    register_optimize(sub)
+    cli_optimize.register(sub)
     out = tmp_path / "best.toml"
     args = ap.parse_args(["optimize", "--stops", "2", "--grid-deg", "15", "--budget", "130",
                           "--out", str(out)])

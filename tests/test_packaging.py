@@ -66,7 +66,7 @@ from rrins_mj.plotting import save_figure, subplots
 fig, ax = subplots(1, 1, figsize=(3, 2))
 ax.plot(np.arange(3))
 save_figure(fig, r"{tmp_path / 'x.png'}")
-import rrins_mj.report, rrins_mj.campaign
+import rrins_mj.studies.reproduce_report, rrins_mj.studies.campaign
 assert matplotlib.get_backend().lower() == "svg", matplotlib.get_backend()
 assert "matplotlib.pyplot" not in sys.modules
 print("ok")

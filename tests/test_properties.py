@@ -13,10 +13,10 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import rrins_mj as rm
-from rrins_mj.campaign import _read_runs
 from rrins_mj.exceptions import ConfigurationError
 from rrins_mj.log import ImuLog
 from rrins_mj.scenario import scenario_from_dict
+from rrins_mj.studies.campaign import read_runs
 
 # ------------------------------------------------------------------------ scenarios
 _scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12),
@@ -125,7 +125,7 @@ def test_campaign_reader_keeps_every_valid_record(tmp_path_factory, lines, torn)
     path.write_bytes(text.encode("utf-8", "surrogateescape"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        records = _read_runs(path)
+        records = read_runs(path)
     valid = {}
     for k, x in enumerate(lines):
         if torn and k == len(lines) - 1:

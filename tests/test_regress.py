@@ -9,7 +9,8 @@ import shutil
 
 import pytest
 
-from rrins_mj.regress import (
+from rrins_mj.cli import regress as cli_regress
+from rrins_mj.studies.regress import (
     MISSING,
     NEW,
     OK,
@@ -17,7 +18,6 @@ from rrins_mj.regress import (
     REGRESS_DIR,
     compare,
     reference_names,
-    register_regress,
     run_regression,
     tolerance_for,
     unit_of,
@@ -87,7 +87,7 @@ def regress_copy(tmp_path):
 def _cli(argv):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
-    register_regress(sub)
+    cli_regress.register(sub)
     args = parser.parse_args(["regress", *argv])
     return args.func(args)
 

@@ -19,18 +19,18 @@ import re
 import numpy as np
 import pytest
 
-from rrins_mj.report import WIDTH, fmt_sig, wrap
-from rrins_mj.reproduce import (
+from rrins_mj.cli import reproduce as cli_reproduce
+from rrins_mj.scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, load_scenario, scenario_from_dict
+from rrins_mj.studies.reproduce import (
     DEFAULT_MC_DRAWS,
     PAPER_TAB3,
     alignment_scenario,
     bound_tolerance,
     dump_scenario,
     paper_scenario,
-    register_reproduce,
     reproduce,
 )
-from rrins_mj.scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, load_scenario, scenario_from_dict
+from rrins_mj.studies.reproduce_report import WIDTH, fmt_sig, wrap
 
 pytestmark = pytest.mark.filterwarnings("ignore::rrins_mj.exceptions.UnobservableScheduleWarning")
 
@@ -55,7 +55,7 @@ def mc_run():
 
 def _parser():
     parser = argparse.ArgumentParser(prog="rrins-mj")
-    register_reproduce(parser.add_subparsers(dest="command"))
+    cli_reproduce.register(parser.add_subparsers(dest="command"))
     return parser
 
 
@@ -75,7 +75,7 @@ def test_dump_scenario_round_trips(tmp_path, group):
 
 def test_cli_dump_scenario_default_group_3(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="rrins-mj")
-    register_reproduce(parser.add_subparsers(dest="command"))
+    cli_reproduce.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["reproduce", "--dump-scenario", str(tmp_path / "s.toml")])
     assert args.func(args) == 0
     sc = load_scenario(tmp_path / "s.toml")
@@ -86,7 +86,7 @@ def test_cli_dump_scenario_default_group_3(tmp_path, capsys):
 
 def test_cli_runs_short(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="rrins-mj")
-    register_reproduce(parser.add_subparsers(dest="command"))
+    cli_reproduce.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["reproduce", "--out", str(tmp_path), "--quiet", "--no-figures",
                               "--dwell-s", "5"])
     assert args.func(args) == 0

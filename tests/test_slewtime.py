@@ -88,7 +88,7 @@ def test_fit_recovers_synthetic_coefficients():
 
 
 def test_shipped_coefficients_measured_and_match_fresh_mujoco_slews():
-    platform_mod = pytest.importorskip("rrins_mj.platform")
+    platform_mod = pytest.importorskip("rrins_mj.gimbal")
     m = SlewTimeModel.default()
     assert not m.provisional, "rrins_mj/data/slewtime.json is provisional: run " \
                               "scripts/fit_slewtime.py"

@@ -368,8 +368,8 @@ class StopScheduleEnv(gym.Env):
     each stop's attitude is unknown; optional encoder aid). Two stops can be optimal (§6.2),
     but more, shorter or better-ordered stops may do better for the same time.
 
-    ``slew_mode="physics"`` drives the MuJoCo :class:`~rrins_mj.platform.Platform`
-    (``slew_to`` then ``dwell``) and a :class:`~rrins_mj.errors.SensorErrorModel` carried
+    ``slew_mode="physics"`` drives the MuJoCo :class:`~rrins_mj.gimbal.Platform`
+    (``slew_to`` then ``dwell``) and a :class:`~rrins_mj.sensor_errors.SensorErrorModel` carried
     over the episode (all its error terms apply). ``slew_mode="model"`` replaces the slew
     simulation by the measured slew-time model (``rrins_mj.slewtime.SlewTimeModel``), reaches
     the commanded attitude exactly, and draws each stop's means directly from their exact
@@ -546,7 +546,7 @@ class StopScheduleEnv(gym.Env):
         ``SlewTimeModel.default()``)
     dwell_mode : {"closed", "physics"} (physics slews: how the dwell is generated)
     timestep_s, max_slew_s : MuJoCo timestep and settling give-up time (physics)
-    platform_kwargs : dict or None, more :class:`~rrins_mj.platform.Platform` arguments, e.g.
+    platform_kwargs : dict or None, more :class:`~rrins_mj.gimbal.Platform` arguments, e.g.
         :data:`FAST_PLATFORM` (5 ms step, looser settling: ~6x faster physics steps) or
         :data:`COARSE_PLATFORM` (10 ms: ~10x)
     render_width, render_height : int, default 480, 360
@@ -754,7 +754,7 @@ class StopScheduleEnv(gym.Env):
         self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
 
         if render_mode == "rgb_array":
-            from .._gl import prefer_egl_if_headless
+            from ..gl import prefer_egl_if_headless
 
             prefer_egl_if_headless()  # before the first mujoco import
         self._platform = None          # physics mode only
@@ -776,7 +776,7 @@ class StopScheduleEnv(gym.Env):
 
     # ------------------------------------------------------------------ construction helpers
     def _make_platform(self):
-        from ..platform import Platform
+        from ..gimbal import Platform
 
         kw = dict(earth=self.earth, layout=self.layout, imu_rate_hz=self.imu_rate_hz,
                   timestep=self.timestep_s, max_slew_s=self.max_slew_s)
@@ -801,7 +801,7 @@ class StopScheduleEnv(gym.Env):
 
     def _sensor_errors(self):
         """This episode's SensorErrors: ``base_errors`` with the drawn biases and noise."""
-        from ..errors import SensorErrors
+        from ..sensor_errors import SensorErrors
 
         n = self.layout.n
         base = self.base_errors if self.base_errors is not None else SensorErrors.ideal(n)
@@ -898,7 +898,7 @@ class StopScheduleEnv(gym.Env):
         heading %= _TWO_PI
         self._init_attitude = (roll, pitch, heading)
         if self._platform is not None:
-            from ..errors import SensorErrorModel
+            from ..sensor_errors import SensorErrorModel
 
             self._platform.reset(*np.degrees((roll, pitch, heading)))
             self._error_model = SensorErrorModel(self._sensor_errors(), self.H,

@@ -108,10 +108,11 @@ import scipy.special
 import scipy.stats
 
 from ..earth import Earth
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, RrinsError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
 
 __all__ = [
+    "isolate_after_alarm",
     "FDI_METHODS", "FaultReport", "InvariantIsolation", "KindReport", "best_isolating_stop",
     "detect_faults",
     "detection_probability", "exclude_sensor", "glr_false_alarm", "inject_ramp_fault",
@@ -1104,3 +1105,61 @@ def inject_stuck_fault(x, sensor, start_index, value=None, rng: np.random.Genera
                                      "rng=numpy.random.default_rng(seed)")
         y[s:, j] += float(noise_std) * rng.standard_normal(y.shape[0] - s)
     return y
+
+
+def isolate_after_alarm(log, sm, earth, alarm_t, window_s, false_alarm):
+    """Isolate a fault by the Earth invariants with biases calibrated before the alarm.
+
+    The stops whose dwell ends at least one window before the alarm calibrate the biases
+    (joint method); the others are tested, with the calibration's standard deviations added
+    in quadrature to the standard errors of their means.
+
+    Parameters
+    ----------
+    log : ImuLog-like
+        ``t`` (N,) s, ``label`` (N,), ``stop_index`` (N,), ``n_sensors``.
+    sm : StopMeans
+        The log's stop means.
+    earth : Earth
+    alarm_t : float
+        Time of the parity alarm, s.
+    window_s : float
+        The detector's window, s.
+    false_alarm : float
+        False-alarm probability of the invariant test.
+
+    Returns
+    -------
+    isolation : InvariantIsolation or None
+        None when fewer than two fault-free stops precede the alarm, or their calibration
+        failed.
+    note : str
+        What was calibrated and tested, and the outcome, in words.
+    """
+    from .bias import estimate_biases
+
+    dwell = np.asarray(log.label) == 2
+    stops = np.unique(np.asarray(log.stop_index)[dwell])
+    t_end = np.array([log.t[dwell & (log.stop_index == k)][-1] for k in stops])
+    before = np.flatnonzero(t_end <= alarm_t - window_s)
+    after = np.flatnonzero(t_end > alarm_t - window_s)
+    if before.size < 2:
+        return None, (f"invariant test not run: it needs >= 2 fault-free stops before the alarm "
+                      f"for the bias calibration, the log has {before.size}")
+    try:
+        est = estimate_biases(sm.select(before), earth=earth, method="joint")
+    except RrinsError as exc:
+        return None, f"invariant test not run: calibration on the stops before the alarm: {exc}"
+    test = sm.select(after)
+    n = log.n_sensors
+    noise = (test.accel_sem, test.gyro_sem)
+    if est.covariance is not None:  # the calibration's own error, in quadrature (conservative)
+        sd = np.sqrt(np.diag(est.covariance))
+        noise = (np.hypot(noise[0], sd[:n]), np.hypot(noise[1], sd[n:]))
+    iso = isolate_by_invariants(test, earth=earth, bias=est, noise=noise,
+                                false_alarm=false_alarm)
+    cands = ", ".join(str(c + 1) for c in iso.candidates) or "none"
+    note = (f"invariants (calibrated on stops {', '.join(str(k + 1) for k in before)}; tested "
+            f"on stops {', '.join(str(k + 1) for k in after)}): "
+            f"{'inconsistent' if iso.detected else 'consistent'}, candidates {cands}")
+    return iso, note

@@ -15,7 +15,7 @@ arcsec). A bias *error* is the difference of two nearly equal numbers, so its re
 under rounding is large; the absolute floor covers it. Flags and sample counts must match
 exactly. A golden file may state a looser tolerance for one quantity; ``--update`` keeps it.
 
-Quantities per scenario (names as in :mod:`rrins_mj.campaign`, plus the physics):
+Quantities per scenario (names as in :mod:`rrins_mj.studies.metrics`, plus the physics):
 
 ``physics.stop<k>.slew_time_s`` / ``settle_time_s`` / ``samples``
     MuJoCo slew and settling time, s, and dwell samples of stop k.
@@ -23,7 +23,7 @@ Quantities per scenario (names as in :mod:`rrins_mj.campaign`, plus the physics)
     True attitude at the stop minus the commanded one (small angles), arcsec.
 ``means.stop<k>.accel_mps2.<i>`` / ``means.stop<k>.gyro_dph.<i>``
     Mean outputs of sensor i over the dwell of stop k, m/s^2 and deg/h.
-everything :func:`rrins_mj.campaign.evaluate_run` returns
+everything :func:`rrins_mj.studies.metrics.evaluate_run` returns
     Bias estimates and errors of every method, the CRLB, alignment errors.
 """
 
@@ -38,14 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ConfigurationError, RrinsError
-from .fileio import output_file, write_text_atomic
-from .resources import package_version, regress_dir
-from .scenario import canonical_dict
-from .units import ARCSEC, DPH
+from ..exceptions import ConfigurationError, RrinsError
+from ..fileio import write_text_atomic
+from ..resources import package_version, regress_dir
+from ..scenario import canonical_dict
+from ..units import ARCSEC, DPH
 
 __all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "REGRESS_DIR", "Check", "RegressionReport",
-           "compare", "reference_names", "reference_quantities", "register_regress",
+           "compare", "reference_names", "reference_quantities",
            "run_regression", "tolerance_for"]
 
 #: Where the reference scenarios and their golden files live.
@@ -100,9 +100,9 @@ def reference_quantities(scenario, *, log=None) -> dict[str, float]:
     dict of str -> float
         See the module docstring.
     """
-    from .campaign import evaluate_run
-    from .frames import attitude_error
-    from .simulate import simulate
+    from ..frames import attitude_error
+    from ..simulate import simulate
+    from .metrics import evaluate_run
 
     if log is None:
         log = simulate(scenario)
@@ -396,7 +396,7 @@ def run_regression(names=None, *, update: bool = False, directory=None, note: st
     RegressionReport
         ``.ok`` / ``.exit_status`` / ``.table()``.
     """
-    from .scenario import load_scenario
+    from ..scenario import load_scenario
 
     directory = Path(directory) if directory is not None else REGRESS_DIR
     available = reference_names(directory)
@@ -457,42 +457,3 @@ def run_regression(names=None, *, update: bool = False, directory=None, note: st
                                             "", elapsed))
     return RegressionReport(checks=tuple(checks), outcomes=tuple(outcomes),
                             updated=tuple(updated), directory=directory, update=update)
-
-
-# ------------------------------------------------------------------------------- CLI
-def _cmd_regress(args) -> int:
-    if args.json:
-        output_file(args.json, option="--json")
-    report = run_regression(args.names or None, update=args.update, directory=args.dir,
-                            note=args.note, progress=not args.quiet)
-    print(report.table(verbose=args.verbose))
-    if args.json:
-        write_text_atomic(args.json, json.dumps(report.to_dict(), indent=1, allow_nan=False))
-        print(f"wrote {args.json}")
-    return report.exit_status
-
-
-def register_regress(subparsers) -> None:
-    """Add ``rrins-mj regress [NAME ...] [--update]`` to an argparse sub-parser set."""
-
-    from .helpformat import HelpFormatter as fmt
-    p = subparsers.add_parser(
-        "regress", formatter_class=fmt,
-        help="re-run the reference scenarios and compare with the golden results",
-        description="Re-run each reference scenario (rrins_mj/data/regress/*.toml) under its "
-                    "seed and compare every quantity (physics, stop means, bias estimates and "
-                    "errors, CRLB, alignment errors) with its golden value. Prints, per "
-                    "quantity, the change and whether it is within the stated tolerance; "
-                    "exit status 1 if any is not. --update accepts the new results as goldens "
-                    "(review the table first).")
-    p.add_argument("names", nargs="*", metavar="NAME",
-                   help="reference scenarios to run (default: all)")
-    p.add_argument("--update", action="store_true",
-                   help="write the new results as golden files (after review)")
-    p.add_argument("--dir", default=None, metavar="DIR",
-                   help=f"directory of the scenarios and goldens (default {REGRESS_DIR})")
-    p.add_argument("--verbose", "-v", action="store_true", help="print every quantity")
-    p.add_argument("--json", metavar="FILE", default=None, help="write the full report as JSON")
-    p.add_argument("--note", default=None, help="note stored in updated golden files")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(func=_cmd_regress)

@@ -336,7 +336,7 @@ class Platform:
         self.last_settle_time_s = 0.0
         self.reset()
         if self._render_enabled:
-            from .render import _renderer_for
+            from .rendering import _renderer_for
 
             self._renderer = _renderer_for(self.model, 640, 480)
 
@@ -777,7 +777,7 @@ class Platform:
     def render(self, camera: str = "gimbal_view", width: int = 640,
                height: int = 480) -> np.ndarray:
         """RGB image of the current state, shape (height, width, 3), uint8."""
-        from .render import _renderer_for
+        from .rendering import _renderer_for
 
         if self._renderer is None or self._renderer.width != width or \
                 self._renderer.height != height:

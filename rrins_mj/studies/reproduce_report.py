@@ -1,4 +1,4 @@
-"""Tables, ``report.md`` and figures for :func:`rrins_mj.reproduce.reproduce`.
+"""Tables, ``report.md`` and figures for :func:`rrins_mj.studies.reproduce.reproduce`.
 
 Everything here reads the plain-number results dictionary (the content of ``results.json``):
 units are in the keys (``accel_ug`` µg with 1 g = the scenario's gravity, ``gyro_dph`` °/h,
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plotting import save_figure, subplots
+from ..plotting import save_figure, subplots
 
 #: Widest line of the default printed report, columns.
 WIDTH = 100
@@ -1223,7 +1223,7 @@ def timeline_figure(log, path, *, title="", g_unit=9.8):
     """Joint angles (deg), gyro outputs (deg/h, symlog) and accelerometer outputs (g)."""
     from matplotlib.patches import Patch
 
-    from .units import DPH
+    from ..units import DPH
 
     segs = log.segments()
     # every slew/settle sample, every 40th dwell sample: the dwell outputs are flat at this

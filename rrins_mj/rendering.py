@@ -2,14 +2,14 @@
 
 OpenGL backend: MuJoCo's own choice (``MUJOCO_GL``, else GLFW; CGL on macOS) is kept, except
 on a headless Linux machine that has EGL, where ``MUJOCO_GL=egl`` is set if it is unset before
-MuJoCo is imported (:func:`rrins_mj._gl.prefer_egl_if_headless`). If MuJoCo was imported
-first with ``MUJOCO_GL`` unset (e.g. through ``rrins_mj.platform``) on such a machine, the
+MuJoCo is imported (:func:`rrins_mj.gl.prefer_egl_if_headless`). If MuJoCo was imported
+first with ``MUJOCO_GL`` unset (e.g. through ``rrins_mj.gimbal``) on such a machine, the
 renderers made here use MuJoCo's EGL context class; MuJoCo's default is left as it was.
 """
 
 from __future__ import annotations
 
-from ._gl import egl_available, headless, prefer_egl_if_headless
+from .gl import egl_available, headless, prefer_egl_if_headless
 
 prefer_egl_if_headless()
 
@@ -79,7 +79,7 @@ def _model_of(platform_or_model):
 
 
 def _joint_qadr(model) -> np.ndarray:
-    from .platform import JOINT_NAMES
+    from .gimbal import JOINT_NAMES
 
     return np.array([model.jnt_qposadr[model.joint(j).id] for j in JOINT_NAMES])
 
@@ -199,7 +199,7 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, p
         ``*.png``: a contact sheet, one labelled frame per settled stop. ``*.gif``: an
         animation of the slews (see Notes).
     earth, layout
-        Passed to :class:`~rrins_mj.platform.Platform` (when ``platform`` is None).
+        Passed to :class:`~rrins_mj.gimbal.Platform` (when ``platform`` is None).
     platform : Platform, optional
         The platform to slew, from its current state (e.g. a scenario's
         :func:`~rrins_mj.simulate.make_platform`); left open. Default: a new
@@ -219,7 +219,7 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, p
         GIF: playback time of the still of each settled stop (and of the start), s.
     stop_dwells_s : array_like, shape (K,), optional
         GIF: simulated dwell at each stop after settling, s (a scenario's ``dwell_s``), run
-        with :meth:`~rrins_mj.platform.Platform.dwell` in ``dwell_mode`` as
+        with :meth:`~rrins_mj.gimbal.Platform.dwell` in ``dwell_mode`` as
         :func:`~rrins_mj.simulate.simulate` does, so the captions' times are the log's.
         Default: no dwells.
     dwell_mode : {"closed", "physics"}
@@ -245,7 +245,7 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, p
     """
     from PIL import Image
 
-    from .platform import SLEW, Platform
+    from .gimbal import SLEW, Platform
 
     out = Path(out_path)
     suffix = out.suffix.lower()

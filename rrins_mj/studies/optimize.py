@@ -55,32 +55,30 @@ Findings (paper noise, 40 deg latitude, 130 s total; ``python scripts/bench_opti
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .earth import Earth
-from .estimation.observability import (
+from ..earth import Earth
+from ..estimation.observability import (
     EncoderModel,
     attitude_jacobian,
     gimbal_axes_n,
     pair_observability,
 )
-from .exceptions import ConfigurationError
-from .frames import attitude_to_dcm
-from .geometry import get_layout
-from .helpformat import HelpFormatter
-from .scenario import MAX_PITCH_DEG, PAPER_GROUPS, Scenario, Stop
-from .units import DPH
+from ..exceptions import ConfigurationError
+from ..frames import attitude_to_dcm
+from ..geometry import get_layout
+from ..scenario import MAX_PITCH_DEG, PAPER_GROUPS, Scenario, Stop
+from ..units import DPH
 
 __all__ = [
     "CRITERIA", "ScheduleResult", "compare_stop_counts", "comparison_table",
     "criterion_from_information",
     "evaluate_schedule", "optimize_schedule", "paper_group_results", "random_schedule",
-    "register_optimize", "schedule_information", "stop_information",
+    "schedule_information", "stop_information",
 ]
 
 CRITERIA = ("A", "D", "E", "max-std")
@@ -177,7 +175,7 @@ def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encod
         raise ConfigurationError(f"imu_rate_hz={imu_rate_hz!r} must be > 0")
     sigma = _noise(noise, n, earth)
     if slew_model is None:
-        from .slewtime import SlewTimeModel
+        from ..slewtime import SlewTimeModel
 
         slew_model = SlewTimeModel.default()
     st = np.radians(np.asarray(start, dtype=float))
@@ -902,78 +900,3 @@ def comparison_table(results, baselines: dict | None = None) -> str:
     for name, r in (baselines or {}).items():
         rows.append(row(name, r))
     return "\n".join(rows)
-
-
-# ----------------------------------------------------------------------------- CLI
-def register_optimize(subparsers) -> argparse.ArgumentParser:
-    """Add the ``optimize`` sub-command to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser(
-        "optimize", help="optimise the stop schedule (CRLB + MuJoCo slew-time model)",
-        description="Find the stop schedule whose Cramér-Rao bound on the zero biases is "
-                    "smallest for a total time (slews predicted by the slew-time model fitted "
-                    "on the MuJoCo gimbal, plus dwells).",
-        formatter_class=HelpFormatter)
-    p.add_argument("--stops", type=int, default=2, metavar="K", help="number of stops")
-    p.add_argument("--budget", type=float, default=130.0, metavar="S",
-                   help="total time, slews + dwells, s")
-    p.add_argument("--criterion", choices=CRITERIA, default="D",
-                   help="what to minimise of the normalised bias covariance: A trace, "
-                        "D determinant (log volume), E largest eigenvalue, max-std the largest "
-                        "normalised standard deviation")
-    p.add_argument("--reference", choices=("noise", "paper"), default="noise",
-                   help="normalisation of accel vs gyro stds")
-    p.add_argument("--grid-deg", type=float, default=5.0, help="two-stop grid step, deg")
-    p.add_argument("--seed", type=int, default=0, help="differential-evolution seed")
-    p.add_argument("--encoder-arcsec", type=float, default=None,
-                   help="encoder-aided bound with this encoder angle error (arcsec)")
-    p.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 0.0),
-                   metavar=("ROLL", "PITCH", "HEADING"), help="initial attitude, deg")
-    p.add_argument("--scenario", type=str, default=None,
-                   help="take the Earth, noise, rate and layout from this scenario TOML")
-    p.add_argument("--compare", type=str, default=None,
-                   help="also optimise these stop counts for the same budget, e.g. 2,3,4,6")
-    p.add_argument("--min-separation-deg", type=float, default=0.0,
-                   help="3+ stops: smallest rotation between any two stops, deg")
-    p.add_argument("--out", type=str, default=None, metavar="FILE",
-                   help="write the schedule as a scenario TOML (Scenario.save_toml)")
-    p.set_defaults(func=cmd_optimize)
-    return p
-
-
-def cmd_optimize(args) -> int:
-    """Run the ``optimize`` sub-command (see :func:`register_optimize`)."""
-    from .scenario import load_scenario
-    from .units import ARCSEC
-
-    base = load_scenario(args.scenario) if args.scenario else Scenario.paper(3)
-    kw = dict(earth=base.earth, noise=(base.errors.accel_noise, base.errors.gyro_noise),
-              imu_rate_hz=base.imu_rate_hz, axes=base.layout, criterion=args.criterion,
-              reference=args.reference, start=tuple(args.start), grid_deg=args.grid_deg,
-              encoder=None if args.encoder_arcsec is None else args.encoder_arcsec * ARCSEC,
-              min_separation_deg=args.min_separation_deg)
-    if np.any(np.asarray(base.errors.accel_noise) <= 0) or \
-            np.any(np.asarray(base.errors.gyro_noise) <= 0):
-        raise ConfigurationError("the scenario's white noise is zero: the bound needs "
-                                 "accel_noise_ug and gyro_noise_dph > 0")
-    res = optimize_schedule(args.stops, time_budget_s=args.budget, seed=args.seed, **kw)
-    print(res.summary(g_unit=base.earth.gravity))
-    print(f"({res.method}, {res.evaluations} evaluations, {res.wall_s:.2f} s)")
-    if args.compare:
-        try:
-            counts = [int(x) for x in args.compare.split(",") if x.strip()]
-        except ValueError:
-            raise ConfigurationError(f"--compare {args.compare!r}: give stop counts like "
-                                     "2,3,4,6") from None
-        results = compare_stop_counts(counts, time_budget_s=args.budget, seed=args.seed, **kw)
-        kwp = {k: v for k, v in kw.items()
-               if k not in ("grid_deg", "start", "min_separation_deg")}
-        base_rows = {f"paper group {g}": r for g, r in
-                     paper_group_results(time_budget_s=args.budget, **kwp).items()}
-        print()
-        print(f"same total time {args.budget:g} s (paper groups: start at position 1, equal "
-              "dwells):")
-        print(comparison_table(results, base_rows))
-    if args.out:
-        path = res.to_scenario(base).save_toml(args.out)
-        print(f"wrote {path}")
-    return 0

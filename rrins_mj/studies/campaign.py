@@ -20,31 +20,7 @@ How a campaign runs
    ``out/summary.json`` (mean, std, RMS of every quantity, the CRLB beside each bias error and
    the RMS/CRLB ratio) and PNG plots are written.
 
-Names of the per-run quantities (sensors 1..n, stops 1..K, as in reports)
--------------------------------------------------------------------------
-``truth.accel_bias_ug.i``, ``truth.gyro_bias_dph.i``
-    True total bias (mean over the dwells), micro-g (1 g = the scenario's Earth gravity) and
-    deg/h.
-``<method>.accel_bias_ug.i`` / ``.gyro_bias_dph.i``
-    Estimate; ``<method>.accel_err_ug.i`` / ``.gyro_err_dph.i`` estimate minus truth;
-    ``<method>.accel_std_ug.i`` / ``.gyro_std_dph.i`` the 1-sigma the estimator reports;
-    ``<method>.unobservable`` 1 when the estimator raised
-    :class:`~rrins_mj.exceptions.UnobservableScheduleError` (then ``<method>.message``);
-    ``<method>.warned`` 1 when its observability check found the schedule near-singular;
-    ``<method>.trusted`` 1 when the estimate passed its consistency check (converged, residuals
-    consistent with the noise), with ``<method>.chi2`` and its p-value ``<method>.chi2_p``.
-``crlb.accel_std_ug.i`` / ``crlb.gyro_std_dph.i``
-    Square root of the CRLB diagonal (stop attitudes unknown) at the true stop attitudes,
-    with the noise of each stop's mean = per-sample noise / sqrt(samples).
-    ``crlb_encoder.*``: the same with encoder-known relative rotations, with the 1 arcsec
-    encoder error the ``encoder`` method assumes (its bound as configured; the RMS/CRLB of
-    the encoder method refers to it). ``crlb_encoder_exact.*``: with exact encoders, which
-    is what the simulation has (MuJoCo joint angles): the encoder method can beat
-    ``crlb_encoder`` (its data are better than it assumes) but not this one.
-``align.<comp>.stop<k>.E_arcsec`` (``N``, ``U``)
-    Analytic alignment error at stop k (``rrins_mj.estimation.align``, small angles of
-    ``rrins_mj.frames.attitude_error``), arcsec, with ``<comp>`` = ``none`` (uncompensated)
-    or a method name (compensated with that method's biases).
+The quantities each run is reduced to are named in :mod:`rrins_mj.studies.metrics`.
 """
 
 from __future__ import annotations
@@ -55,7 +31,6 @@ import math
 import multiprocessing
 import os
 import re
-import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -65,19 +40,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import (
+from ..exceptions import (
     ConfigurationError,
-    InconsistentEstimateWarning,
-    RrinsError,
-    UnobservableScheduleError,
-    UnobservableScheduleWarning,
 )
-from .fileio import write_text_atomic
-from .plotting import save_figure, subplots
-from .resources import package_version
-from .units import ARCSEC, DPH
+from ..fileio import write_text_atomic
+from ..frames import ENU_AXES
+from ..plotting import save_figure, subplots
+from ..resources import package_version
+from .metrics import evaluate_run
 
-__all__ = ["CampaignResult", "evaluate_run", "register_montecarlo", "run_campaign",
+__all__ = ["CampaignResult", "evaluate_run", "read_runs", "run_campaign",
            "run_rng", "summarize"]
 
 RUNS_FILE = "runs.jsonl"
@@ -85,8 +57,6 @@ RUNS_FILE = "runs.jsonl"
 MAX_RUNS = 10_000_000
 MANIFEST_FILE = "campaign.json"
 SUMMARY_FILE = "summary.json"
-_ENU = ("E", "N", "U")
-
 
 # ------------------------------------------------------------------------------- seeds
 def run_rng(scenario, run: int) -> np.random.Generator:
@@ -104,171 +74,11 @@ def run_rng(scenario, run: int) -> np.random.Generator:
 
 
 # ------------------------------------------------------------------------------- evaluation
-def _ug(earth) -> float:
-    """One micro-g in m/s^2 (1 g = the site gravity, as the scenario TOML's default)."""
-    return 1e-6 * float(earth.gravity)
 
 
-_CRLB_CACHE: dict = {}
 
 
-def _crlb_std(dcm, earth, layout, noise, encoder):
-    """sqrt(diag(bias_crlb)), cached: the bound is the same for every run of a campaign."""
-    from .estimation import bias_crlb
 
-    key = (dcm.tobytes(), noise[0].tobytes(), noise[1].tobytes(), layout.H.tobytes(),
-           float(earth.latitude), float(earth.gravity), float(earth.rate), repr(encoder))
-    std = _CRLB_CACHE.get(key)
-    if std is None:
-        P = bias_crlb(dcm, earth=earth, axes=layout, noise=noise, encoder=encoder)
-        std = np.sqrt(np.clip(np.diag(P), 0.0, None))
-        if len(_CRLB_CACHE) > 64:
-            _CRLB_CACHE.clear()
-        _CRLB_CACHE[key] = std
-    return std
-
-
-def _put_vec(values: dict, prefix: str, vec):
-    for i, v in enumerate(np.asarray(vec, dtype=float)):
-        values[f"{prefix}.{i + 1}"] = float(v)
-
-
-def _align_errors(values, comps, sm, earth, layout):
-    """Alignment error at every stop for every compensation, in one vectorised call.
-
-    ``comps`` maps a name to the (accel, gyro) biases subtracted from the means (zeros for
-    "none"). The means are compensated here and aligned as one (C K, n) stack; should that
-    fail (one compensation so wrong that the means no longer look stationary), each
-    compensation is aligned on its own so that the others are still reported.
-    """
-    from .estimation import align
-    from .frames import attitude_error
-
-    names = list(comps)
-    K = sm.n_stops
-    f = np.concatenate([sm.accel - comps[c][0] for c in names])
-    w = np.concatenate([sm.gyro - comps[c][1] for c in names])
-    true = np.concatenate([sm.dcm_true] * len(names))
-    try:
-        phi = attitude_error(align(f, w, earth=earth, axes=layout).dcm, true) / ARCSEC
-        blocks = {c: phi[i * K:(i + 1) * K] for i, c in enumerate(names)}
-    except RrinsError:
-        blocks = {}
-        for i, c in enumerate(names):
-            sl = slice(i * K, (i + 1) * K)
-            try:
-                al = align(f[sl], w[sl], earth=earth, axes=layout)
-            except RrinsError as exc:
-                values[f"align.{c}.message"] = str(exc)
-                continue
-            blocks[c] = attitude_error(al.dcm, sm.dcm_true) / ARCSEC
-    for c, phi_c in blocks.items():
-        for k in range(K):
-            for j, axis in enumerate(_ENU):
-                values[f"align.{c}.stop{k + 1}.{axis}_arcsec"] = float(phi_c[k, j])
-
-
-def evaluate_run(log, scenario, *, methods=None) -> dict:
-    """Reduce one run to flat JSON numbers (names in the module docstring).
-
-    Parameters
-    ----------
-    log : ImuLog
-        The run (with the true biases in its metadata or arrays).
-    scenario : Scenario
-        The scenario it came from (Earth, layout, per-sample noise).
-    methods : sequence of str, optional
-        Estimators to evaluate (default every one in ``rrins_mj.estimation.METHODS``).
-
-    Returns
-    -------
-    dict
-        ``name -> float`` (plus ``<method>.message`` strings when a method failed).
-        Accelerometer quantities in micro-g, gyro quantities in deg/h, angles in arcsec.
-    """
-    from .estimation import METHODS, estimate_biases
-
-    earth, layout = scenario.earth, scenario.layout
-    n = layout.n
-    ug = _ug(earth)
-    sm = log.stop_means()
-    if "accel_bias_true" not in sm.meta or "gyro_bias_true" not in sm.meta:
-        raise ConfigurationError("evaluate_run needs a simulated log that carries the true "
-                                 "biases (ImuLog from rrins_mj.simulate); for a recorded log "
-                                 "use rrins_mj.estimation.estimate_biases directly")
-    values: dict = {}
-    truth_a = np.asarray(sm.meta["accel_bias_true"], dtype=float).mean(axis=0)
-    truth_g = np.asarray(sm.meta["gyro_bias_true"], dtype=float).mean(axis=0)
-    _put_vec(values, "truth.accel_bias_ug", truth_a / ug)
-    _put_vec(values, "truth.gyro_bias_dph", truth_g / DPH)
-
-    # CRLB at the true attitudes; the noise of a stop's mean from the per-sample noise.
-    sqrt_n = np.sqrt(np.asarray(sm.count, dtype=float))[:, None]
-    errors = scenario.errors
-    noise = (np.broadcast_to(np.asarray(errors.accel_noise, float), (n,)) / sqrt_n,
-             np.broadcast_to(np.asarray(errors.gyro_noise, float), (n,)) / sqrt_n)
-    dcm_true = np.asarray(sm.dcm_true, dtype=float)
-    methods = tuple(METHODS if methods is None else methods)
-    bounds = {"crlb": None}
-    if "encoder" in methods:
-        from .estimation.observability import EncoderModel
-
-        bounds["crlb_encoder"] = _encoder_spec(sm)
-        bounds["crlb_encoder_exact"] = EncoderModel(sigma=0.0)
-    for name, enc in bounds.items():
-        try:
-            std = _crlb_std(dcm_true, earth, layout, noise, enc)
-        except RrinsError as exc:
-            values[f"{name}.message"] = str(exc)
-            continue
-        _put_vec(values, f"{name}.accel_std_ug", std[:n] / ug)
-        _put_vec(values, f"{name}.gyro_std_dph", std[n:] / DPH)
-
-    zeros = np.zeros(n)
-    comps = {"none": (zeros, zeros)}
-    for m in methods:
-        try:
-            with warnings.catch_warnings():
-                # near-singular schedules and failed consistency checks warn once per run;
-                # the values below record them
-                warnings.simplefilter("ignore", UnobservableScheduleWarning)
-                warnings.simplefilter("ignore", InconsistentEstimateWarning)
-                est = estimate_biases(sm, earth=earth, axes=layout, method=m)
-        except UnobservableScheduleError as exc:
-            values[f"{m}.unobservable"] = 1.0
-            values[f"{m}.message"] = str(exc)
-            continue
-        except RrinsError as exc:  # method does not apply (layout, missing encoders...)
-            values[f"{m}.message"] = f"{type(exc).__name__}: {exc}"
-            continue
-        values[f"{m}.unobservable"] = 0.0
-        report = getattr(est, "observability", None)
-        values[f"{m}.warned"] = float(getattr(report, "status", "ok") == "warn")
-        values[f"{m}.trusted"] = float(est.trusted)
-        if est.consistency is not None and est.consistency.p_value is not None:
-            values[f"{m}.chi2"] = float(est.consistency.chi2)
-            values[f"{m}.chi2_p"] = float(est.consistency.p_value)
-        a, g = np.asarray(est.accel, float), np.asarray(est.gyro, float)
-        _put_vec(values, f"{m}.accel_bias_ug", a / ug)
-        _put_vec(values, f"{m}.gyro_bias_dph", g / DPH)
-        _put_vec(values, f"{m}.accel_err_ug", (a - truth_a) / ug)
-        _put_vec(values, f"{m}.gyro_err_dph", (g - truth_g) / DPH)
-        if est.covariance is not None:
-            s = np.sqrt(np.clip(np.diag(np.asarray(est.covariance, float)), 0.0, None))
-            _put_vec(values, f"{m}.accel_std_ug", s[:n] / ug)
-            _put_vec(values, f"{m}.gyro_std_dph", s[n:] / DPH)
-        comps[m] = (a, g)
-    _align_errors(values, comps, sm, earth, layout)
-    return values
-
-
-def _encoder_spec(sm):
-    """The encoder error model of the ``encoder`` method's bound: the estimator's default
-    (:class:`~rrins_mj.estimation.observability.EncoderModel`, 1 arcsec per axis), which is
-    what ``estimate_biases(method="encoder")`` assumes when given a StopMeans."""
-    from .estimation.observability import EncoderModel
-
-    return EncoderModel()
 
 
 # ------------------------------------------------------------------------------- workers
@@ -380,7 +190,7 @@ def _exit_with_parent(pid: int, period_s: float = 0.5) -> None:
 
 
 def _one_run(ideal, index: int, evaluate) -> dict:
-    from .simulate import apply_errors
+    from ..simulate import apply_errors
 
     t0, c0 = time.perf_counter(), time.process_time()
     log = apply_errors(ideal, run_rng(ideal.scenario, index))
@@ -410,7 +220,7 @@ def _mp_context():
 
 # ------------------------------------------------------------------------------- files
 def _canonical(obj):
-    from .scenario import canonical_dict
+    from ..scenario import canonical_dict
 
     return canonical_dict(obj)
 
@@ -432,7 +242,7 @@ def _no_constant(name):
     raise ValueError(f"{name} is not valid JSON")
 
 
-def _read_runs(path: Path) -> dict[int, dict]:
+def read_runs(path: Path) -> dict[int, dict]:
     """Records of ``runs.jsonl`` by run index.
 
     A line that is not a valid record (a torn write, a corruption) costs only that run: it
@@ -461,14 +271,14 @@ def _read_runs(path: Path) -> dict[int, dict]:
         records[idx] = rec
         good.append(raw)
     if torn and not bad:
-        from .fileio import write_bytes_atomic
+        from ..fileio import write_bytes_atomic
 
         write_bytes_atomic(path, b"".join(good))
     if bad:
         with (path.parent / (path.name + ".bad")).open("ab") as fh:
             for lineno, raw in bad:
                 fh.write(f"# line {lineno}: ".encode() + raw.rstrip(b"\n") + b"\n")
-        from .fileio import write_bytes_atomic
+        from ..fileio import write_bytes_atomic
 
         write_bytes_atomic(path, b"".join(good))
         lines = ", ".join(str(n) for n, _ in bad[:10]) + (" ..." if len(bad) > 10 else "")
@@ -520,7 +330,7 @@ def _prepare_out(out: Path, scenario, runs, evaluate, resume: bool) -> dict[int,
             raise ConfigurationError(
                 f"cannot resume the campaign in {out}: it was evaluated with "
                 f"{old.get('evaluate')}, not {manifest['evaluate']}")
-        done = _read_runs(runs_path)
+        done = read_runs(runs_path)
         manifest["runs"] = max(int(runs), int(old.get("runs", 0)))
         manifest["created"] = old.get("created")
     manifest.setdefault("created", time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
@@ -656,7 +466,7 @@ class CampaignResult:
 
 
 def _methods_in(keys) -> list[str]:
-    from .estimation import METHODS
+    from ..estimation import METHODS
 
     found = {k.split(".")[0] for k in keys
              if k.endswith(".accel_err_ug.1") or k.endswith(".unobservable")}
@@ -708,7 +518,7 @@ def format_summary(summary: dict, *, n_runs: int | None = None, scenario=None) -
         for k in stops:
             for c in comps:
                 row = [summary.get(f"align.{c}.stop{k}.{a}_arcsec", {}).get("rms")
-                       for a in _ENU]
+                       for a in ENU_AXES]
                 if all(v is None for v in row):
                     continue
                 cells = " ".join(f"{v:>11.4f}" if v is not None else f"{'-':>11}" for v in row)
@@ -816,7 +626,7 @@ def write_plots(result: CampaignResult, out: Path) -> list[Path]:
         comps = ["none"] + methods
         fig, axes = subplots(1, 3, figsize=(13, 4.2), squeeze=False)
         width = 0.8 / len(comps)
-        for j, a in enumerate(_ENU):
+        for j, a in enumerate(ENU_AXES):
             ax = axes[0, j]
             for ci, c in enumerate(comps):
                 rms = np.array([summ.get(f"align.{c}.stop{k}.{a}_arcsec", {}).get("rms",
@@ -901,7 +711,7 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     -------
     CampaignResult
     """
-    from .scenario import as_scenario
+    from ..scenario import as_scenario
 
     scenario = as_scenario(scenario)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
@@ -998,7 +808,7 @@ def _lock(out: Path) -> _DirectoryLock:
 
 def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, plots,
               t_start) -> CampaignResult:
-    from .simulate import simulate_ideal
+    from ..simulate import simulate_ideal
 
     todo = [i for i in range(runs) if i not in done]
     resumed = sum(1 for i in done if i < runs)
@@ -1099,77 +909,3 @@ def _run_dask(dask, blob, todo, evaluate, finished):
     finally:
         if own:
             client.close()
-
-
-# ------------------------------------------------------------------------------- CLI
-def _cmd_montecarlo(args) -> int:
-    from .scenario import load_scenario
-
-    scenario = load_scenario(args.scenario)
-    if args.seed is not None:
-        scenario = scenario.replace(seed=args.seed)
-    out = Path(args.out) if args.out else Path("rrins-results") / time.strftime(
-        "montecarlo-%Y%m%d-%H%M%S")
-    import signal
-
-    def terminate(signum, frame):
-        raise _Terminated(signum)
-
-    previous = signal.signal(signal.SIGTERM, terminate)
-    try:
-        res = run_campaign(scenario, args.runs, jobs=args.jobs, out=out, resume=args.resume,
-                           dask=args.dask, progress=not args.quiet, plots=not args.no_plots)
-    except (KeyboardInterrupt, _Terminated) as exc:
-        kept = len(_read_runs(out / RUNS_FILE)) if (out / RUNS_FILE).exists() else 0
-        seed = "" if args.seed is None else f" --seed {args.seed}"
-        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
-        print(f"\n{what}: {kept} of {args.runs} runs kept in {out / RUNS_FILE}; continue "
-              f"with\n  rrins-mj montecarlo {args.scenario} --runs {args.runs}{seed} --out {out} "
-              "--resume", file=sys.stderr)
-        return 143 if isinstance(exc, _Terminated) else 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    print(res.table())
-    extra = f" ({res.resumed} resumed)" if res.resumed else ""
-    print(f"{len(res.records)} runs{extra} in {res.wall_s:.1f} s (physics {res.ideal_s:.1f} s); "
-          f"wrote {out / RUNS_FILE}, {out / SUMMARY_FILE}"
-          + "".join(f", {p.name}" for p in res.plots))
-    return 0
-
-
-class _Terminated(BaseException):
-    """SIGTERM during a campaign: unwound like Ctrl-C so that the pool stops, the finished
-    runs stay on disk and the lock is released."""
-
-
-def register_montecarlo(subparsers) -> None:
-    """Add ``rrins-mj montecarlo SCENARIO.toml --runs N --jobs J --out DIR [--resume]
-    [--dask ADDR]`` to an argparse sub-parser set."""
-
-    from .helpformat import HelpFormatter as fmt
-    p = subparsers.add_parser(
-        "montecarlo", formatter_class=fmt,
-        help="Monte Carlo campaign of a scenario (parallel; resumable; optional Dask)",
-        description="Run a scenario many times with fresh sensor errors. Run i's draws come "
-                    "from SeedSequence(seed).spawn(...)[i], so results do not depend on the "
-                    "number of workers. Each finished run is appended to DIR/runs.jsonl; "
-                    "--resume continues an interrupted campaign. At the end: DIR/summary.json "
-                    "(mean, std, RMS of every error, CRLB, RMS/CRLB) and PNG plots.")
-    p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--runs", type=int, default=100, help="number of runs")
-    p.add_argument("--jobs", type=int, default=None,
-                   help="local worker processes (default: all CPUs)")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="output directory (default ./rrins-results/montecarlo-<timestamp>)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the campaign already in --out (same scenario)")
-    p.add_argument("--dask", default=None, metavar="ADDR",
-                   help="Dask scheduler address, e.g. tcp://host:8786 (needs rrins-mj[dist])")
-    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.set_defaults(func=_cmd_montecarlo)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use `rrins-mj montecarlo` (rrins_mj.cli)")

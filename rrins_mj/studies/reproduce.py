@@ -39,7 +39,6 @@ the mean, the RMS error and the CRLB of every bias and the alignment factors ove
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime as _dt
 import json
@@ -53,11 +52,12 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .fileio import output_dir, write_text_atomic
-from .geometry import get_layout
-from .resources import package_version
-from .scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, Scenario, Stop
-from .units import ARCSEC, DPH
+from ..fileio import output_dir, write_text_atomic
+from ..geometry import get_layout
+from ..resources import package_version
+from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, Scenario, Stop
+from ..units import ARCSEC, DPH
+from .metrics import mean_noise, true_biases
 
 #: Estimators run by default, in report order; "encoder" is beyond the paper.
 DEFAULT_METHODS = ("paper", "exact", "joint", "encoder")
@@ -147,21 +147,12 @@ def _noise_free(errors):
                                gyro_noise=np.zeros_like(errors.gyro_noise))
 
 
-def _mean_noise(scenario: Scenario, count) -> tuple[np.ndarray, np.ndarray]:
-    """Nominal std of each stop's means, (K, n) m/s^2 and rad/s, from the scenario's noise."""
-    count = np.asarray(count, dtype=float)[:, None]
-    e = scenario.errors
-    n = scenario.layout.n
-    sa = np.broadcast_to(np.asarray(e.accel_noise, float), (n,))
-    sg = np.broadcast_to(np.asarray(e.gyro_noise, float), (n,))
-    return sa[None, :] / np.sqrt(count), sg[None, :] / np.sqrt(count)
-
 
 # ---------------------------------------------------------------------------- estimation
 def _estimate_all(sm, scenario, methods, noise):
     """{method: BiasEstimate or the error text} for one StopMeans."""
-    from .estimation import estimate_biases
-    from .exceptions import RrinsError
+    from ..estimation import estimate_biases
+    from ..exceptions import RrinsError
 
     out, notes = {}, {}
     for m in methods:
@@ -179,7 +170,7 @@ def _estimate_all(sm, scenario, methods, noise):
 
 def _crlb(dcm_bn, scenario, noise, encoder=False):
     """1-sigma CRLB (accel (n,) m/s^2, gyro (n,) rad/s), or None if unavailable."""
-    from .estimation import bias_crlb
+    from ..estimation import bias_crlb
 
     n = scenario.layout.n
     try:
@@ -195,7 +186,7 @@ def _crlb(dcm_bn, scenario, noise, encoder=False):
 
 def _observability(dcm_bn, earth):
     try:
-        from .estimation import pair_observability
+        from ..estimation import pair_observability
 
         if len(dcm_bn) == 2:
             return float(pair_observability(dcm_bn[0], dcm_bn[1], earth))
@@ -232,14 +223,6 @@ def _est_record(est, truth_a, truth_g, g_unit):
     return rec
 
 
-def _truth(sm, scenario):
-    """True constant biases (n,), m/s^2 and rad/s (mean over the dwells when time-varying)."""
-    if "accel_bias_true" in sm.meta:
-        return (np.asarray(sm.meta["accel_bias_true"], float).mean(axis=0),
-                np.asarray(sm.meta["gyro_bias_true"], float).mean(axis=0))
-    e = scenario.errors
-    return np.asarray(e.accel_bias, float), np.asarray(e.gyro_bias, float)
-
 
 def _align_errors(sm, scenario, bias, sensors=None):
     """phi (P, 3) rad at every stop of ``sm`` (bias None = uncompensated).
@@ -247,8 +230,8 @@ def _align_errors(sm, scenario, bias, sensors=None):
     ``sensors`` None: body vectors from all sensors by least squares (H^+); otherwise the
     sensor subset (e.g. a 3-sensor combination, H_c^-1).
     """
-    from .estimation import align
-    from .frames import attitude_error
+    from ..estimation import align
+    from ..frames import attitude_error
 
     kw = {}
     if bias is not None:
@@ -299,7 +282,7 @@ def _run_once(ideals, align_ideal, rngs, methods, *, noise_free=False, variants=
     alignment is also done with every 3-sensor combination and with the paper's published
     Tab. 3 estimates (source "tab3").
     """
-    from .simulate import apply_errors
+    from ..simulate import apply_errors
 
     groups = {}
     for g, ideal in ideals.items():
@@ -307,10 +290,10 @@ def _run_once(ideals, align_ideal, rngs, methods, *, noise_free=False, variants=
         errors = _noise_free(sc.errors) if noise_free else None
         log = apply_errors(ideal, rngs[g], errors=errors)
         sm = log.stop_means()
-        noise = _mean_noise(sc, sm.count)
+        noise = mean_noise(sc.errors, sm.count, sc.layout.n)
         est, notes = _estimate_all(sm, sc, methods, noise)
         groups[g] = {"log": log, "sm": sm, "est": est, "notes": notes,
-                     "truth": _truth(sm, sc), "noise": noise}
+                     "truth": true_biases(sm, sc.errors), "noise": noise}
     al = None
     if align_ideal is not None:
         sc = align_ideal.scenario
@@ -410,9 +393,9 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
     ConfigurationError
         ``runs < 1``, ``mc_draws < 0`` or an unknown group.
     """
-    from . import report as rep
-    from .exceptions import ConfigurationError
-    from .simulate import simulate_ideal
+    from ..exceptions import ConfigurationError
+    from ..simulate import simulate_ideal
+    from . import reproduce_report as rep
 
     if int(runs) < 1:
         raise ConfigurationError(f"runs={runs!r} must be >= 1")
@@ -508,7 +491,7 @@ def _json(x):
 
 def _simulate_one(item):
     key, sc = item
-    from .simulate import simulate_ideal
+    from ..simulate import simulate_ideal
 
     return key, simulate_ideal(sc)
 
@@ -531,7 +514,7 @@ def _simulate_all(todo, *, jobs, progress, simulate_ideal):
 # ---------------------------------------------------------------------------- assembly
 def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs, dwell_s,
               imu_rate_hz, mc_draws=0) -> dict:
-    from .frames import dcm_to_attitude
+    from ..frames import dcm_to_attitude
 
     any_sc = next(iter(scenarios.values()))
     g_unit = _g_unit(any_sc)
@@ -665,7 +648,7 @@ def _stop_mean_mc(group, gm, scenario, methods, draws, seed, crlb, crlb_enc):
     Returns the JSON record and ``{method: (accel (N, n) m/s^2, gyro (N, n) rad/s)}``, the
     estimates of every draw (for the alignment Monte Carlo).
     """
-    from .estimation.bias import estimate_biases_batch, stationary_means
+    from ..estimation.bias import estimate_biases_batch, stationary_means
 
     sm = gm["sm"]
     ta, tg = gm["truth"]
@@ -755,14 +738,14 @@ def _alignment_mc(al_sc, main, estimates, draws, seed) -> dict:
     are |phi_unc| / |phi_comp| per position and the heading factor |phi_U,unc| / |phi_U,comp|
     (dimensionless).
     """
-    from .estimation import align
-    from .estimation.bias import stationary_means
+    from ..estimation import align
+    from ..estimation.bias import stationary_means
 
     al = main["align"]
     sm = al["sm"]
     earth, H, n = al_sc.earth, al_sc.layout.H, al_sc.layout.n
-    ta, tg = _truth(sm, al_sc)
-    noise = _mean_noise(al_sc, sm.count)
+    ta, tg = true_biases(sm, al_sc.errors)
+    noise = mean_noise(al_sc.errors, sm.count, al_sc.layout.n)
     rng = np.random.default_rng(np.random.SeedSequence([MC_STREAM, int(seed), 0]))
     f, w = stationary_means(sm.dcm_true, earth, H, ta, tg, noise=noise, rng=rng,
                             n_runs=draws)                        # (N, P, n)
@@ -920,7 +903,6 @@ PAPER_CLAIMS = {
 }
 
 
-# ---------------------------------------------------------------------------- CLI
 def dump_scenario(path, group: int = 3, *, seed: int = 0, dwell_s: float = 60.0,
                   imu_rate_hz: float = 100.0) -> Path:
     """Write the paper's scenario for a Tab. 2 group as TOML (Scenario.save_toml).
@@ -933,87 +915,3 @@ def dump_scenario(path, group: int = 3, *, seed: int = 0, dwell_s: float = 60.0,
         path.parent.mkdir(parents=True, exist_ok=True)
     sc = paper_scenario(group, dwell_s=dwell_s, seed=seed, imu_rate_hz=imu_rate_hz)
     return sc.save_toml(path)
-
-
-def cmd_reproduce(args) -> int:
-    """The ``rrins-mj reproduce`` sub-command."""
-    if args.dump_scenario is not None:
-        path = dump_scenario(args.dump_scenario, args.group, seed=args.seed,
-                             dwell_s=args.dwell_s, imu_rate_hz=args.rate_hz)
-        print(f"wrote {path} (the paper's scenario, Tab. 2 group {args.group})")
-        return 0
-    res = reproduce(out=args.out, runs=args.runs, seed=args.seed, jobs=args.jobs,
-                    progress=not args.quiet, dwell_s=args.dwell_s, imu_rate_hz=args.rate_hz,
-                    figures=not args.no_figures, mc_draws=args.mc_draws, wide=args.wide)
-    return 0 if res is not None else 1
-
-
-def _non_negative_int(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is negative")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
-    return value
-
-
-_DESCRIPTION = (
-    "Run the paper's simulation through the MuJoCo gimbal: for each Tab. 2 group, the "
-    "two-stop schedule, the bias estimates of four methods (paper, exact, joint, encoder) "
-    "against the truth, the Cramér-Rao bound (CRLB) and the paper's Tab. 3; a Monte Carlo of "
-    "the stop means that decides which methods sit at the CRLB; then the alignment at the "
-    "eight Tab. 4 positions without and with compensation; then a verdict per claim of the "
-    "paper. Writes results.json, report.md and PNG figures.",
-    "Units: accelerometer biases in µg (1 g = 9.8 m/s²), gyro biases in °/h, angles in "
-    "arcsec. Printed lines fit 100 columns; --wide adds the full-width tables.")
-_EPILOG = ("Assumption: the paper states no IMU rate; 100 Hz is used and its noise figures "
-           "are read as per-sample standard deviations at that rate.")
-
-
-def register_reproduce(subparsers):
-    """Add the ``reproduce`` sub-command to an argparse sub-parsers object."""
-    from .helpformat import HelpFormatter
-
-    p = subparsers.add_parser(
-        "reproduce", formatter_class=HelpFormatter,
-        help="reproduce the paper's simulation (Tab. 2-4) end to end; no arguments needed",
-        description="\n\n".join(_DESCRIPTION), epilog=_EPILOG)
-    p.add_argument("--out", metavar="DIR", default=None,
-                   help="output directory; without it, a new ./rrins-results/<UTC "
-                        "timestamp>/")
-    p.add_argument("--runs", type=_positive_int, default=1, metavar="N",
-                   help="noise draws of the whole pipeline (MuJoCo schedules re-used); more "
-                        "than one adds the mean, RMS error and CRLB of every bias and the "
-                        "alignment factors over the draws")
-    p.add_argument("--mc-draws", type=_non_negative_int, default=DEFAULT_MC_DRAWS,
-                   metavar="N", dest="mc_draws",
-                   help="Monte Carlo draws of the stop means per group (exact distribution "
-                        "for constant bias and white noise): they decide whether a method "
-                        "sits at the CRLB and give the share of draws behind the percentage "
-                        "claims; 0 = off, those claims then read 'untested'")
-    p.add_argument("--seed", type=_non_negative_int, default=0,
-                   help="root seed of every noise draw (numpy SeedSequence); the same seed "
-                        "gives the same numbers")
-    p.add_argument("--jobs", type=_positive_int, default=None, metavar="J",
-                   help="worker processes for the MuJoCo schedules; without it, all in this "
-                        "process")
-    p.add_argument("--dwell-s", type=float, default=60.0, dest="dwell_s", metavar="S",
-                   help="data recorded at each stop, s")
-    p.add_argument("--rate-hz", type=float, default=100.0, dest="rate_hz", metavar="HZ",
-                   help="IMU output rate, Hz (not in the paper; our assumption)")
-    p.add_argument("--wide", action="store_true",
-                   help="also print the full-width tables (every column of Tab. 3 and Tab. 4 "
-                        "side by side; lines wider than 100 columns)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--dump-scenario", metavar="FILE", default=None,
-                   help="only write the paper's scenario of group --group as TOML and exit")
-    p.add_argument("--group", type=int, choices=sorted(PAPER_GROUPS), default=3,
-                   help="Tab. 2 group for --dump-scenario")
-    p.set_defaults(func=cmd_reproduce)
-    return p

@@ -1,0 +1,80 @@
+"""The ``rrins-mj`` command line: one module per command, each with ``register(sub)``.
+
+Every command has ``--help``. Exit status: 0 success; 1 the run completed but a result is not
+to be trusted (the output says which and why), or an internal error; 2 a user error, one line
+``rrins-mj: error: ...`` naming what is wrong and what is allowed, never a traceback; 130
+interrupted (143 terminated). ``RRINS_MJ_DEBUG=1`` shows the traceback of an internal error.
+
+To add a command: write ``rrins_mj/cli/<name>.py`` with ``register(sub)`` (which adds the
+sub-parser and sets ``func``), and add its name to :data:`COMMANDS`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+from ..exceptions import ConfigurationError, RrinsError, SettlingError
+from ..resources import package_version
+from .common import fail, one_line
+from .formatting import ArgumentParser, HelpFormatter
+
+#: The commands, in the order ``--help`` lists them (module names under rrins_mj.cli).
+COMMANDS = ("reproduce", "simulate", "render", "estimate", "detect", "examples", "montecarlo",
+            "regress", "optimize")
+
+
+def build_parser() -> ArgumentParser:
+    """The argument parser of every command."""
+    p = ArgumentParser(
+        prog="rrins-mj", formatter_class=HelpFormatter,
+        description="Redundant rotating INS on a MuJoCo gimbal: simulate the sensors through a "
+                    "schedule of stops, estimate the zero biases, align.",
+        epilog="Scenario files are TOML; their schema is in `python -m pydoc "
+               "rrins_mj.scenario` and in the README.")
+    p.add_argument("--version", action="version", version=f"rrins-mj {package_version()}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f".{name}", __name__).register(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status (see the module docstring)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigurationError, SettlingError) as exc:   # settling: the scenario's limits
+        fail(one_line(exc), 2)
+    except RrinsError as exc:
+        fail(one_line(exc), 1)
+    except KeyboardInterrupt:
+        fail("interrupted", 130)
+    except BrokenPipeError:          # `rrins-mj ... | head`: the reader went away
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except OSError:
+            pass
+        return 0
+    except MemoryError:
+        fail("not enough memory for this run: shorten the dwells, lower the IMU rate or "
+             "the number of runs", 2)
+    except OSError as exc:           # the file system said no (permissions, full disk, ...)
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        fail(f"{exc.strerror or exc}{where}", 2)
+    except Exception as exc:         # noqa: BLE001 - a bug: say so in one line
+        if os.environ.get("RRINS_MJ_DEBUG"):
+            raise
+        fail(f"internal error ({type(exc).__name__}: {one_line(exc)}); this is a bug in "
+             "rrins-mj: rerun with RRINS_MJ_DEBUG=1 for the traceback and report it", 1)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

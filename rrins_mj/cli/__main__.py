@@ -1,0 +1,7 @@
+"""``python3 -m rrins_mj.cli ...`` is the same as the ``rrins-mj`` console script."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,110 @@
+"""What every command shares: the exit policy, one-line errors, the site options, JSON and
+table helpers. No domain logic lives here: the commands call the library and the studies."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import textwrap
+
+import numpy as np
+
+from ..earth import Earth
+from ..exceptions import ConfigurationError
+
+#: How the JSON unit names print in tables.
+UNIT_LABELS = {"ug": "µg", "deg/h": "°/h"}
+
+
+def fail(message: str, status: int = 2):
+    """Print ``rrins-mj: error: MESSAGE`` (one line) on stderr and exit with ``status``."""
+    print(f"rrins-mj: error: {message}", file=sys.stderr)
+    raise SystemExit(status)
+
+
+def one_line(exc) -> str:
+    """The text of an exception (or any object) on one line."""
+    return " ".join(str(exc).split())
+
+
+def print_wrapped(text: str, indent: str = "", width: int = 98) -> None:
+    """Print ``text`` wrapped to ``width`` columns, continuation lines indented two more."""
+    print(textwrap.fill(" ".join(str(text).split()), width, initial_indent=indent,
+                        subsequent_indent=indent + "  "))
+
+
+def json_text(obj) -> str:
+    """JSON of a result: numpy values as numbers, non-finite numbers as null."""
+    def clean(x):
+        if isinstance(x, dict):
+            return {str(k): clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        if isinstance(x, (np.floating, float)):
+            return float(x) if math.isfinite(x) else None
+        if isinstance(x, np.integer):
+            return int(x)
+        if isinstance(x, np.bool_):
+            return bool(x)
+        return x
+
+    return json.dumps(clean(obj), indent=2, allow_nan=False)
+
+
+def add_earth_options(parser) -> None:
+    """``--earth``, ``--lat``, ``--height``: the site, for logs that do not carry one (or to
+    override the log's, a deliberate mismatch study)."""
+    g = parser.add_argument_group(
+        "site (Earth model)", "The invariant equations need the true gravity and latitude of "
+        "the site. A simulated log carries its Earth model; a recorded one needs these.")
+    g.add_argument("--earth", choices=("paper", "wgs84"), default=None,
+                   help="named Earth: 'paper' (g = 9.8 m/s², L = 40°, 15.041 °/h) or "
+                        "'wgs84' (normal gravity at --lat, --height)")
+    g.add_argument("--lat", type=float, default=None, metavar="DEG",
+                   help="geodetic latitude, deg (WGS-84 gravity unless --earth paper)")
+    g.add_argument("--height", type=float, default=None, metavar="M",
+                   help="height above the WGS-84 ellipsoid, m (with --lat; default 0)")
+
+
+def earth_from_args(args):
+    """The Earth the options ask for, or None when none is given."""
+    name, lat, h = getattr(args, "earth", None), getattr(args, "lat", None), \
+        getattr(args, "height", None)
+    if name is None and lat is None:
+        if h is not None:
+            raise ConfigurationError("--height needs --lat (the latitude of the site, deg)")
+        return None
+    if name == "paper":
+        if h is not None:
+            raise ConfigurationError("--height applies to WGS-84 gravity, not to --earth paper")
+        base = Earth.paper()
+        if lat is None:
+            return base
+        if not -90.0 <= lat <= 90.0:
+            raise ConfigurationError(f"--lat {lat:g} is outside [-90, 90] degrees")
+        return Earth(math.radians(lat), base.gravity, base.rate, name="paper-modified")
+    if lat is None:
+        raise ConfigurationError("--earth wgs84 needs --lat DEG (and optionally --height M)")
+    if not (-90.0 <= lat <= 90.0):
+        raise ConfigurationError(f"--lat {lat:g} is outside [-90, 90] degrees")
+    if h is not None and not (-1e4 <= h <= 1e5):
+        raise ConfigurationError(f"--height {h:g} m is outside [-10000, 100000] m")
+    return Earth.wgs84(lat, 0.0 if h is None else h)
+
+
+def earth_for_log(args, log):
+    """The site of a log: the options if given, else the log's own Earth model, else an
+    error that says what to give (never a silent default)."""
+    earth = earth_from_args(args)
+    if earth is not None:
+        return earth
+    earth = log.earth
+    if earth is None:
+        raise ConfigurationError(
+            f"{args.log} states no Earth model (site gravity and latitude); give the site "
+            "with --lat DEG [--height M] (WGS-84) or --earth paper")
+    return earth
+

@@ -1,0 +1,119 @@
+"""``rrins-mj detect``: parity fault detection (and isolation) on a log's dwells."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+
+from ..estimation.fdi import (
+    DEFAULT_BASELINE_S,
+    DEFAULT_FALSE_ALARM,
+    DEFAULT_WINDOW_S,
+    detect_faults,
+    isolate_after_alarm,
+)
+from ..exceptions import ConfigurationError
+from ..fileio import output_file, write_text_atomic
+from ..log import ImuLog
+from ..textfmt import sig
+from ..units import DPH
+from .common import UNIT_LABELS, add_earth_options, earth_for_log, json_text
+from .formatting import HelpFormatter
+
+
+def register(sub) -> None:
+    """Add the command to an argparse sub-parser set."""
+    d = sub.add_parser("detect", formatter_class=HelpFormatter,
+                       help="detect (and isolate) a sensor fault in a log",
+                       description="Parity test (GLR) on the log's dwell samples. Prints, per "
+                                   "kind: detected, first alarm time,\nisolated sensor "
+                                   "(1-based), estimated size (µg, °/h), threshold.\n\n"
+                                   "The parity offset of the uncompensated biases is removed "
+                                   "with the first --baseline-s of\ndwell data (assumed "
+                                   "fault-free). When parity cannot isolate (the tetrahedron: "
+                                   "4 sensors,\none parity equation), the Earth invariants "
+                                   "are tested on the stops from the alarm on, with\nbiases "
+                                   "estimated (joint method) on the stops before it.")
+    d.add_argument("log", help="log.npz written by `rrins-mj simulate`")
+    d.add_argument("--false-alarm", type=float, default=DEFAULT_FALSE_ALARM, metavar="P",
+                   help="design false-alarm probability per tested window")
+    d.add_argument("--window-s", type=float, default=DEFAULT_WINDOW_S, metavar="W",
+                   help="moving-window length, s")
+    d.add_argument("--baseline-s", type=float, default=DEFAULT_BASELINE_S, metavar="B",
+                   help="fault-free dwell data at the start used as the parity reference, s")
+    d.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    add_earth_options(d)
+    d.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.json is not None:
+        output_file(args.json, option="--json")
+    if not (math.isfinite(args.window_s) and args.window_s > 0):
+        raise ConfigurationError(f"--window-s {args.window_s!r} must be a positive number of s")
+    if not (math.isfinite(args.baseline_s) and args.baseline_s >= 0):
+        raise ConfigurationError(f"--baseline-s {args.baseline_s!r} must be a number of s >= 0")
+    if not (0 < args.false_alarm < 1):
+        raise ConfigurationError(f"--false-alarm {args.false_alarm!r} must be a probability "
+                                 "in (0, 1)")
+    log = ImuLog.load(args.log)
+    sm = log.stop_means()
+    earth = earth_for_log(args, log)
+    noise, noise_src = log.white_noise()
+    rep = detect_faults(log, noise=noise, window_s=args.window_s,
+                        false_alarm=args.false_alarm, baseline_s=args.baseline_s)
+    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
+    scale = {"accel": (1e-6 * g_unit, "ug"), "gyro": (DPH, "deg/h")}
+    rows, inv = [], {}
+    for kind in ("accel", "gyro"):
+        kr = getattr(rep, kind)
+        sensor, how, size, note = kr.isolated, None, None, ""
+        if kr.detected:
+            if kr.size_by_sensor is not None:
+                j = kr.isolated if kr.isolated is not None else int(np.argmax(kr.scores))
+                size = float(kr.size_by_sensor[j]) / scale[kind][0]
+            if sensor is not None:
+                how = "parity"
+            else:
+                note = (f"detected, not isolable by parity with {log.n_sensors} sensors"
+                        if not kr.isolable else "detected, parity ambiguous")
+                iso, inv_note = isolate_after_alarm(log, sm, earth, kr.first_alarm_time,
+                                                    rep.window / rep.rate_hz,
+                                                    args.false_alarm)
+                note = f"{note}; {inv_note}"
+                inv[kind] = None if iso is None else iso.to_dict()
+                if iso is not None and iso.sensor is not None:
+                    sensor, how = iso.sensor, "invariants"
+        rows.append({"kind": kind, "detected": bool(kr.detected),
+                     "first_alarm_time_s": kr.first_alarm_time,
+                     "isolated_sensor": None if sensor is None else sensor + 1,
+                     "isolated_by": how, "size": size, "unit": scale[kind][1],
+                     "threshold": float(kr.threshold), "note": note,
+                     "dropouts": int(kr.dropouts)})
+    print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test,\n"
+          f"  window {rep.window / rep.rate_hz:g} s, P_fa {rep.false_alarm:g} per window, "
+          f"noise {noise_src}")
+    print(f"  {'kind':<6} {'detected':<8} {'alarm s':>9} {'sensor':>6} {'by':<10} "
+          f"{'size':>11} {'unit':<6} {'threshold':>9}")
+    for r in rows:
+        t = "-" if r["first_alarm_time_s"] is None else f"{r['first_alarm_time_s']:9.2f}"
+        sz = sig(r["size"], 3, signed=True)
+        sensor = "-" if r["isolated_sensor"] is None else str(r["isolated_sensor"])
+        print(f"  {r['kind']:<6} {'yes' if r['detected'] else 'no':<8} {t:>9} {sensor:>6} "
+              f"{r['isolated_by'] or '-':<10} {sz:>11} {UNIT_LABELS.get(r['unit'], r['unit']):<6} "
+              f"{r['threshold']:9.3f}")
+        if r["note"]:
+            print(textwrap.fill(f"{r['kind']}: {r['note']}", 98, initial_indent="    ",
+                                subsequent_indent="      "))
+        if r["dropouts"]:
+            print(f"    {r['kind']}: {r['dropouts']} non-finite samples (dropouts, NaN or inf) "
+                  "were not tested, nor any window holding one; the rest was")
+    if args.json:
+        result = {"log": str(args.log), "noise_source": noise_src,
+                  "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,
+                  "report": rep.to_dict(), "invariants": inv}
+        write_text_atomic(args.json, json_text(result))
+        print(f"wrote {args.json}")
+    return 0

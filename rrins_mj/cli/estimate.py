@@ -1,0 +1,146 @@
+"""``rrins-mj estimate``: bias estimates from a log (or a stop-means file), with a verdict."""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..earth import Earth
+from ..estimation import METHODS, estimate_biases
+from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
+from ..fileio import output_file, write_text_atomic
+from ..log import ImuLog
+from ..stopmeans import StopMeans
+from ..studies.metrics import estimate_rows, true_biases
+from ..textfmt import sig
+from ..units import DPH
+from .common import (
+    UNIT_LABELS,
+    add_earth_options,
+    earth_for_log,
+    earth_from_args,
+    json_text,
+    one_line,
+    print_wrapped,
+)
+from .formatting import HelpFormatter
+
+
+def register(sub) -> None:
+    """Add the command to an argparse sub-parser set."""
+    e = sub.add_parser("estimate", formatter_class=HelpFormatter,
+                       help="estimate the sensor biases from a log",
+                       description="Per-stop means of a log -> bias estimates with the chosen "
+                                   "method; prints a table (truth when the log has it, estimate, "
+                                   "error, error %, 1-sigma bound), where the noise of the means "
+                                   "came from, and a verdict per method (converged; chi-square "
+                                   "of the residuals against its degrees of freedom), and writes "
+                                   "JSON.\n\nExit status: 0 every estimate consistent, 1 an "
+                                   "estimate is not to be trusted (its verdict says why), 2 a "
+                                   "user error (bad log, bad option, unobservable schedule).")
+    e.add_argument("log", help="log.npz written by `rrins-mj simulate`, or the stop_means.json "
+                              "of `rrins-mj simulate --means-only`")
+    e.add_argument("--method", default="joint",
+                   choices=["paper", "exact", "joint", "encoder", "all"],
+                   help="estimator (docs/method.md §2 / exact / joint ML / encoder-aided)")
+    e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
+    e.add_argument("--gyro-bias-bound", type=float, default=None, metavar="DPH",
+                   help="largest gyro bias the sensors can have, deg/h (data sheet): with "
+                        "biases near the Earth rate, solutions beyond it are not taken as "
+                        "ambiguities")
+    add_earth_options(e)
+    e.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.json is not None:
+        output_file(args.json, option="--json")
+    sm, earth, g_unit = _stop_means_of(args)
+    methods = list(METHODS) if args.method == "all" else [args.method]
+    truth_a, truth_g = true_biases(sm)
+    result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {},
+              "dropped_samples_per_stop": np.asarray(sm.meta["dropped_samples"]).tolist()}
+    if np.any(sm.meta["dropped_samples"]):
+        print(f"note: {int(np.sum(sm.meta['dropped_samples']))} non-finite dwell samples "
+              "(dropouts) were left out of the stop means, per stop: "
+              + ", ".join(str(int(d)) for d in sm.meta["dropped_samples"]))
+    untrusted = []
+    for m in methods:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                est = estimate_biases(sm, earth=earth, method=m,
+                                      gyro_bias_bound=None if args.gyro_bias_bound is None
+                                      else args.gyro_bias_bound * DPH)
+            except RrinsError as exc:
+                if len(methods) == 1:
+                    raise
+                print(f"method {m}: no estimate")
+                print_wrapped(f"refused: {one_line(exc)}", "  ")
+                result["methods"][m] = {"error": one_line(exc)}
+                untrusted.append(m)
+                continue
+        rows = estimate_rows(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
+        print_rows(rows, f"method {m}  (accelerometers in µg, 1 g = {g_unit:g} m/s²; "
+                          "gyros in °/h)")
+        print_wrapped(f"noise of the stop means: {est.noise_source}", "  ")
+        for w in caught:
+            if not issubclass(w.category, InconsistentEstimateWarning):
+                print_wrapped(f"warning: {one_line(w.message)}", "  ")
+        print_wrapped(f"verdict: {est.consistency.summary()}", "  ")
+        if not est.trusted:
+            untrusted.append(m)
+        result["methods"][m] = {"rows": rows, "estimate": est.to_dict()}
+    result["untrusted_methods"] = untrusted
+    if args.json:
+        write_text_atomic(args.json, json_text(result))
+        print(f"wrote {args.json}")
+    if untrusted:
+        print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see the "
+              "verdict above): exit status 1", file=sys.stderr)
+        return 1
+    return 0
+
+
+def print_rows(rows, title):
+    print(title)
+    print(f"  {'sensor':<7} {'unit':<6} {'truth':>11} {'estimate':>11} {'error':>10} "
+          f"{'error %':>9} {'1-sigma':>9}")
+    for r in rows:
+        print(f"  {r['sensor']:<7} {UNIT_LABELS.get(r['unit'], r['unit']):<6} "
+              f"{sig(r['truth'], 6):>11} "
+              f"{sig(r['estimate'], 6):>11} {sig(r['error'], 3, signed=True):>10} "
+              f"{sig(r['error_pct'], 3, signed=True):>9} {sig(r['sigma'], 3):>9}")
+
+
+def _stop_means_of(args):
+    """(StopMeans, Earth, what 1 g means) of the log or stop-means file ``args.log``."""
+    path = Path(args.log)
+    if path.suffix == ".json":
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigurationError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ConfigurationError(f"{path} is not a readable JSON stop-means file "
+                                     f"({one_line(exc)})") from None
+        try:
+            sm = StopMeans.from_dict(d)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{path}: {exc}") from None
+        earth = earth_from_args(args)
+        if earth is None and sm.meta.get("earth") is not None:
+            earth = Earth.from_dict(sm.meta["earth"])
+        if earth is None:
+            raise ConfigurationError(f"{path} states no Earth model; give the site with --lat "
+                                     "DEG [--height M] (WGS-84) or --earth paper")
+        return sm, earth, float(sm.meta.get("g_unit_mps2", earth.gravity))
+    log = ImuLog.load(path)
+    sm = log.stop_means()
+    earth = earth_for_log(args, log)
+    g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
+    return sm, earth, g_unit

@@ -1,0 +1,45 @@
+"""``rrins-mj regress``: the reference scenarios against their golden results."""
+
+from __future__ import annotations
+
+import json
+
+from ..fileio import output_file, write_text_atomic
+from ..studies.regress import REGRESS_DIR, run_regression
+from .formatting import HelpFormatter
+
+
+def register(sub) -> None:
+    """Add the command to an argparse sub-parser set."""
+    p = sub.add_parser(
+        "regress", formatter_class=HelpFormatter,
+        help="re-run the reference scenarios and compare with the golden results",
+        description="Re-run each reference scenario (rrins_mj/data/regress/*.toml) under its "
+                    "seed and compare every quantity (physics, stop means, bias estimates and "
+                    "errors, CRLB, alignment errors) with its golden value. Prints, per "
+                    "quantity, the change and whether it is within the stated tolerance; "
+                    "exit status 1 if any is not. --update accepts the new results as goldens "
+                    "(review the table first).")
+    p.add_argument("names", nargs="*", metavar="NAME",
+                   help="reference scenarios to run (default: all)")
+    p.add_argument("--update", action="store_true",
+                   help="write the new results as golden files (after review)")
+    p.add_argument("--dir", default=None, metavar="DIR",
+                   help=f"directory of the scenarios and goldens (default {REGRESS_DIR})")
+    p.add_argument("--verbose", "-v", action="store_true", help="print every quantity")
+    p.add_argument("--json", metavar="FILE", default=None, help="write the full report as JSON")
+    p.add_argument("--note", default=None, help="note stored in updated golden files")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.json:
+        output_file(args.json, option="--json")
+    report = run_regression(args.names or None, update=args.update, directory=args.dir,
+                            note=args.note, progress=not args.quiet)
+    print(report.table(verbose=args.verbose))
+    if args.json:
+        write_text_atomic(args.json, json.dumps(report.to_dict(), indent=1, allow_nan=False))
+        print(f"wrote {args.json}")
+    return report.exit_status

@@ -1,0 +1,79 @@
+"""``rrins-mj simulate``: a scenario through the MuJoCo gimbal and the sensor error model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..fileio import output_dir, write_text_atomic
+from ..frames import dcm_to_attitude
+from ..scenario import load_scenario
+from ..simulate import simulate, simulate_stop_means
+from .formatting import HelpFormatter
+
+
+def register(sub) -> None:
+    """Add the command to an argparse sub-parser set."""
+    s = sub.add_parser("simulate", formatter_class=HelpFormatter,
+                       help="simulate a scenario through the MuJoCo gimbal; write the log",
+                       description="Slew the MuJoCo gimbal through the scenario's stops, apply "
+                                   "the sensor errors, write DIR/log.npz (arrays + JSON "
+                                   "metadata), DIR/summary.json and DIR/scenario.toml.")
+    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    s.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    s.add_argument("--dwell", choices=["closed", "physics"], default=None,
+                   help="override the dwell mode (closed-form samples or MuJoCo-stepped)")
+    s.add_argument("--means-only", action="store_true",
+                   help="stream the dwells and keep only each stop's means (DIR/stop_means.json, "
+                        "bounded memory for any dwell length) instead of the full log")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario = scenario.replace(seed=args.seed)
+    if args.dwell is not None:
+        scenario = scenario.replace(dwell_mode=args.dwell)
+    out = output_dir(args.out)
+    if args.means_only:
+        sm = simulate_stop_means(scenario, progress=not args.quiet)
+        d = sm.to_dict()
+        d["meta"].update({"earth": scenario.earth.to_dict(), "scenario": scenario.to_dict(),
+                          "g_unit_mps2": scenario.earth.gravity})
+        path = write_text_atomic(out / "stop_means.json", json.dumps(d, indent=1))
+        scenario.save_toml(out / "scenario.toml")
+        print(f"{scenario.name}: {int(sm.count.sum())} dwell samples at "
+              f"{scenario.imu_rate_hz:g} Hz reduced to the means of {sm.n_stops} stops "
+              "(streamed: no log kept)")
+        print_stops(sm.meta["slew_time_s"], sm.meta["settle_time_s"], sm.duration,
+                     sm.count, sm.dcm_true)
+        print(f"wrote {path}, {out / 'scenario.toml'}; estimate with "
+              f"`rrins-mj estimate {path}`")
+        return 0
+    log = simulate(scenario, progress=not args.quiet)
+    log_path = log.save(out / "log.npz")
+    summary = log.summary()
+    summary["scenario"] = scenario.to_dict()
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
+    scenario.save_toml(out / "scenario.toml")
+    sm = log.stop_means()
+    print(f"{scenario.name}: {summary['samples']} samples at {summary['rate_hz']:g} Hz, "
+          f"{summary['duration_s']:.2f} s, {log.n_sensors} gyros + {log.n_sensors} accels")
+    print_stops(log.slew_time_s, log.settle_time_s, sm.duration, sm.count, sm.dcm_true)
+    print(f"wrote {log_path}, {out / 'summary.json'}, {out / 'scenario.toml'}")
+    return 0
+
+
+def print_stops(slew_s, settle_s, dwell_s, count, dcm_true) -> None:
+    """The per-stop table of ``simulate``: attitude reached, slew, settle, dwell, samples."""
+    r, p, h = (np.round(np.degrees(x), 3) + 0.0 for x in dcm_to_attitude(dcm_true))
+    h = np.where(h >= 360.0, h - 360.0, h)
+    print(f"  {'stop':>4} {'roll °':>9} {'pitch °':>9} {'heading °':>9} {'slew s':>7} "
+          f"{'settle s':>8} {'dwell s':>9} {'samples':>9}")
+    for k in range(len(count)):
+        print(f"  {k + 1:>4} {r[k]:9.3f} {p[k]:9.3f} {h[k]:9.3f} {slew_s[k]:7.3f} "
+              f"{settle_s[k]:8.3f} {dwell_s[k]:9.2f} {int(count[k]):>9}")
