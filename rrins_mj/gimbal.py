@@ -38,6 +38,7 @@ from . import frames
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout
+from .gl import offscreen_renderer
 from .resources import MODEL_DIR_ENV, model_dir  # noqa: F401 (re-exported)
 
 #: Segment labels (int8).
@@ -336,9 +337,7 @@ class Platform:
         self.last_settle_time_s = 0.0
         self.reset()
         if self._render_enabled:
-            from .rendering import _renderer_for
-
-            self._renderer = _renderer_for(self.model, 640, 480)
+            self._renderer = offscreen_renderer(self.model, 640, 480)
 
     # ------------------------------------------------------------------ model bookkeeping
     def _index_model(self):
@@ -777,11 +776,11 @@ class Platform:
     def render(self, camera: str = "gimbal_view", width: int = 640,
                height: int = 480) -> np.ndarray:
         """RGB image of the current state, shape (height, width, 3), uint8."""
-        from .rendering import _renderer_for
-
         if self._renderer is None or self._renderer.width != width or \
                 self._renderer.height != height:
-            self._renderer = _renderer_for(self.model, width, height)
+            if self._renderer is not None:
+                self._renderer.close()
+            self._renderer = offscreen_renderer(self.model, width, height)
         self._renderer.update_scene(self.data, camera=camera)
         return self._renderer.render()
 

@@ -9,7 +9,7 @@ renderers made here use MuJoCo's EGL context class; MuJoCo's default is left as 
 
 from __future__ import annotations
 
-from .gl import egl_available, headless, prefer_egl_if_headless
+from .gl import offscreen_renderer, prefer_egl_if_headless
 
 prefer_egl_if_headless()
 
@@ -21,53 +21,12 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import frames  # noqa: E402
-from .exceptions import ConfigurationError, ModelError  # noqa: E402
+from .exceptions import ConfigurationError  # noqa: E402
 from .fileio import atomic_path  # noqa: E402
 
 DEFAULT_CAMERA = "gimbal_view"
 #: Highest GIF frame rate: GIF delays are whole centiseconds and viewers slow down shorter ones.
 MAX_GIF_FPS = 50.0
-
-
-def _headless_egl_context():
-    """MuJoCo's EGL context class if MuJoCo was imported with ``MUJOCO_GL`` unset (so it
-    picked GLFW) on a headless Linux machine that has EGL; else None (use MuJoCo's choice)."""
-    try:
-        from mujoco.rendering.classic import gl_context
-    except ImportError:  # pragma: no cover - other MuJoCo layouts
-        return None
-    if getattr(gl_context, "_MUJOCO_GL", None) != "" or not headless() or not egl_available():
-        return None
-    try:
-        from mujoco.egl import GLContext
-    except Exception:  # pragma: no cover - EGL library present but unusable
-        return None
-    return GLContext
-
-
-def _renderer_for(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """An offscreen :class:`mujoco.Renderer`; ModelError if no GL context can be made."""
-    if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
-        raise ConfigurationError(
-            f"image {width}x{height} exceeds the model's offscreen buffer "
-            f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} (scene.xml "
-            "<visual><global offwidth offheight>)")
-    egl = _headless_egl_context()
-    try:
-        if egl is None:
-            return mujoco.Renderer(model, height=height, width=width)
-        from mujoco.rendering.classic import gl_context
-
-        saved = gl_context.GLContext  # swapped for this renderer only
-        gl_context.GLContext = egl
-        try:
-            return mujoco.Renderer(model, height=height, width=width)
-        finally:
-            gl_context.GLContext = saved
-    except Exception as exc:
-        raise ModelError(
-            f"cannot create an OpenGL context for offscreen rendering ({exc}); on a headless "
-            "machine set MUJOCO_GL=egl (or osmesa) before importing mujoco") from exc
 
 
 def _model_of(platform_or_model):
@@ -120,7 +79,7 @@ class _PoseRenderer:
         self.model, self.camera = model, camera
         self.data = mujoco.MjData(model)
         self.qadr = _joint_qadr(model)
-        self.renderer = _renderer_for(model, width, height)
+        self.renderer = offscreen_renderer(model, width, height)
 
     def __call__(self, q) -> np.ndarray:
         self.data.qpos[self.qadr] = q
