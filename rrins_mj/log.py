@@ -28,9 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .earth import Earth
 from .exceptions import ConfigurationError
 from .fileio import atomic_path, output_file
-from .frames import orthonormalize
+from .frames import dcm_to_attitude, orthonormalize
 from .stopmeans import StopMeans
 
 SLEW, SETTLE, DWELL = 0, 1, 2
@@ -120,7 +121,6 @@ def _check_arrays(path, kw: dict, meta: dict) -> None:
             raise ConfigurationError(f"{path}: metadata axes must be ({n}, 3) finite numbers "
                                      "(one sensing axis per sensor)")
     if "earth" in meta:
-        from .earth import Earth
 
         try:
             Earth.from_dict(meta["earth"])
@@ -131,7 +131,6 @@ def _check_arrays(path, kw: dict, meta: dict) -> None:
 @dataclass(frozen=True, eq=False)
 class ImuLog:
     """A simulated (or recorded) RRINS log; see the module docstring for every array."""
-
     t: np.ndarray
     gyro: np.ndarray
     accel: np.ndarray
@@ -384,8 +383,6 @@ class ImuLog:
     @property
     def earth(self):
         """The :class:`~rrins_mj.earth.Earth` the log was made with, or None if it says none."""
-        from .earth import Earth
-
         d = self.meta.get("earth")
         return None if d is None else Earth.from_dict(d)
 
@@ -406,7 +403,6 @@ class ImuLog:
     def summary(self) -> dict:
         """Per-stop summary (attitude, slew, settle, dwell, means) as plain numbers."""
         sm = self.stop_means()
-        from .frames import dcm_to_attitude
 
         r, p, h = dcm_to_attitude(sm.dcm_true)
         heading_deg = np.degrees(h)

@@ -19,6 +19,7 @@ from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from tqdm.auto import tqdm  # noqa: E402
 
 from . import frames  # noqa: E402
 from .exceptions import ConfigurationError  # noqa: E402
@@ -72,7 +73,6 @@ def render_frames(platform_or_model, attitudes, width: int = 640, height: int = 
 
 class _PoseRenderer:
     """Draws the model with its gimbal joints at given angles (one renderer, one MjData)."""
-
     def __init__(self, model, width, height, camera):
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             raise ConfigurationError(f"camera={camera!r} is not a camera of the model")
@@ -131,8 +131,6 @@ def _centiseconds(durations_s) -> list[int]:
 
 
 def _progress(progress: bool, total: int, desc: str, unit: str, delay: float = 0.0):
-    from tqdm.auto import tqdm
-
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not progress,
                 delay=delay)
 

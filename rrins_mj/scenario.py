@@ -78,6 +78,7 @@ from .exceptions import ScenarioError
 from .fileio import write_text_atomic
 from .frames import attitude_to_dcm
 from .geometry import LAYOUTS, SensorLayout, get_layout, tetrahedron
+from .sensor_errors import FAULT_KINDS, FAULT_TYPES, SensorErrors, SensorFault
 from .toml_writer import edge_float
 
 #: Largest |pitch| a stop may command, deg (the gimbal locks at +-90 deg).
@@ -163,7 +164,6 @@ class Stop:
     label : str
         Optional name for reports.
     """
-
     roll_deg: float
     pitch_deg: float
     heading_deg: float
@@ -217,8 +217,6 @@ PAPER_ALIGN_POSITIONS = (
 
 
 def _default_errors():
-    from .sensor_errors import SensorErrors
-
     return SensorErrors.paper()
 
 
@@ -251,7 +249,6 @@ class Scenario:
     name : str
         Label.
     """
-
     earth: Earth = field(default_factory=Earth.paper)
     errors: object = field(default_factory=_default_errors)
     stops: tuple = ()
@@ -408,8 +405,6 @@ _PLATFORM_DEFAULTS = {"timestep_s": 0.001, "max_slew_s": 60.0}
 
 def _errors_to_dict(errors, g_unit: float, *, compact: bool) -> dict:
     """The ``[errors]`` table: every field, or (compact) the fewest overrides of a preset."""
-    from .sensor_errors import SensorErrors
-
     def edge(fname, factor, value):
         scale = 1e-6 * g_unit if factor == "ug" else factor
         arr = np.asarray(value, dtype=float) / scale
@@ -489,7 +484,6 @@ def _fault_to_dict(flt, g_unit: float) -> dict:
 
 
 def _faults_from(raw, n: int, g_unit: float) -> tuple:
-    from .sensor_errors import FAULT_KINDS, FAULT_TYPES, SensorFault
 
     if not isinstance(raw, list):
         raise ScenarioError("errors.faults", "must be an array of tables ([[errors.faults]])")
@@ -533,8 +527,6 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
 
 
 def _errors_from(d: dict, n: int, earth: Earth):
-    from .sensor_errors import SensorErrors
-
     _check_keys(d, set(_ERROR_KEYS) | {"preset", "g_unit_mps2", "faults"}, "errors")
     preset = d.get("preset", "paper")
     if preset == "paper":

@@ -58,7 +58,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal
 
 from .exceptions import ConfigurationError
 
@@ -974,6 +973,8 @@ class SensorErrorModel:
             u[1:] *= self._gm_T1[k, 1:r + 1]
             np.cumsum(u, out=u)
             u *= self._gm_T2[k, :r + 1]
+        import scipy.signal  # heavy (0.5 s to import): only for short correlation times
+
         for i in np.flatnonzero(~self._gm_scan):
             a, c = self._gm_a[i], self._gm_c[i]
             u = U[i]

@@ -12,11 +12,15 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from .exceptions import ConfigurationError, ModelError
+from .frames import orthonormalize
 from .log import DWELL, ImuLog
 from .resources import package_version
 from .scenario import Scenario, as_scenario
+from .sensor_errors import SensorErrorModel
+from .stopmeans import StopMeans
 
 
 def make_platform(scenario: Scenario, **overrides):
@@ -120,7 +124,6 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
     segments, slew_t, settle_t = [], [], []
     iterator = range(len(scenario.stops))
     if progress:
-        from tqdm.auto import tqdm
 
         iterator = tqdm(iterator, desc=f"simulate {scenario.name}", unit="stop")
     for k in iterator:
@@ -141,7 +144,6 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
 @dataclass(frozen=True, eq=False)
 class IdealRun:
     """Error-free segments of a scenario run (see :func:`simulate_ideal`)."""
-
     scenario: Scenario
     segments: tuple
     slew_time_s: np.ndarray
@@ -161,8 +163,6 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
     errors : SensorErrors, optional
         Overrides ``ideal.scenario.errors`` (e.g. per-run drawn biases).
     """
-    from .sensor_errors import SensorErrorModel
-
     scenario = ideal.scenario
     errors = scenario.errors if errors is None else errors
     model = SensorErrorModel(errors, scenario.layout.H, scenario.imu_rate_hz, rng)
@@ -273,10 +273,6 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
         ``meta["accel_bias_true"]`` / ``["gyro_bias_true"]`` (K, n) and the slew and settle
         times ``meta["slew_time_s"]``, ``meta["settle_time_s"]`` (K,).
     """
-    from .frames import orthonormalize
-    from .sensor_errors import SensorErrorModel
-    from .stopmeans import StopMeans
-
     scenario = as_scenario(scenario)
     if not (isinstance(chunk_samples, (int, np.integer)) and chunk_samples >= 1):
         raise ConfigurationError(f"chunk_samples={chunk_samples!r} must be an integer >= 1")
@@ -297,7 +293,6 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
     slew_t, settle_t = np.zeros(K), np.zeros(K)
     iterator = range(K)
     if progress:
-        from tqdm.auto import tqdm
 
         iterator = tqdm(iterator, desc=f"stop means {scenario.name}", unit="stop")
     const_a, const_g = scenario.errors.accel_bias, scenario.errors.gyro_bias
@@ -343,7 +338,6 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
 
 class _Moments:
     """Running mean and sample variance of rows, combined chunk by chunk (Chan et al.)."""
-
     def __init__(self, shape):
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         self.n = 0

@@ -12,6 +12,7 @@ from typing import ClassVar
 import numpy as np
 
 from .exceptions import ConfigurationError
+from .frames import rot_x, rot_y, rot_z
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,7 +39,6 @@ class StopMeans:
     axes : ndarray, shape (n, 3), optional
         Nominal sensor axes the log was made with.
     """
-
     accel: np.ndarray
     gyro: np.ndarray
     count: np.ndarray
@@ -117,7 +117,6 @@ class StopMeans:
         """``C_bn`` from the encoder angles, shape (K, 3, 3): Rz(q0) Rx(q1) Ry(q2)."""
         if self.encoder is None:
             return None
-        from .frames import rot_x, rot_y, rot_z
 
         q = self.encoder
         return rot_z(q[:, 0]) @ rot_x(q[:, 1]) @ rot_y(q[:, 2])

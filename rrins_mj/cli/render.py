@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 
 from ..fileio import output_file
+from ..gl import prefer_egl_if_headless
 from ..scenario import load_scenario
+from ..simulate import make_platform
 from .formatting import HelpFormatter
 
 
@@ -37,11 +39,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..gl import prefer_egl_if_headless
 
     prefer_egl_if_headless()  # before the first mujoco import
     from ..rendering import render_schedule
-    from ..simulate import make_platform
 
     output_file(args.out, option="--out")
     scenario = load_scenario(args.scenario)

@@ -19,10 +19,15 @@ import numpy as np
 from gymnasium import spaces
 
 from ..earth import Earth
+from ..estimation import estimate_biases
 from ..exceptions import ConfigurationError, RrinsError, SettlingError
-from ..frames import dcm_to_attitude, skew
+from ..frames import attitude_to_dcm, dcm_to_attitude, skew
 from ..geometry import SensorLayout, get_layout
+from ..gl import prefer_egl_if_headless
 from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
+from ..sensor_errors import SensorErrorModel, SensorErrors
+from ..slewtime import WRAP, SlewTimeModel
+from ..stopmeans import StopMeans
 from ..units import DPH
 
 ACTION_TYPES = ("continuous", "discrete")
@@ -112,8 +117,6 @@ def default_catalogue_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarra
     ndarray, shape (K, 3)
         [roll, pitch, heading], deg.
     """
-    from ..frames import attitude_to_dcm
-
     cube = cube_orientations_deg(pitch_limit_deg)
     extra = [p for g in PAPER_GROUPS.values() for p in g] + list(PAPER_ALIGN_POSITIONS)
     out = list(cube)
@@ -155,10 +158,6 @@ def _scalar_slew_time(model):
     The model-mode step predicts one slew at a time, where numpy's per-call overhead dominates;
     ``tests/test_env.py`` checks this path against ``model.predict`` on random joint pairs.
     """
-    try:
-        from ..slewtime import WRAP, SlewTimeModel
-    except ImportError:  # pragma: no cover
-        return None
     if type(model) is not SlewTimeModel:
         return None
     rate, accel = model.rate, model.accel
@@ -191,8 +190,6 @@ def _scalar_slew_time(model):
 
 @functools.lru_cache(maxsize=1)
 def _default_slew_model():
-    from ..slewtime import SlewTimeModel
-
     return SlewTimeModel.default()
 
 
@@ -243,7 +240,6 @@ class BiasInformation:
     attitude_prior_std : float
         Prior std of every attitude unknown, rad (1 rad: negligible information).
     """
-
     def __init__(self, H, earth: Earth, target_std, prior_std, encoder_std=None,
                  attitude_prior_std: float = 1.0):
         self.H = np.asarray(H, dtype=float)
@@ -397,7 +393,6 @@ class StopScheduleEnv(gym.Env):
     -----------------
     Flat ``Box(float32)`` of size ``8 + 2n`` (16 for the tetrahedron), only what a real system
     knows (no hidden truth):
-
     ======  ============================================================================
     index   meaning
     ======  ============================================================================
@@ -422,7 +417,6 @@ class StopScheduleEnv(gym.Env):
     A step's information gain is ``dP = P_t - P_{t-1}`` (>= 0) and costs ``dt`` = slew +
     settle + dwell seconds. With ``T = time_budget_s``, ``E_t`` the elapsed time after step t
     and ``tau_t = min(E_t, T) / T`` the fraction of the budget used (``E_0 = tau_0 = 0``):
-
     - ``reward_mode="budget"`` (default, v1): ``reward_info = dP - (tau_t - tau_{t-1})``, and
       when the episode ends ``reward_terminal = success_bonus`` (``B``, default 1) if the
       target is reached, else ``min(0, terminal_weight * (-log10 rms_i u_i))`` (the shortfall
@@ -581,7 +575,6 @@ class StopScheduleEnv(gym.Env):
       constructor's defaults; registered with them as explicit arguments). PPO farms its
       reward with many short stops that never reach the target.
     """
-
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(
@@ -754,7 +747,6 @@ class StopScheduleEnv(gym.Env):
         self._obs_buf = np.zeros(self._obs_low.shape, dtype=np.float32)
 
         if render_mode == "rgb_array":
-            from ..gl import prefer_egl_if_headless
 
             prefer_egl_if_headless()  # before the first mujoco import
         self._platform = None          # physics mode only
@@ -801,8 +793,6 @@ class StopScheduleEnv(gym.Env):
 
     def _sensor_errors(self):
         """This episode's SensorErrors: ``base_errors`` with the drawn biases and noise."""
-        from ..sensor_errors import SensorErrors
-
         n = self.layout.n
         base = self.base_errors if self.base_errors is not None else SensorErrors.ideal(n)
         b, s = self._bias, self._sigma
@@ -863,7 +853,6 @@ class StopScheduleEnv(gym.Env):
             d = 2.0 * (dwell_s - self.dwell_min_s) / span - 1.0 if span > 0 else 0.0
             return np.array([r / 180.0, pitch_deg / self.pitch_limit_deg, h / 180.0, d],
                             dtype=np.float32)
-        from ..frames import attitude_to_dcm
 
         C = attitude_to_dcm(*np.radians([roll_deg, pitch_deg, heading_deg]))
         cat = attitude_to_dcm(*np.radians(self.catalogue_deg).T)
@@ -898,7 +887,6 @@ class StopScheduleEnv(gym.Env):
         heading %= _TWO_PI
         self._init_attitude = (roll, pitch, heading)
         if self._platform is not None:
-            from ..sensor_errors import SensorErrorModel
 
             self._platform.reset(*np.degrees((roll, pitch, heading)))
             self._error_model = SensorErrorModel(self._sensor_errors(), self.H,
@@ -1089,8 +1077,6 @@ class StopScheduleEnv(gym.Env):
 
         ``meta`` holds the true biases and noise (simulation truth) for evaluation.
         """
-        from ..stopmeans import StopMeans
-
         s = self._stops
         n = self.layout.n
         K = len(s["count"])
@@ -1129,8 +1115,6 @@ class StopScheduleEnv(gym.Env):
             b_est = self._info.estimate() * self.target_std
         else:
             try:
-                from ..estimation import estimate_biases
-
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     est = estimate_biases(self.stop_means(), earth=self.earth, axes=self.H,

@@ -87,6 +87,7 @@ from ..exceptions import (
 )
 from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
 from ..geometry import SensorLayout
+from ..stopmeans import StopMeans
 from .observability import (
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
@@ -239,7 +240,6 @@ class BiasEstimate:
         paper's deterministic linearisation error (m/s^2, rad/s), large for many pairs (see
         the README).
     """
-
     accel: np.ndarray
     gyro: np.ndarray
     covariance: np.ndarray | None = None
@@ -709,7 +709,6 @@ class Consistency:
     reason : str
         Empty when ok; else what failed and its likely causes.
     """
-
     ok: bool
     converged: bool
     chi2: float | None
@@ -836,8 +835,6 @@ def _encoder_ml(f, w, std, layout, earth, E, enc: EncoderModel, *, max_iter, tol
 
 # --------------------------------------------------------------------------- entry points
 def _unpack(f, w, axes, noise, encoder, dcm_encoder):
-    from ..stopmeans import StopMeans
-
     noise_source = "given"
     if isinstance(f, StopMeans):
         sm = f

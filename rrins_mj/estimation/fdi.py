@@ -110,6 +110,8 @@ import scipy.stats
 from ..earth import Earth
 from ..exceptions import ConfigurationError, RrinsError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
+from ..stopmeans import StopMeans
+from .bias import estimate_biases
 
 __all__ = [
     "isolate_after_alarm",
@@ -424,7 +426,6 @@ class KindReport:
         Samples with a non-finite output of this kind (NaN, inf): they are not tested, nor
         is any window that contains one; the rest is.
     """
-
     kind: str
     detected: bool
     first_alarm_index: int | None
@@ -483,7 +484,6 @@ class FaultReport:
     rate_hz : float
     layout_name : str
     """
-
     accel: KindReport
     gyro: KindReport
     method: str
@@ -739,7 +739,6 @@ class InvariantIsolation:
     sensor : int or None
         The isolated sensor (unique candidate after a detection), 0-based.
     """
-
     combinations: tuple
     statistic: np.ndarray
     statistic_by_residual: np.ndarray = field(repr=False)
@@ -1037,7 +1036,6 @@ def exclude_sensor(data, sensor, layout=None):
                 out[k] = v
         return out
 
-    from ..stopmeans import StopMeans
 
     if isinstance(data, StopMeans):
         sm = data
@@ -1136,8 +1134,6 @@ def isolate_after_alarm(log, sm, earth, alarm_t, window_s, false_alarm):
     note : str
         What was calibrated and tested, and the outcome, in words.
     """
-    from .bias import estimate_biases
-
     dwell = np.asarray(log.label) == 2
     stops = np.unique(np.asarray(log.stop_index)[dwell])
     t_end = np.array([log.t[dwell & (log.stop_index == k)][-1] for k in stops])

@@ -26,11 +26,16 @@ The quantities each run is reduced to are named in :mod:`rrins_mj.studies.metric
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
 import json
 import math
 import multiprocessing
 import os
+import pickle
 import re
+import signal
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -39,14 +44,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
+from ..estimation import METHODS
 from ..exceptions import (
     ConfigurationError,
 )
-from ..fileio import write_text_atomic
+from ..fileio import write_bytes_atomic, write_text_atomic
 from ..frames import ENU_AXES
 from ..plotting import save_figure, subplots
 from ..resources import package_version
+from ..scenario import as_scenario, canonical_dict
+from ..simulate import apply_errors, simulate_ideal
 from .metrics import evaluate_run
 
 __all__ = ["CampaignResult", "evaluate_run", "read_runs", "run_campaign",
@@ -84,7 +93,6 @@ def run_rng(scenario, run: int) -> np.random.Generator:
 # ------------------------------------------------------------------------------- workers
 class _Broadcast:
     """A stride-0 (stationary) array in transit: one row and the full shape."""
-
     def __init__(self, row, shape):
         self.row, self.shape = row, tuple(shape)
 
@@ -94,7 +102,6 @@ class _Broadcast:
 
 class _PackedSegment:
     """A Segment in transit: its attributes, stationary arrays packed as one row each."""
-
     def __init__(self, seg):
         self.cls = type(seg)
         self.attrs = {k: _Broadcast(np.array(v[0]), v.shape)
@@ -117,9 +124,6 @@ def _ship(ideal) -> bytes:
     re-broadcasting on arrival, and sending every run (in-process ones too) through the same
     round trip, gives every worker the same memory layout and so bit-identical results.
     """
-    import dataclasses
-    import pickle
-
     segs = tuple((k, _PackedSegment(seg) if hasattr(seg, "__dict__") else seg)
                  for k, seg in ideal.segments)
     return pickle.dumps(dataclasses.replace(ideal, segments=segs),
@@ -131,9 +135,6 @@ _UNSHIPPED: dict = {}
 
 def _unship(blob: bytes, digest: str | None = None):
     """The IdealRun of :func:`_ship` (cached per process by ``digest``)."""
-    import dataclasses
-    import pickle
-
     if digest is not None and digest in _UNSHIPPED:
         return _UNSHIPPED[digest]
     packed = pickle.loads(blob)
@@ -156,8 +157,6 @@ def _init_worker(blob: bytes, evaluate, parent_pid: int | None = None):
     by itself when the campaign process is gone (killed, even by SIGKILL), so nothing is
     left running.
     """
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if parent_pid is not None:
         _exit_with_parent(parent_pid)
@@ -167,8 +166,6 @@ def _init_worker(blob: bytes, evaluate, parent_pid: int | None = None):
 
 def _exit_with_parent(pid: int, period_s: float = 0.5) -> None:
     """End this process when process ``pid`` no longer exists (checked every ``period_s``)."""
-    import threading
-
     stat = Path(f"/proc/{pid}/stat")
 
     def gone() -> bool:
@@ -190,7 +187,6 @@ def _exit_with_parent(pid: int, period_s: float = 0.5) -> None:
 
 
 def _one_run(ideal, index: int, evaluate) -> dict:
-    from ..simulate import apply_errors
 
     t0, c0 = time.perf_counter(), time.process_time()
     log = apply_errors(ideal, run_rng(ideal.scenario, index))
@@ -220,8 +216,6 @@ def _mp_context():
 
 # ------------------------------------------------------------------------------- files
 def _canonical(obj):
-    from ..scenario import canonical_dict
-
     return canonical_dict(obj)
 
 
@@ -271,14 +265,12 @@ def read_runs(path: Path) -> dict[int, dict]:
         records[idx] = rec
         good.append(raw)
     if torn and not bad:
-        from ..fileio import write_bytes_atomic
 
         write_bytes_atomic(path, b"".join(good))
     if bad:
         with (path.parent / (path.name + ".bad")).open("ab") as fh:
             for lineno, raw in bad:
                 fh.write(f"# line {lineno}: ".encode() + raw.rstrip(b"\n") + b"\n")
-        from ..fileio import write_bytes_atomic
 
         write_bytes_atomic(path, b"".join(good))
         lines = ", ".join(str(n) for n, _ in bad[:10]) + (" ..." if len(bad) > 10 else "")
@@ -431,7 +423,6 @@ class CampaignResult:
         Runs taken over from an earlier, interrupted campaign.
     plots : list of Path
     """
-
     scenario: object
     runs: int
     records: list
@@ -466,7 +457,6 @@ class CampaignResult:
 
 
 def _methods_in(keys) -> list[str]:
-    from ..estimation import METHODS
 
     found = {k.split(".")[0] for k in keys
              if k.endswith(".accel_err_ug.1") or k.endswith(".unobservable")}
@@ -537,7 +527,6 @@ def _figure_legend(fig, ax):
 def write_plots(result: CampaignResult, out: Path) -> list[Path]:
     """PNG figures of a campaign: bias-error histograms with the CRLB, RMS vs CRLB,
     alignment RMS. Returns the paths written."""
-
     out = Path(out)
     methods = result.methods()
     n = result.scenario.layout.n
@@ -711,8 +700,6 @@ def run_campaign(scenario, runs: int, *, jobs: int | None = None, out=None,
     -------
     CampaignResult
     """
-    from ..scenario import as_scenario
-
     scenario = as_scenario(scenario)
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ConfigurationError(f"runs must be a positive integer, got {runs!r}")
@@ -764,7 +751,6 @@ class _DirectoryLock:
     is still held, and a process that locked a file that has meanwhile been deleted (the
     path now names another inode) tries again, so removing it opens no race.
     """
-
     def __init__(self, out: Path):
         self.path = out / ".lock"
         out.mkdir(parents=True, exist_ok=True)
@@ -808,7 +794,6 @@ def _lock(out: Path) -> _DirectoryLock:
 
 def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, plots,
               t_start) -> CampaignResult:
-    from ..simulate import simulate_ideal
 
     todo = [i for i in range(runs) if i not in done]
     resumed = sum(1 for i in done if i < runs)
@@ -821,7 +806,6 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
 
     records = {i: r for i, r in done.items() if i < runs}
     fh = (out / RUNS_FILE).open("a") if out is not None else contextlib.nullcontext()
-    from tqdm.auto import tqdm
 
     bar = tqdm(total=runs, initial=resumed, desc=f"montecarlo {scenario.name}", unit="run",
                disable=not progress, dynamic_ncols=True)
@@ -890,8 +874,6 @@ def _run_pool(jobs, blob, todo, evaluate, finished):
 
 
 def _run_dask(dask, blob, todo, evaluate, finished):
-    import hashlib
-
     client, own = _dask_client(dask)
     import distributed
 

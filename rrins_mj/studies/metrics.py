@@ -37,6 +37,8 @@ import warnings
 
 import numpy as np
 
+from ..estimation import METHODS, align, bias_crlb, estimate_biases
+from ..estimation.observability import EncoderModel
 from ..exceptions import (
     ConfigurationError,
     InconsistentEstimateWarning,
@@ -44,7 +46,7 @@ from ..exceptions import (
     UnobservableScheduleError,
     UnobservableScheduleWarning,
 )
-from ..frames import ENU_AXES
+from ..frames import ENU_AXES, attitude_error
 from ..units import ARCSEC, DPH
 
 __all__ = ["estimate_rows", "evaluate_run", "mean_noise", "true_biases"]
@@ -129,8 +131,6 @@ _CRLB_CACHE: dict = {}
 
 def _crlb_std(dcm, earth, layout, noise, encoder):
     """sqrt(diag(bias_crlb)), cached: the bound is the same for every run of a campaign."""
-    from ..estimation import bias_crlb
-
     key = (dcm.tobytes(), noise[0].tobytes(), noise[1].tobytes(), layout.H.tobytes(),
            float(earth.latitude), float(earth.gravity), float(earth.rate), repr(encoder))
     std = _CRLB_CACHE.get(key)
@@ -158,9 +158,6 @@ def _align_errors(values, comps, sm, earth, layout):
     fail (one compensation so wrong that the means no longer look stationary), each
     compensation is aligned on its own so that the others are still reported.
     """
-    from ..estimation import align
-    from ..frames import attitude_error
-
     names = list(comps)
     K = sm.n_stops
     f = np.concatenate([sm.accel - comps[c][0] for c in names])
@@ -204,8 +201,6 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
         ``name -> float`` (plus ``<method>.message`` strings when a method failed).
         Accelerometer quantities in micro-g, gyro quantities in deg/h, angles in arcsec.
     """
-    from ..estimation import METHODS, estimate_biases
-
     earth, layout = scenario.earth, scenario.layout
     n = layout.n
     ug = _ug(earth)
@@ -225,7 +220,6 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     methods = tuple(METHODS if methods is None else methods)
     bounds = {"crlb": None}
     if "encoder" in methods:
-        from ..estimation.observability import EncoderModel
 
         bounds["crlb_encoder"] = _encoder_spec(sm)
         bounds["crlb_encoder_exact"] = EncoderModel(sigma=0.0)
@@ -281,6 +275,4 @@ def _encoder_spec(sm):
     """The encoder error model of the ``encoder`` method's bound: the estimator's default
     (:class:`~rrins_mj.estimation.observability.EncoderModel`, 1 arcsec per axis), which is
     what ``estimate_biases(method="encoder")`` assumes when given a StopMeans."""
-    from ..estimation.observability import EncoderModel
-
     return EncoderModel()

@@ -72,6 +72,7 @@ from ..exceptions import ConfigurationError
 from ..frames import attitude_to_dcm
 from ..geometry import get_layout
 from ..scenario import MAX_PITCH_DEG, PAPER_GROUPS, Scenario, Stop
+from ..slewtime import SlewTimeModel
 from ..units import DPH
 
 __all__ = [
@@ -175,7 +176,6 @@ def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encod
         raise ConfigurationError(f"imu_rate_hz={imu_rate_hz!r} must be > 0")
     sigma = _noise(noise, n, earth)
     if slew_model is None:
-        from ..slewtime import SlewTimeModel
 
         slew_model = SlewTimeModel.default()
     st = np.radians(np.asarray(start, dtype=float))
@@ -406,7 +406,6 @@ class ScheduleResult:
     extra : dict
         Details (grid size, DE result message...).
     """
-
     stops: tuple
     start_deg: tuple
     crlb: np.ndarray

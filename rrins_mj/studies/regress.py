@@ -40,9 +40,12 @@ import numpy as np
 
 from ..exceptions import ConfigurationError, RrinsError
 from ..fileio import write_text_atomic
+from ..frames import attitude_error
 from ..resources import package_version, regress_dir
-from ..scenario import canonical_dict
+from ..scenario import canonical_dict, load_scenario
+from ..simulate import simulate
 from ..units import ARCSEC, DPH
+from .metrics import evaluate_run
 
 __all__ = ["DEFAULT_ATOL", "DEFAULT_RTOL", "REGRESS_DIR", "Check", "RegressionReport",
            "compare", "reference_names", "reference_quantities",
@@ -100,10 +103,6 @@ def reference_quantities(scenario, *, log=None) -> dict[str, float]:
     dict of str -> float
         See the module docstring.
     """
-    from ..frames import attitude_error
-    from ..simulate import simulate
-    from .metrics import evaluate_run
-
     if log is None:
         log = simulate(scenario)
     sm = log.stop_means()
@@ -130,7 +129,6 @@ def reference_quantities(scenario, *, log=None) -> dict[str, float]:
 @dataclass(frozen=True)
 class Check:
     """One quantity of one reference scenario against its golden value."""
-
     scenario: str
     quantity: str
     unit: str
@@ -223,7 +221,6 @@ def compare(name: str, quantities: dict[str, float], golden: dict) -> list[Check
 @dataclass(frozen=True)
 class ScenarioOutcome:
     """How one reference scenario went."""
-
     name: str
     status: str  # "ok", "failed", "no golden", "scenario changed", "error", "updated"
     message: str = ""
@@ -244,7 +241,6 @@ class RegressionReport:
         Golden files written (``update=True``).
     directory : Path
     """
-
     checks: tuple
     outcomes: tuple
     updated: tuple = ()
@@ -396,8 +392,6 @@ def run_regression(names=None, *, update: bool = False, directory=None, note: st
     RegressionReport
         ``.ok`` / ``.exit_status`` / ``.table()``.
     """
-    from ..scenario import load_scenario
-
     directory = Path(directory) if directory is not None else REGRESS_DIR
     available = reference_names(directory)
     if names:

@@ -47,16 +47,24 @@ import platform as _pyplatform
 import sys
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from tqdm.auto import tqdm
 
+from ..estimation import align, bias_crlb, estimate_biases, pair_observability
+from ..estimation.bias import estimate_biases_batch, stationary_means
+from ..exceptions import ConfigurationError, RrinsError
 from ..fileio import output_dir, write_text_atomic
+from ..frames import attitude_error, dcm_to_attitude
 from ..geometry import get_layout
 from ..resources import package_version
 from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS, Scenario, Stop
+from ..simulate import apply_errors, simulate_ideal
 from ..units import ARCSEC, DPH
+from . import reproduce_report as rep
 from .metrics import mean_noise, true_biases
 
 #: Estimators run by default, in report order; "encoder" is beyond the paper.
@@ -151,9 +159,6 @@ def _noise_free(errors):
 # ---------------------------------------------------------------------------- estimation
 def _estimate_all(sm, scenario, methods, noise):
     """{method: BiasEstimate or the error text} for one StopMeans."""
-    from ..estimation import estimate_biases
-    from ..exceptions import RrinsError
-
     out, notes = {}, {}
     for m in methods:
         with warnings.catch_warnings(record=True) as caught:
@@ -170,8 +175,6 @@ def _estimate_all(sm, scenario, methods, noise):
 
 def _crlb(dcm_bn, scenario, noise, encoder=False):
     """1-sigma CRLB (accel (n,) m/s^2, gyro (n,) rad/s), or None if unavailable."""
-    from ..estimation import bias_crlb
-
     n = scenario.layout.n
     try:
         kw = {}
@@ -186,8 +189,6 @@ def _crlb(dcm_bn, scenario, noise, encoder=False):
 
 def _observability(dcm_bn, earth):
     try:
-        from ..estimation import pair_observability
-
         if len(dcm_bn) == 2:
             return float(pair_observability(dcm_bn[0], dcm_bn[1], earth))
     except Exception:  # noqa: BLE001
@@ -230,9 +231,6 @@ def _align_errors(sm, scenario, bias, sensors=None):
     ``sensors`` None: body vectors from all sensors by least squares (H^+); otherwise the
     sensor subset (e.g. a 3-sensor combination, H_c^-1).
     """
-    from ..estimation import align
-    from ..frames import attitude_error
-
     kw = {}
     if bias is not None:
         kw["bias"] = (np.asarray(bias.accel, float), np.asarray(bias.gyro, float))
@@ -282,8 +280,6 @@ def _run_once(ideals, align_ideal, rngs, methods, *, noise_free=False, variants=
     alignment is also done with every 3-sensor combination and with the paper's published
     Tab. 3 estimates (source "tab3").
     """
-    from ..simulate import apply_errors
-
     groups = {}
     for g, ideal in ideals.items():
         sc = ideal.scenario
@@ -393,10 +389,6 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
     ConfigurationError
         ``runs < 1``, ``mc_draws < 0`` or an unknown group.
     """
-    from ..exceptions import ConfigurationError
-    from ..simulate import simulate_ideal
-    from . import reproduce_report as rep
-
     if int(runs) < 1:
         raise ConfigurationError(f"runs={runs!r} must be >= 1")
     if int(mc_draws) < 0:
@@ -438,7 +430,6 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
     if runs > 1:
         it = range(1, runs)
         if progress:
-            from tqdm.auto import tqdm
 
             it = tqdm(it, desc="noise draws", unit="run", file=sys.stderr)
         for k in it:
@@ -491,7 +482,6 @@ def _json(x):
 
 def _simulate_one(item):
     key, sc = item
-    from ..simulate import simulate_ideal
 
     return key, simulate_ideal(sc)
 
@@ -499,13 +489,11 @@ def _simulate_one(item):
 def _simulate_all(todo, *, jobs, progress, simulate_ideal):
     """{key: IdealRun} for every (key, scenario), optionally in worker processes."""
     if jobs is not None and int(jobs) > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=min(int(jobs), len(todo))) as ex:
             return dict(ex.map(_simulate_one, todo))
     it = todo
     if progress:
-        from tqdm.auto import tqdm
 
         it = tqdm(todo, desc="MuJoCo schedules", unit="schedule", file=sys.stderr)
     return {key: simulate_ideal(sc) for key, sc in it}
@@ -514,7 +502,6 @@ def _simulate_all(todo, *, jobs, progress, simulate_ideal):
 # ---------------------------------------------------------------------------- assembly
 def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs, dwell_s,
               imu_rate_hz, mc_draws=0) -> dict:
-    from ..frames import dcm_to_attitude
 
     any_sc = next(iter(scenarios.values()))
     g_unit = _g_unit(any_sc)
@@ -648,8 +635,6 @@ def _stop_mean_mc(group, gm, scenario, methods, draws, seed, crlb, crlb_enc):
     Returns the JSON record and ``{method: (accel (N, n) m/s^2, gyro (N, n) rad/s)}``, the
     estimates of every draw (for the alignment Monte Carlo).
     """
-    from ..estimation.bias import estimate_biases_batch, stationary_means
-
     sm = gm["sm"]
     ta, tg = gm["truth"]
     noise = gm["noise"]
@@ -738,9 +723,6 @@ def _alignment_mc(al_sc, main, estimates, draws, seed) -> dict:
     are |phi_unc| / |phi_comp| per position and the heading factor |phi_U,unc| / |phi_U,comp|
     (dimensionless).
     """
-    from ..estimation import align
-    from ..estimation.bias import stationary_means
-
     al = main["align"]
     sm = al["sm"]
     earth, H, n = al_sc.earth, al_sc.layout.H, al_sc.layout.n

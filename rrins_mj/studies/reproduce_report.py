@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..plotting import save_figure, subplots
+from ..units import DPH
 
 #: Widest line of the default printed report, columns.
 WIDTH = 100
@@ -1175,7 +1176,6 @@ def write_figures(results: dict, out_dir, *, logs=None, align_log=None) -> list[
     and group, beside the paper's Tab. 3; ``fig3_alignment.png``: |φ_E|, |φ_N|, |φ_U| per
     position without and with each method's compensation (log scale).
     """
-
     out_dir = Path(out_dir)
     paths = []
     g_unit = results["meta"]["g_unit_mps2"]
@@ -1223,7 +1223,6 @@ def timeline_figure(log, path, *, title="", g_unit=9.8):
     """Joint angles (deg), gyro outputs (deg/h, symlog) and accelerometer outputs (g)."""
     from matplotlib.patches import Patch
 
-    from ..units import DPH
 
     segs = log.segments()
     # every slew/settle sample, every 40th dwell sample: the dwell outputs are flat at this
