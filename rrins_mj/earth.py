@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import paper as _paper  # the classes have a paper() constructor
 from .exceptions import ConfigurationError
+from .units import DPH as DEG_PER_HOUR
 
 #: WGS-84 Earth rotation rate, rad/s.
 WGS84_RATE = 7.2921151467e-5
@@ -29,8 +31,6 @@ WGS84_E2 = 0.00669437999013
 #: m = omega^2 a^2 b / GM.
 WGS84_M = 0.00344978650684
 
-#: One degree per hour in rad/s.
-DEG_PER_HOUR = math.pi / 180.0 / 3600.0
 
 
 @dataclass(frozen=True)
@@ -81,8 +81,8 @@ class Earth:
     @classmethod
     def paper(cls) -> Earth:
         """The paper's simulation: g = 9.8 m/s^2, omega_ie = 15.041 deg/h, L = 40 deg."""
-        return cls(latitude=math.radians(40.0), gravity=9.8, rate=15.041 * DEG_PER_HOUR,
-                   name="paper")
+        return cls(latitude=math.radians(_paper.LATITUDE_DEG), gravity=_paper.GRAVITY_MPS2,
+                   rate=_paper.EARTH_RATE_DPH * DEG_PER_HOUR, name="paper")
 
     @classmethod
     def wgs84(cls, latitude_deg: float, height_m: float = 0.0) -> Earth:
@@ -112,8 +112,8 @@ class Earth:
         return cls(latitude=phi, gravity=gamma_h, rate=WGS84_RATE, name="wgs84", height_m=h)
 
     @classmethod
-    def from_degrees(cls, latitude_deg: float, gravity: float = 9.8,
-                     rate_dph: float = 15.041, name: str = "custom") -> Earth:
+    def from_degrees(cls, latitude_deg: float, gravity: float = _paper.GRAVITY_MPS2,
+                     rate_dph: float = _paper.EARTH_RATE_DPH, name: str = "custom") -> Earth:
         """Build from latitude in degrees and Earth rate in deg/h."""
         return cls(latitude=math.radians(latitude_deg), gravity=float(gravity),
                    rate=float(rate_dph) * DEG_PER_HOUR, name=name)

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm  # noqa: E402
 from . import frames  # noqa: E402
 from .exceptions import ConfigurationError  # noqa: E402
 from .fileio import atomic_path  # noqa: E402
+from .gimbal import JOINT_NAMES, SLEW, Platform  # noqa: E402
 
 DEFAULT_CAMERA = "gimbal_view"
 #: Highest GIF frame rate: GIF delays are whole centiseconds and viewers slow down shorter ones.
@@ -39,8 +40,6 @@ def _model_of(platform_or_model):
 
 
 def _joint_qadr(model) -> np.ndarray:
-    from .gimbal import JOINT_NAMES
-
     return np.array([model.jnt_qposadr[model.joint(j).id] for j in JOINT_NAMES])
 
 
@@ -201,8 +200,6 @@ def render_schedule(stops_attitudes_rad, out_path, *, earth=None, layout=None, p
     that do not change stay the same and the GIF stores only the moving part of each frame.
     """
     from PIL import Image
-
-    from .gimbal import SLEW, Platform
 
     out = Path(out_path)
     suffix = out.suffix.lower()

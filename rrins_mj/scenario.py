@@ -72,7 +72,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import toml_writer, units
+from . import paper, toml_writer, units
 from .earth import Earth
 from .exceptions import ScenarioError
 from .fileio import write_text_atomic
@@ -203,17 +203,9 @@ class Stop:
         return d
 
 
-#: The paper's Tab. 2 position pairs, [roll, pitch, heading] deg (docs/method.md §4).
-PAPER_GROUPS = {
-    1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
-    2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
-    3: ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0)),
-}
-#: The paper's Tab. 4 alignment positions, [roll, pitch, heading] deg.
-PAPER_ALIGN_POSITIONS = (
-    (30.0, 75.0, 90.0), (20.0, -65.0, 80.0), (0.0, 0.0, 0.0), (160.0, 20.0, 80.0),
-    (0.0, 5.0, 90.0), (90.0, 0.0, 90.0), (20.0, 80.0, 80.0), (0.0, 0.0, 90.0),
-)
+#: The paper's Tab. 2 position pairs and Tab. 4 positions, (roll, pitch, heading) deg.
+PAPER_GROUPS = paper.TAB2_GROUPS_DEG
+PAPER_ALIGN_POSITIONS = paper.TAB4_POSITIONS_DEG
 
 
 def _default_errors():
@@ -465,9 +457,10 @@ def _earth_from(d: dict) -> Earth:
         return Earth.wgs84(lat, h)
     if model == "custom":
         lat = _number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
-        g = _number(d.get("gravity_mps2", 9.8), "earth.gravity_mps2", lo=0, hi=100,
+        g = _number(d.get("gravity_mps2", paper.GRAVITY_MPS2), "earth.gravity_mps2", lo=0,
+                    hi=100, lo_open=True)
+        r = _number(d.get("rate_dph", paper.EARTH_RATE_DPH), "earth.rate_dph", lo=0, hi=1e3,
                     lo_open=True)
-        r = _number(d.get("rate_dph", 15.041), "earth.rate_dph", lo=0, hi=1e3, lo_open=True)
         return Earth.from_degrees(lat, g, r)
     raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
 

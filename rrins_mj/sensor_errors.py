@@ -59,7 +59,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import paper as _paper  # the classes have a paper() constructor
 from .exceptions import ConfigurationError
+from .units import DPH as DEG_PER_HOUR
 
 __all__ = [
     "DEG_PER_HOUR",
@@ -78,8 +80,6 @@ __all__ = [
     "vrw_to_m_s_per_rt_h",
 ]
 
-#: 1 deg/h in rad/s.
-DEG_PER_HOUR = math.pi / 180.0 / 3600.0
 _RAD_RT_S_PER_DEG_RT_H = math.pi / 180.0 / 60.0  # 1 deg/sqrt(h) in rad/sqrt(s)
 
 
@@ -435,7 +435,7 @@ class SensorErrors:
         return cls(accel_bias=np.zeros(int(n)))
 
     @classmethod
-    def paper(cls, g: float = 9.8) -> SensorErrors:
+    def paper(cls, g: float = _paper.GRAVITY_MPS2) -> SensorErrors:
         """The paper's simulation (docs/method.md §4): biases and white noise only, 4 sensors.
 
         Accelerometer biases [1, 2, 3, 4] x 1e-4 g, gyro biases [0.01, 0.02, 0.03, 0.04] deg/h,
@@ -448,10 +448,10 @@ class SensorErrors:
             Gravity used to convert g to m/s^2, m/s^2.
         """
         return cls(
-            accel_bias=np.array([1.0, 2.0, 3.0, 4.0]) * 1e-4 * g,
-            gyro_bias=np.array([0.01, 0.02, 0.03, 0.04]) * DEG_PER_HOUR,
-            accel_noise=5e-6 * g,
-            gyro_noise=5e-3 * DEG_PER_HOUR,
+            accel_bias=np.array(_paper.ACCEL_BIAS_1E4G) * 1e-4 * g,
+            gyro_bias=np.array(_paper.GYRO_BIAS_DPH) * DEG_PER_HOUR,
+            accel_noise=_paper.ACCEL_NOISE_G * g,
+            gyro_noise=_paper.GYRO_NOISE_DPH * DEG_PER_HOUR,
         )
 
     @classmethod

@@ -28,7 +28,7 @@ from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
 from ..sensor_errors import SensorErrorModel, SensorErrors
 from ..slewtime import WRAP, SlewTimeModel
 from ..stopmeans import StopMeans
-from ..units import DPH
+from ..units import ARCSEC, DPH
 
 ACTION_TYPES = ("continuous", "discrete")
 SLEW_MODES = ("physics", "model")
@@ -682,7 +682,7 @@ class StopScheduleEnv(gym.Env):
                                      "target stds (the prior is what the schedule improves on)")
         self.encoder_std = (None if encoder_std_arcsec is None
                             else _positive("encoder_std_arcsec", encoder_std_arcsec)
-                            * math.pi / 648000.0)
+                            * ARCSEC)
         self._ranges = {
             "accel_bias": np.array(_range("accel_bias_ug", accel_bias_ug)) * g_unit,
             "gyro_bias": np.array(_range("gyro_bias_dph", gyro_bias_dph)) * DPH,

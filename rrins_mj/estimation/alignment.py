@@ -43,7 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..earth import DEG_PER_HOUR, Earth
+from .. import paper
+from ..earth import Earth
 from ..exceptions import ConfigurationError
 from ..frames import (
     attitude_error,
@@ -56,6 +57,8 @@ from ..frames import (
     skew,
 )
 from ..geometry import SensorLayout, get_layout
+from ..units import ARCSEC
+from ..units import DPH as DEG_PER_HOUR
 
 __all__ = [
     "ORTHONORMALIZATIONS", "TAB4_POSITIONS_DEG", "TAB3_ESTIMATES", "Alignment", "align",
@@ -67,20 +70,11 @@ __all__ = [
 ORTHONORMALIZATIONS = ("triad", "svd")
 
 #: Tab. 4 of the paper: alignment test positions [roll, pitch, heading], degrees.
-TAB4_POSITIONS_DEG = np.array([
-    [30.0, 75.0, 90.0], [20.0, -65.0, 80.0], [0.0, 0.0, 0.0], [160.0, 20.0, 80.0],
-    [0.0, 5.0, 90.0], [90.0, 0.0, 90.0], [20.0, 80.0, 80.0], [0.0, 0.0, 90.0],
-])
+TAB4_POSITIONS_DEG = np.array(paper.TAB4_POSITIONS_DEG)
 TAB4_POSITIONS_DEG.setflags(write=False)
 
 #: Tab. 3 of the paper: its bias estimates per group, accelerometers in 1e-4 g, gyros in deg/h.
-TAB3_ESTIMATES = {
-    1: ([1.0196, 2.0019, 2.9995, 3.9970], [0.0100, 0.0202, 0.0299, 0.0399]),
-    2: ([1.0010, 2.0061, 3.0023, 3.9937], [0.0100, 0.0202, 0.0297, 0.0401]),
-    3: ([1.0005, 2.0029, 2.8358, 4.1755], [0.0099, 0.0201, 0.0296, 0.0404]),
-}
-
-_ARCSEC = math.pi / 180.0 / 3600.0
+TAB3_ESTIMATES = paper.TAB3_ESTIMATES
 
 
 # ---------------------------------------------------------------------------------- result
@@ -179,7 +173,7 @@ class Alignment:
             "pitch_deg": np.degrees(self.pitch).tolist(),
             "heading_deg": np.degrees(self.heading).tolist(),
             "dcm_bn": self.dcm.tolist(),
-            "predicted_std_arcsec": None if std is None else (std / _ARCSEC).tolist(),
+            "predicted_std_arcsec": None if std is None else (std / ARCSEC).tolist(),
             "dcm_base": None if self.dcm_base is None else self.dcm_base.tolist(),
         }
 
@@ -814,7 +808,7 @@ def compensation_improvement(positions_deg=None, *, earth=None, axes=None, senso
     pos = TAB4_POSITIONS_DEG if positions_deg is None else np.asarray(positions_deg, float)
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ConfigurationError(f"positions_deg must have shape (P, 3), got {pos.shape}")
-    g0 = 9.8
+    g0 = paper.GRAVITY_MPS2
     acc_unit, gyr_unit = 1e-4 * g0, DEG_PER_HOUR
     if accel_bias is None:
         accel_bias = np.array([1.0, 2.0, 3.0, 4.0]) * acc_unit
@@ -843,10 +837,10 @@ def compensation_improvement(positions_deg=None, *, earth=None, axes=None, senso
     return {
         "positions_deg": pos.tolist(),
         "sensors": list(used),
-        "uncompensated_arcsec": (unc / _ARCSEC).tolist(),
-        "compensated_arcsec": (comp / _ARCSEC).tolist(),
-        "uncompensated_norm_arcsec": (nu / _ARCSEC).tolist(),
-        "compensated_norm_arcsec": (nc / _ARCSEC).tolist(),
+        "uncompensated_arcsec": (unc / ARCSEC).tolist(),
+        "compensated_arcsec": (comp / ARCSEC).tolist(),
+        "uncompensated_norm_arcsec": (nu / ARCSEC).tolist(),
+        "compensated_norm_arcsec": (nc / ARCSEC).tolist(),
         "ratio": (nu / np.maximum(nc, 1e-300)).tolist(),
         "heading_ratio": (np.abs(unc[:, 2]) / np.maximum(np.abs(comp[:, 2]), 1e-300)).tolist(),
     }

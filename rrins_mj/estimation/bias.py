@@ -79,7 +79,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..earth import DEG_PER_HOUR, Earth
+from .. import paper
+from ..earth import Earth
 from ..exceptions import (
     ConfigurationError,
     InconsistentEstimateWarning,
@@ -88,6 +89,7 @@ from ..exceptions import (
 from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
 from ..geometry import SensorLayout
 from ..stopmeans import StopMeans
+from ..units import DPH as DEG_PER_HOUR
 from .observability import (
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
@@ -110,11 +112,7 @@ __all__ = [
 METHODS = ("paper", "exact", "joint", "encoder")
 
 #: Paper Tab. 2 position pairs, (roll, pitch, heading) in degrees (docs/method.md §4).
-PAPER_GROUPS_DEG = {
-    1: ((30.0, 75.0, 90.0), (20.0, -65.0, 80.0)),
-    2: ((0.0, 0.0, 0.0), (0.0, 5.0, 90.0)),
-    3: ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0)),
-}
+PAPER_GROUPS_DEG = paper.TAB2_GROUPS_DEG
 
 _DEFAULT_MAX_ITER = {"paper": 1, "exact": 30, "joint": 30, "encoder": 30}
 
@@ -130,8 +128,8 @@ def paper_biases(earth: Earth) -> tuple[np.ndarray, np.ndarray]:
     gyro_bias : ndarray, shape (4,)
         [0.01, 0.02, 0.03, 0.04] deg/h in rad/s.
     """
-    k = np.arange(1.0, 5.0)
-    return k * 1e-4 * earth.gravity, k * 0.01 * DEG_PER_HOUR
+    return (np.array(paper.ACCEL_BIAS_1E4G) * 1e-4 * earth.gravity,
+            np.array(paper.GYRO_BIAS_DPH) * DEG_PER_HOUR)
 
 
 def paper_group_dcm(group: int) -> np.ndarray:

@@ -51,10 +51,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..earth import DEG_PER_HOUR, Earth
+from .. import paper
+from ..earth import Earth
 from ..exceptions import ConfigurationError, UnobservableScheduleError, UnobservableScheduleWarning
 from ..frames import attitude_to_dcm, dcm_to_attitude, gimbal_angles, rot_x, rot_z, skew
 from ..geometry import SensorLayout, get_layout
+from ..units import ARCSEC
+from ..units import DPH as DEG_PER_HOUR
 
 __all__ = [
     "ARCSEC", "BEST_PAIR_DEG", "DEFAULT_ENCODER_SIGMA", "EncoderModel", "ObservabilityReport",
@@ -62,8 +65,6 @@ __all__ = [
     "pair_observability", "pair_rotation", "paper_noise",
 ]
 
-#: One arcsecond in rad.
-ARCSEC = math.pi / 180.0 / 3600.0
 #: Default standard deviation of one gimbal encoder angle error, rad (1 arcsec).
 DEFAULT_ENCODER_SIGMA = ARCSEC
 #: The reference pair of the observability index: paper Tab. 2 Group 3, (roll, pitch, heading)
@@ -117,8 +118,8 @@ class EncoderModel:
             f"encoder={spec!r} must be None, an encoder error std in rad or an EncoderModel")
 
 
-def paper_noise(earth: Earth, n_samples: int = 6000, sigma_f_g: float = 5e-6,
-                sigma_w_dph: float = 5e-3) -> tuple[float, float]:
+def paper_noise(earth: Earth, n_samples: int = 6000, sigma_f_g: float = paper.ACCEL_NOISE_G,
+                sigma_w_dph: float = paper.GYRO_NOISE_DPH) -> tuple[float, float]:
     """Standard deviation of one stop's mean for the paper's white noise (docs/method.md §4).
 
     Parameters

@@ -37,6 +37,7 @@ import warnings
 
 import numpy as np
 
+from .. import paper
 from ..estimation import METHODS, align, bias_crlb, estimate_biases
 from ..estimation.observability import EncoderModel
 from ..exceptions import (
@@ -90,7 +91,8 @@ def mean_noise(errors, count, n: int) -> tuple[np.ndarray, np.ndarray]:
             np.broadcast_to(np.asarray(errors.gyro_noise, float), (n,)) / sqrt_n)
 
 
-def estimate_rows(est, *, truth_accel=None, truth_gyro=None, g_unit: float = 9.8) -> list[dict]:
+def estimate_rows(est, *, truth_accel=None, truth_gyro=None,
+                  g_unit: float = paper.GRAVITY_MPS2) -> list[dict]:
     """An estimate in report units, one row per bias.
 
     Returns

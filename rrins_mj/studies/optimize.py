@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import paper
 from ..earth import Earth
 from ..estimation.observability import (
     EncoderModel,
@@ -84,8 +85,8 @@ __all__ = [
 
 CRITERIA = ("A", "D", "E", "max-std")
 #: The paper's per-sample white noise: accelerometer in g, gyro in deg/h (docs/method.md §4).
-PAPER_SIGMA_F_G = 5e-6
-PAPER_SIGMA_W_DPH = 5e-3
+PAPER_SIGMA_F_G = paper.ACCEL_NOISE_G
+PAPER_SIGMA_W_DPH = paper.GYRO_NOISE_DPH
 #: Dwell that defines the "noise" reference, s (the paper's 1 min per position).
 REFERENCE_DWELL_S = 60.0
 #: Value returned for an unobservable or infeasible candidate inside the search.
@@ -458,7 +459,7 @@ class ScheduleResult:
                 "pair_d_over_cos3L": self.pair_d, "method": self.method,
                 "evaluations": self.evaluations, "wall_s": self.wall_s}
 
-    def summary(self, g_unit: float = 9.8) -> str:
+    def summary(self, g_unit: float = paper.GRAVITY_MPS2) -> str:
         """A printable table of the schedule and its bound (accel in ug, gyro in deg/h)."""
         n = self.stds.size // 2
         lines = [f"{self.n_stops} stops, criterion {self.criterion} = {self.value:.4g} "

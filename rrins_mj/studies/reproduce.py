@@ -54,6 +54,7 @@ from types import SimpleNamespace
 import numpy as np
 from tqdm.auto import tqdm
 
+from .. import paper
 from ..estimation import align, bias_crlb, estimate_biases, pair_observability
 from ..estimation.bias import estimate_biases_batch, stationary_means
 from ..exceptions import ConfigurationError, RrinsError
@@ -248,7 +249,7 @@ def _sensor_sets(layout, variants: bool) -> dict:
     return sets
 
 
-def tab3_estimate(group: int, g_unit: float = 9.8):
+def tab3_estimate(group: int, g_unit: float = paper.GRAVITY_MPS2):
     """The paper's published Tab. 3 estimates of a group as an object with .accel/.gyro (SI).
 
     Parameters
@@ -869,20 +870,9 @@ def _summary(phi_none, phi, level):
 
 
 # ---------------------------------------------------------------------------- paper data
-#: Tab. 3 of the paper: its estimates, accelerometers in µg (the paper prints 1e-4 g:
-#: 1.0196e-4 g = 101.96 µg), gyros in °/h.
-PAPER_TAB3 = {
-    1: ((101.96, 200.19, 299.95, 399.70), (0.0100, 0.0202, 0.0299, 0.0399)),
-    2: ((100.10, 200.61, 300.23, 399.37), (0.0100, 0.0202, 0.0297, 0.0401)),
-    3: ((100.05, 200.29, 283.58, 417.55), (0.0099, 0.0201, 0.0296, 0.0404)),
-}
-#: The paper's claims (docs/method.md §4 and its abstract).
-PAPER_CLAIMS = {
-    "gyro_within_pct": 4.0,
-    "accel_basically_within_pct": 2.0,
-    "alignment_factor_min": 10.0,
-    "experiment_heading_factor": 100.0,
-}
+#: Tab. 3 of the paper (µg, °/h) and its claims: one home in rrins_mj.paper.
+PAPER_TAB3 = paper.TAB3_ESTIMATES_UG
+PAPER_CLAIMS = paper.CLAIMS
 
 
 def dump_scenario(path, group: int = 3, *, seed: int = 0, dwell_s: float = 60.0,
