@@ -8,6 +8,8 @@ All functions broadcast over leading dimensions.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Names of the navigation axes (East, North, Up), in the order of every ENU vector.
@@ -56,6 +58,27 @@ def attitude_to_dcm(roll, pitch, heading):
         ``Rz(-heading) Rx(pitch) Ry(roll)``.
     """
     return rot_z(-np.asarray(heading, dtype=float)) @ rot_x(pitch) @ rot_y(roll)
+
+
+def joints_to_dcm(q0: float, q1: float, q2: float) -> np.ndarray:
+    """``C_bn = Rz(q0) Rx(q1) Ry(q2)`` for one set of joint angles (outer, middle, inner), rad.
+
+    The scalar form of :func:`attitude_to_dcm` with ``(q0, q1, q2) = (-heading, pitch, roll)``,
+    written with :mod:`math` for callers that build one matrix at a time (the environment's
+    model-mode step): ~10x less overhead than the array form. Floats in, (3, 3) array out.
+    """
+    ca, sa = math.cos(q0), math.sin(q0)
+    ct, st = math.cos(q1), math.sin(q1)
+    cg, sg = math.cos(q2), math.sin(q2)
+    # X = Rx(q1) Ry(q2)
+    x1 = (cg, 0.0, sg)
+    x2 = (st * sg, ct, -st * cg)
+    x3 = (-ct * sg, st, ct * cg)
+    return np.array([
+        [ca * x1[0] - sa * x2[0], ca * x1[1] - sa * x2[1], ca * x1[2] - sa * x2[2]],
+        [sa * x1[0] + ca * x2[0], sa * x1[1] + ca * x2[1], sa * x1[2] + ca * x2[2]],
+        x3,
+    ])
 
 
 def dcm_to_attitude(C_bn):

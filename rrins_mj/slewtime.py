@@ -178,6 +178,43 @@ class SlewTimeModel:
         """
         return self.predict_delta(joint_delta(q_from, q_to))
 
+    def scalar_predictor(self):
+        """:meth:`predict` for one pair of Python-float joint triples, written with :mod:`math`.
+
+        For callers that predict one slew at a time (the environment's model-mode step), where
+        NumPy's per-call overhead dominates. Returns ``predict(q_from, q_to) -> float`` (rad in,
+        s out; same formula as :meth:`predict`), or None for a subclass, whose ``predict`` may
+        differ.
+        """
+        if type(self) is not SlewTimeModel:
+            return None
+        rate, accel = self.rate, self.accel
+        settle, ramp, coupling = self.settle_s, self.settle_ramp_rad, self.coupling
+        minjerk = self.profile == "minjerk"
+        pi, two_pi, sqrt = math.pi, 2.0 * math.pi, math.sqrt
+
+        def predict(q_from, q_to):
+            ts = []
+            dmax = 0.0
+            for i in range(3):
+                d = q_to[i] - q_from[i]
+                if WRAP[i]:
+                    d = (d + pi) % two_pi - pi
+                d = abs(d)
+                dmax = max(dmax, d)
+                r, a = rate[i], accel[i]
+                if minjerk:
+                    t = max(d / r, sqrt(d / a))
+                elif d >= r * r / a:
+                    t = d / r + r / a
+                else:
+                    t = 2.0 * sqrt(d / a)
+                ts.append(t)
+            t_max = max(ts)
+            return t_max + coupling * (sum(ts) - t_max) + settle * min(1.0, dmax / ramp)
+
+        return predict
+
     def predict_attitudes(self, att_from, att_to):
         """Predicted slew time between attitudes.
 

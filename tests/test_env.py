@@ -25,15 +25,13 @@ from rrins_mj.envs import (
 from rrins_mj.envs.stop_schedule import (
     COARSE_PLATFORM,
     FAST_PLATFORM,
-    BiasInformation,
     StopScheduleEnv,
-    _dcm_from_joints,
-    _scalar_slew_time,
     cube_orientations_deg,
     default_catalogue_deg,
 )
+from rrins_mj.estimation.information import BiasInformation
 from rrins_mj.exceptions import ConfigurationError
-from rrins_mj.frames import attitude_to_dcm, gimbal_angles, skew
+from rrins_mj.frames import attitude_to_dcm, gimbal_angles, joints_to_dcm, skew
 from rrins_mj.scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
 from rrins_mj.units import DPH
 
@@ -71,7 +69,7 @@ def test_fast_dcm_and_catalogue():
     rng = np.random.default_rng(0)
     for roll, pitch, heading in rng.uniform(-3, 3, size=(20, 3)):
         q = gimbal_angles(roll, pitch, heading)
-        np.testing.assert_allclose(_dcm_from_joints(*q), attitude_to_dcm(roll, pitch, heading),
+        np.testing.assert_allclose(joints_to_dcm(*q), attitude_to_dcm(roll, pitch, heading),
                                    atol=1e-14)
     cube = cube_orientations_deg()
     assert cube.shape == (24, 3)
@@ -119,7 +117,7 @@ def test_scalar_slew_time_equals_model_predict():
     for model in (SlewTimeModel.default(),
                   SlewTimeModel(rate=(0.5, 0.7, 0.9), accel=(1, 2, 3), settle_s=2.0,
                                 coupling=0.3, profile="trapezoid")):
-        fast = _scalar_slew_time(model)
+        fast = model.scalar_predictor()
         qa = rng.uniform(-3.2, 3.2, size=(200, 3))
         qb = rng.uniform(-3.2, 3.2, size=(200, 3))
         qb[:10] = qa[:10] + rng.normal(0, 1e-4, size=(10, 3))   # tiny moves: the settle ramp

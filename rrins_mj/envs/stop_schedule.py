@@ -1,10 +1,10 @@
 """``rrins_mj/StopSchedule-v1``: learn the stop sequence that calibrates an RRINS fastest.
 
 See :class:`StopScheduleEnv` (its docstring lists every registered id and the version history).
-The bias information is accumulated stop by stop (docs/method.md §6.4): each stop k adds the Schur
-complement of its own attitude unknowns, ``J_k = A_k - B_k (D_kᵀ R_k⁻¹ D_k + P_φ)⁻¹ B_kᵀ``, to
-an (2n, 2n) information matrix, so a step costs a few small dense operations whatever the number
-of stops.
+This module holds the task only (actions, dwell, reward, observation, episode end); the bias
+information it accumulates stop by stop is
+:class:`rrins_mj.estimation.information.BiasInformation`, so a step costs a few small dense
+operations whatever the number of stops.
 """
 
 from __future__ import annotations
@@ -20,13 +20,14 @@ from gymnasium import spaces
 
 from ..earth import Earth
 from ..estimation import estimate_biases
+from ..estimation.information import BiasInformation
 from ..exceptions import ConfigurationError, RrinsError, SettlingError
-from ..frames import attitude_to_dcm, dcm_to_attitude, skew
+from ..frames import attitude_to_dcm, dcm_to_attitude, joints_to_dcm
 from ..geometry import SensorLayout, get_layout
 from ..gl import prefer_egl_if_headless
 from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
 from ..sensor_errors import SensorErrorModel, SensorErrors
-from ..slewtime import WRAP, SlewTimeModel
+from ..slewtime import SlewTimeModel
 from ..stopmeans import StopMeans
 from ..units import ARCSEC, DPH
 
@@ -51,26 +52,6 @@ COARSE_PLATFORM = {**FAST_PLATFORM, "timestep": 0.01}
 
 
 # ---------------------------------------------------------------------------- helpers
-def _dcm_from_joints(q0: float, q1: float, q2: float) -> np.ndarray:
-    """``C_bn = Rz(q0) Rx(q1) Ry(q2)`` for scalar joint angles (outer, middle, inner), rad.
-
-    Scalar ``math`` version of :func:`rrins_mj.frames.attitude_to_dcm` with
-    ``(q0, q1, q2) = (-heading, pitch, roll)``: the model-mode step calls it on every stop.
-    """
-    ca, sa = math.cos(q0), math.sin(q0)
-    ct, st = math.cos(q1), math.sin(q1)
-    cg, sg = math.cos(q2), math.sin(q2)
-    # X = Rx(q1) Ry(q2)
-    x1 = (cg, 0.0, sg)
-    x2 = (st * sg, ct, -st * cg)
-    x3 = (-ct * sg, st, ct * cg)
-    return np.array([
-        [ca * x1[0] - sa * x2[0], ca * x1[1] - sa * x2[1], ca * x1[2] - sa * x2[2]],
-        [sa * x1[0] + ca * x2[0], sa * x1[1] + ca * x2[1], sa * x1[2] + ca * x2[2]],
-        x3,
-    ])
-
-
 def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
     """The 24 axis-aligned orientations of the IMU (rotations of the cube) as gimbal attitudes.
 
@@ -129,65 +110,6 @@ def default_catalogue_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarra
     return np.array(out)
 
 
-def _inv3(M, ridge: float) -> np.ndarray:
-    """Inverse of the symmetric 3x3 ``M + ridge I`` by the adjugate (no LAPACK call)."""
-    (a, b, c), (_, e, f), (_, _, i) = M.tolist()
-    a += ridge
-    e += ridge
-    i += ridge
-    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
-    E, F, I_ = a * i - c * c, b * c - a * f, a * e - b * b
-    det = a * A + b * B + c * C
-    return np.array([[A, B, C], [B, E, F], [C, F, I_]]) / det
-
-
-try:  # the gufunc behind numpy.linalg.inv, without its Python wrapper (3x faster on 8x8)
-    from numpy.linalg import _umath_linalg
-
-    def _inv(J):
-        return _umath_linalg.inv(J, signature="d->d")
-
-    _inv(np.eye(2))
-except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numpy versions
-    _inv = np.linalg.inv
-
-
-def _scalar_slew_time(model):
-    """A scalar-float version of ``SlewTimeModel.predict`` (same formula), or None.
-
-    The model-mode step predicts one slew at a time, where numpy's per-call overhead dominates;
-    ``tests/test_env.py`` checks this path against ``model.predict`` on random joint pairs.
-    """
-    if type(model) is not SlewTimeModel:
-        return None
-    rate, accel = model.rate, model.accel
-    settle, ramp, coupling = model.settle_s, model.settle_ramp_rad, model.coupling
-    minjerk = model.profile == "minjerk"
-    pi, two_pi, sqrt = math.pi, _TWO_PI, math.sqrt
-
-    def predict(q_from, q_to):
-        ts = []
-        dmax = 0.0
-        for i in range(3):
-            d = q_to[i] - q_from[i]
-            if WRAP[i]:
-                d = (d + pi) % two_pi - pi
-            d = abs(d)
-            dmax = max(dmax, d)
-            r, a = rate[i], accel[i]
-            if minjerk:
-                t = max(d / r, sqrt(d / a))
-            elif d >= r * r / a:
-                t = d / r + r / a
-            else:
-                t = 2.0 * sqrt(d / a)
-            ts.append(t)
-        t_max = max(ts)
-        return t_max + coupling * (sum(ts) - t_max) + settle * min(1.0, dmax / ramp)
-
-    return predict
-
-
 @functools.lru_cache(maxsize=1)
 def _default_slew_model():
     return SlewTimeModel.default()
@@ -211,141 +133,6 @@ def _positive(name: str, value) -> float:
     if not (math.isfinite(v) and v > 0):
         raise ConfigurationError(f"StopScheduleEnv({name}={value!r}) must be a finite number > 0")
     return v
-
-
-# ---------------------------------------------------------------------------- information
-class BiasInformation:
-    """Fisher information on the normalised biases, accumulated one stop at a time.
-
-    Unknowns ``u = [b_a / t_a; b_g / t_g]`` (2n), each bias divided by its target std so that
-    the matrix is well scaled, plus one unknown small attitude error per stop (docs/method.md §6.4).
-    In joint mode the per-stop attitudes are independent and each stop's contribution is the
-    Schur complement of its own attitude block; in encoder mode ``phi_k = phi_c + delta_k``
-    with one common unknown ``phi_c`` and the encoder's error ``delta_k ~ N(0, sigma_e^2 I)``
-    (the stops' contributions are then added on ``[u, phi_c]`` and ``phi_c`` is eliminated at
-    the end).
-
-    Parameters
-    ----------
-    H : ndarray, shape (n, 3)
-        Sensor axes in b.
-    earth : Earth
-        Gives ``f_n`` and ``omega_ie_n``.
-    target_std : ndarray, shape (2n,)
-        Normalisation of each bias (accelerometers m/s^2, then gyros rad/s).
-    prior_std : ndarray, shape (2n,)
-        Prior std of each bias, same units: keeps an under-determined schedule finite.
-    encoder_std : float or None
-        Encoder (relative attitude) error, rad per axis; None = joint mode (no encoder aid).
-    attitude_prior_std : float
-        Prior std of every attitude unknown, rad (1 rad: negligible information).
-    """
-    def __init__(self, H, earth: Earth, target_std, prior_std, encoder_std=None,
-                 attitude_prior_std: float = 1.0):
-        self.H = np.asarray(H, dtype=float)
-        n = self.H.shape[0]
-        self.n = n
-        self.t = np.asarray(target_std, dtype=float)
-        self.prior_info = (self.t / np.asarray(prior_std, dtype=float)) ** 2
-        self.encoder = encoder_std is not None
-        self._att_info = 1.0 / attitude_prior_std**2
-        self._delta_info = 1.0 / encoder_std**2 if self.encoder else self._att_info
-        self._f_n = np.asarray(earth.f_n, dtype=float)
-        self._w_n = np.asarray(earth.omega_ie_n, dtype=float)
-        self._F2 = np.column_stack((-skew(self._f_n), -skew(self._w_n), self._f_n, self._w_n))
-        self.p = 2 * n + (3 if self.encoder else 0)
-        self._t2 = self.t * self.t
-        self._Hblk = np.zeros((2 * n, 6))                       # blockdiag(H, H)
-        self._Hblk[:n, :3] = self.H
-        self._Hblk[n:, 3:] = self.H
-        self.reset()
-
-    def reset(self):
-        """Back to the prior (zero mean)."""
-        if not hasattr(self, "_J0"):
-            J0 = np.zeros((self.p, self.p))
-            m = 2 * self.n
-            J0[np.arange(m), np.arange(m)] = self.prior_info
-            if self.encoder:
-                J0[m:, m:] = np.eye(3) * self._att_info
-            self._J0 = J0
-        self.g = np.zeros(self.p)
-        if not hasattr(self, "J"):
-            self.J = self._J0.copy()
-            # writable view of J[i, i], i < 2n (J is only ever updated in place)
-            self._J_diag_u = np.lib.stride_tricks.as_strided(
-                self.J, shape=(2 * self.n,), strides=((self.p + 1) * self.J.itemsize,))
-        else:
-            self.J[...] = self._J0
-        self.n_stops = 0
-
-    def add_stop(self, C_bn, inv_var, means=None):
-        """Add one stop.
-
-        Parameters
-        ----------
-        C_bn : ndarray, shape (3, 3)
-            Attitude the information is evaluated at (the encoder's, in the environment).
-        inv_var : ndarray, shape (2n,)
-            Inverse variance of each stop mean, accelerometers (s^4/m^2) then gyros (s^2/rad^2).
-        means : ndarray, shape (2n,), optional
-            The stop's means [accel (m/s^2); gyro (rad/s)]: their residual from the stationary
-            model at ``C_bn`` feeds the linearised estimate (:meth:`estimate`).
-        """
-        # (``a.dot(b)`` rather than ``a @ b``: half the call overhead on these tiny arrays)
-        n2 = 2 * self.n
-        Y = C_bn.T.dot(self._F2)                                # (3, 8): C_nb [Ff Fw f w]
-        D = self._Hblk.dot(np.concatenate((Y[:, 0:3], Y[:, 3:6])))  # d m / d phi, (2n, 3)
-        w = inv_var
-        tw = self.t * w
-        Dt = D.T
-        M = (Dt * w).dot(D)                                     # (3, 3) (+ prior on delta_k)
-        Mi = _inv3(M, self._delta_info)
-        Bu = tw[:, None] * D                                    # (2n, 3): u x delta_k
-        J = self.J
-        if self.encoder:                                        # [u | phi_c] x delta_k
-            B = np.concatenate((Bu, M))                         # (p, 3)
-            MiBt = Mi.dot(B.T)                                  # (3, p)
-            J -= B.dot(MiBt)
-            J[:n2, n2:] += Bu
-            J[n2:, :n2] += Bu.T
-            J[n2:, n2:] += M
-        else:
-            MiBt = Mi.dot(Bu.T)
-            J -= Bu.dot(MiBt)
-        self._J_diag_u += tw * self.t
-        if means is not None:
-            r = means - self._Hblk.dot(Y[:, 6:8].T.ravel())
-            DtWr = Dt.dot(w * r)
-            g = self.g
-            g[:n2] += tw * r
-            if self.encoder:
-                g[n2:] += DtWr
-            g -= MiBt.T.dot(DtWr)
-        self.n_stops += 1
-
-    def covariance(self) -> np.ndarray:
-        """Covariance bound of the normalised biases, shape (2n, 2n) (dimensionless)."""
-        J = self.J
-        if self.encoder:
-            m = 2 * self.n
-            J = J[:m, :m] - J[:m, m:] @ np.linalg.solve(J[m:, m:], J[m:, :m])
-        return _inv(0.5 * (J + J.T))
-
-    def estimate(self) -> np.ndarray:
-        """Linearised joint ML (MAP with the prior) estimate of the normalised biases, (2n,).
-
-        One Gauss-Newton step from zero biases and the ``C_bn`` given to :meth:`add_stop`:
-        the exact ML estimate of the model linearised there, whose covariance is
-        :meth:`covariance`. Multiply by ``target_std`` for SI units.
-        """
-        return (_inv(self.J) @ self.g)[: 2 * self.n]
-
-    def normalised_std(self) -> np.ndarray:
-        """Bound on each bias' std divided by its target std, shape (2n,)."""
-        if self.encoder:
-            return np.sqrt(np.maximum(np.diag(self.covariance()), 0.0))
-        return np.sqrt(_inv(self.J).diagonal())   # J is symmetric positive definite (prior)
 
 
 # ---------------------------------------------------------------------------- the environment
@@ -762,7 +549,7 @@ class StopScheduleEnv(gym.Env):
                     "StopScheduleEnv(slew_mode='model') needs rrins_mj.slewtime.SlewTimeModel; "
                     "pass slew_time_model=<object with predict(q_from, q_to)> or use "
                     "slew_mode='physics'") from exc
-        self._slew_fast = (_scalar_slew_time(self._slew_model) if self._slew_model is not None
+        self._slew_fast = (self._slew_model.scalar_predictor() if self._slew_model is not None
                            else None)
         self._episode_ready = False
 
@@ -1035,7 +822,7 @@ class StopScheduleEnv(gym.Env):
 
     def _model_stop(self, q, n_samp):
         """Stop means drawn from their exact Gaussian distribution (white noise, constant bias)."""
-        C_bn = _dcm_from_joints(q[0], q[1], q[2])
+        C_bn = joints_to_dcm(q[0], q[1], q[2])
         # ideal readings [H_acc C_nb f_n; H_gyr C_nb omega_n]: one (2n, 3) @ (3, 2) product
         ideal = self._m_H2.dot(C_bn.T.dot(self._fw_n)).ravel()[self._pick]
         k = len(self._stops["count"])
@@ -1068,7 +855,7 @@ class StopScheduleEnv(gym.Env):
         enc = np.asarray(seg.encoder, dtype=float).mean(axis=0)
         dcm_true = np.asarray(seg.C_bn[-1], dtype=float)
         both = np.concatenate((accel, gyro), axis=1)
-        C_enc = _dcm_from_joints(enc[0], enc[1], enc[2])
+        C_enc = joints_to_dcm(enc[0], enc[1], enc[2])
         return ((both.mean(axis=0), both.std(axis=0, ddof=1), cnt, dcm_true, enc, C_enc),
                 slew_s, settle_s, dwell_s)
 

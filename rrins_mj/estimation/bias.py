@@ -90,18 +90,17 @@ from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
 from ..geometry import SensorLayout
 from ..stopmeans import StopMeans
 from ..units import DPH as DEG_PER_HOUR
-from .observability import (
+from .information import (
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
-    ObservabilityReport,
     _layout,
-    _sym_inv,
     attitude_jacobian,
-    check_observability,
     gimbal_axes_n,
     noise_std,
     paper_noise,
+    sym_inverse,
 )
+from .observability import ObservabilityReport, check_observability
 
 __all__ = [
     "METHODS", "PAPER_GROUPS_DEG", "BiasEstimate", "coarse_dcm", "estimate_biases",
@@ -595,7 +594,7 @@ def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol, bound=Non
         out = {k: (v[best] if isinstance(v, np.ndarray) and v.shape[:1] == (S,) else v)
                for k, v in alt.items()}
     b_best = np.r_[out["accel"], out["gyro"]]
-    sd = np.sqrt(np.clip(np.diag(_sym_inv(out["fisher"])), 0.0, None))
+    sd = np.sqrt(np.clip(np.diag(sym_inverse(out["fisher"])), 0.0, None))
     fits = chi2 <= float(out["chi2"]) + 9.0
     if bound is not None:    # solutions outside the user's bound on the gyro biases do not count
         fits &= np.all(np.abs(alt["gyro"]) <= bound, axis=-1)
@@ -633,7 +632,7 @@ def _cross_check(out, f, w, std, layout, earth, tol, bound=None):
         return amb
     if not np.all(j["converged"]):
         return None
-    sd = np.sqrt(np.clip(np.diag(_sym_inv(j["fisher"])), 0.0, None))
+    sd = np.sqrt(np.clip(np.diag(sym_inverse(j["fisher"])), 0.0, None))
     d = np.r_[out["accel"] - j["accel"], out["gyro"] - j["gyro"]]
     dev = float(np.max(np.abs(d) / np.maximum(sd, 1e-300)))
     return ("differs", dev) if dev > 5.0 else None
@@ -825,7 +824,7 @@ def _encoder_ml(f, w, std, layout, earth, E, enc: EncoderModel, *, max_iter, tol
         if np.all(converged):
             break
     r, Jm, gv, C, chi2 = normal(C_base, b)
-    cov = _sym_inv(Jm)[..., :2 * n, :2 * n]
+    cov = sym_inverse(Jm)[..., :2 * n, :2 * n]
     return {"accel": b[..., :n], "gyro": b[..., n:], "dcm": C, "dcm_base": C_base,
             "residuals": r, "covariance": cov, "chi2": chi2, "iterations": it,
             "converged": converged}
@@ -1111,7 +1110,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                 out = _joint_invariant(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
                 out["dcm"] = coarse_dcm(f - out["accel"], w - out["gyro"], earth, layout)
                 chi2 = None
-            cov = _sym_inv(out["fisher"]) if covariance else None
+            cov = sym_inverse(out["fisher"]) if covariance else None
             dof = 2 * n * K - 2 * n - 3 * K
         else:
             out = _encoder_ml(f, w, std, layout, earth, E, enc, max_iter=max_iter, tol=tol)

@@ -1,28 +1,7 @@
 """Observability of the zero biases from a stop schedule: Cramér-Rao bound, D, checks.
 
-Model (docs/method.md §6.4): at stop k the mean of the 2n sensor outputs is
-
-    m_k = [H C_nb_k f_n; H C_nb_k omega_ie_n] + [b_a; b_g] + e_k,   e_k ~ N(0, R_k),
-
-with ``R_k = diag(sigma_f,k^2, sigma_w,k^2)`` the variance of one stop's *mean* (per-sample
-variance / N_k for white noise). The unknowns are the 2n biases and the attitude of every
-stop (three small angles phi_k with ``C_est = (I - [phi x]) C``), so
-
-    dm/dphi_k = -[H C_nb_k [f_n x]; H C_nb_k [omega_ie_n x]]          (2n, 3)
-
-and the bound on the biases is the bias block of the inverse Fisher matrix
-``J = sum_k G_k^T R_k^-1 G_k``, ``G_k = [I_2n | dm/dphi_k]``. Eliminating each phi_k (Schur
-complement) gives the *reduced* bias information ``S = sum_k W_k - W_k A_k (A_k^T W_k A_k)^-1
-A_k^T W_k`` (``W_k = R_k^-1``), whose inverse is the bound; it is additive over stops.
-
-With gimbal encoders (``encoder=`` an :class:`EncoderModel` or its sigma in rad) the stop
-attitudes are ``C_bn_k = C_base E(q_k + d_k)``: one common unknown attitude (three angles) plus
-encoder angle errors ``d_k ~ N(0, sigma^2 I_3)`` per stop, independent between stops and axes.
-The errors enter as extra measurement noise ``A_k U_k sigma^2 U_k^T A_k^T`` where ``U_k``
-holds the three gimbal axes in n (outer about n z, middle about ``Rz(q0) x``, inner about
-``Rz(q0) Rx(q1) y``); the bound then keeps the common attitude as the only nuisance.
-The gimbal angles are taken from ``dcm_bn`` with ``C_base = I`` (:func:`rrins_mj.frames.
-gimbal_angles`).
+The model and the bound are in :mod:`rrins_mj.estimation.information`; this module asks
+whether a schedule separates the biases from the attitudes, and by how much.
 
 Observability index (our definition, used by :func:`check_observability`). Let
 ``S_norm = T S T`` be the reduced information computed with *unit relative noise*
@@ -51,13 +30,25 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .. import paper
 from ..earth import Earth
 from ..exceptions import ConfigurationError, UnobservableScheduleError, UnobservableScheduleWarning
-from ..frames import attitude_to_dcm, dcm_to_attitude, gimbal_angles, rot_x, rot_z, skew
-from ..geometry import SensorLayout, get_layout
+from ..frames import attitude_to_dcm, dcm_to_attitude
 from ..units import ARCSEC
-from ..units import DPH as DEG_PER_HOUR
+from .information import (  # noqa: F401  (bias_fisher, paper_noise, ...: re-exported)
+    DEFAULT_ENCODER_SIGMA,
+    EncoderModel,
+    _as_dcm,
+    _earth,
+    _layout,
+    attitude_jacobian,
+    bias_crlb,
+    bias_fisher,
+    gimbal_axes_n,
+    noise_std,
+    paper_noise,
+    reduced_information,
+    sym_inverse,
+)
 
 __all__ = [
     "ARCSEC", "BEST_PAIR_DEG", "DEFAULT_ENCODER_SIGMA", "EncoderModel", "ObservabilityReport",
@@ -65,8 +56,6 @@ __all__ = [
     "pair_observability", "pair_rotation", "paper_noise",
 ]
 
-#: Default standard deviation of one gimbal encoder angle error, rad (1 arcsec).
-DEFAULT_ENCODER_SIGMA = ARCSEC
 #: The reference pair of the observability index: paper Tab. 2 Group 3, (roll, pitch, heading)
 #: in deg; D/cos^3 L = -1, the best possible pair (docs/method.md §6.2).
 BEST_PAIR_DEG = ((0.0, 0.0, 0.0), (90.0, 0.0, 90.0))
@@ -78,281 +67,6 @@ CANDIDATES_DEG = np.array(list(itertools.product(
     (0.0, 30.0, 60.0, 90.0, 180.0, -30.0, -60.0, -90.0),
     (0.0, 30.0, 60.0, -30.0, -60.0),
     (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0))))
-
-
-# --------------------------------------------------------------------------- inputs
-@dataclass(frozen=True)
-class EncoderModel:
-    """Error model of the gimbal encoders.
-
-    Parameters
-    ----------
-    sigma : float
-        Standard deviation of each encoder angle error, rad (>= 0). Errors are Gaussian,
-        independent between stops and between the three gimbal axes. Default 1 arcsec.
-    per_axis : bool
-        True: the error acts about the three gimbal axes (outer, middle, inner) of each stop.
-        False: an isotropic attitude error of std ``sigma`` about each nav axis (use this when
-        only the encoder DCMs, not the angles, are known).
-    """
-
-    sigma: float = DEFAULT_ENCODER_SIGMA
-    per_axis: bool = True
-
-    def __post_init__(self):
-        if not (np.isfinite(self.sigma) and self.sigma >= 0):
-            raise ConfigurationError(
-                f"EncoderModel.sigma={self.sigma!r} must be a finite angle >= 0 in rad "
-                f"(1 arcsec = {ARCSEC:.3e} rad)")
-
-    @classmethod
-    def coerce(cls, spec) -> EncoderModel | None:
-        """None -> None, a number -> EncoderModel(sigma), an EncoderModel -> itself."""
-        if spec is None or isinstance(spec, EncoderModel):
-            return spec
-        if isinstance(spec, bool):
-            return cls() if spec else None
-        if isinstance(spec, (int, float, np.integer, np.floating)):
-            return cls(sigma=float(spec))
-        raise ConfigurationError(
-            f"encoder={spec!r} must be None, an encoder error std in rad or an EncoderModel")
-
-
-def paper_noise(earth: Earth, n_samples: int = 6000, sigma_f_g: float = paper.ACCEL_NOISE_G,
-                sigma_w_dph: float = paper.GYRO_NOISE_DPH) -> tuple[float, float]:
-    """Standard deviation of one stop's mean for the paper's white noise (docs/method.md §4).
-
-    Parameters
-    ----------
-    earth : Earth
-        Supplies g for the 'g' unit.
-    n_samples : int
-        Samples per stop (default 6000 = 60 s at 100 Hz).
-    sigma_f_g, sigma_w_dph : float
-        Per-sample std: accelerometer in g, gyro in deg/h.
-
-    Returns
-    -------
-    sigma_f : float
-        m/s^2.
-    sigma_w : float
-        rad/s.
-    """
-    r = 1.0 / math.sqrt(n_samples)
-    return sigma_f_g * earth.gravity * r, sigma_w_dph * DEG_PER_HOUR * r
-
-
-def _as_dcm(dcm_bn, name="dcm_bn") -> np.ndarray:
-    C = np.asarray(dcm_bn, dtype=float)
-    if C.ndim < 3 or C.shape[-2:] != (3, 3):
-        raise ConfigurationError(f"{name} must have shape (K, 3, 3) (one C_bn per stop), "
-                                 f"got {C.shape}")
-    if C.shape[-3] == 0:
-        raise ConfigurationError(f"{name} has no stops (K = 0); give the C_bn of at least "
-                                 "two stops")
-    if not np.all(np.isfinite(C)):
-        raise ConfigurationError(f"{name} contains non-finite values")
-    err = np.abs(C @ np.swapaxes(C, -1, -2) - np.eye(3)).max()
-    if err > 1e-6:
-        raise ConfigurationError(f"{name} is not a set of rotation matrices "
-                                 f"(max |C C^T - I| = {err:.2e})")
-    return C
-
-
-def _earth(earth) -> Earth:
-    if not isinstance(earth, Earth):
-        raise ConfigurationError(f"earth must be an rrins_mj.Earth (e.g. Earth.paper()), "
-                                 f"got {type(earth).__name__}")
-    if not earth.rate > 0:
-        raise ConfigurationError(f"Earth.rate = {earth.rate!r} rad/s: the bias estimators and "
-                                 "the bound need a rotating Earth (the gyros see nothing "
-                                 "else); give the site's Earth rate, 7.292e-5 rad/s")
-    return earth
-
-
-_DEFAULT_LAYOUT = None
-
-
-def _layout(axes) -> SensorLayout:
-    """get_layout with the default tetrahedron cached (it is immutable)."""
-    global _DEFAULT_LAYOUT
-    if axes is None:
-        if _DEFAULT_LAYOUT is None:
-            _DEFAULT_LAYOUT = get_layout(None)
-        return _DEFAULT_LAYOUT
-    return get_layout(axes)
-
-
-def noise_std(noise, K: int, n: int, earth: Earth) -> np.ndarray:
-    """Per-stop, per-sensor std of one stop's mean as a (K, 2n) array [accel | gyro].
-
-    Parameters
-    ----------
-    noise : tuple (sigma_f, sigma_w) or None
-        Each a scalar, an (n,) or a (K, n) array (m/s^2, rad/s). None: the paper's noise
-        (:func:`paper_noise`).
-    """
-    if noise is None:
-        noise = paper_noise(earth)
-    if not isinstance(noise, (tuple, list)) or len(noise) != 2:
-        raise ConfigurationError(
-            f"noise must be a pair (sigma_f, sigma_w) of stds of one stop's mean "
-            f"(m/s^2, rad/s), each a scalar, (n,) or (K, n) array; got {noise!r}")
-    out = []
-    for label, s in zip(("sigma_f", "sigma_w"), noise, strict=True):
-        a = np.asarray(s, dtype=float)
-        try:
-            a = np.broadcast_to(a, (K, n))
-        except ValueError:
-            raise ConfigurationError(
-                f"noise {label} has shape {a.shape}; allowed: scalar, ({n},) or ({K}, {n})"
-            ) from None
-        if not np.all(np.isfinite(a)) or np.any(a <= 0):
-            raise ConfigurationError(f"noise {label} must be finite and > 0, got {s!r}")
-        out.append(a)
-    return np.concatenate(out, axis=-1)
-
-
-# --------------------------------------------------------------------------- model pieces
-def attitude_jacobian(dcm_bn, earth: Earth, H) -> np.ndarray:
-    """Derivative of the stationary means with respect to each stop's attitude error.
-
-    Parameters
-    ----------
-    dcm_bn : ndarray, shape (..., 3, 3)
-        ``C_bn`` of each stop.
-    earth : Earth
-    H : ndarray, shape (n, 3)
-
-    Returns
-    -------
-    A : ndarray, shape (..., 2n, 3)
-        ``[-H C_nb [f_n x]; -H C_nb [omega_ie_n x]]`` (m/s^2 per rad; rad/s per rad).
-    """
-    C_nb = np.swapaxes(np.asarray(dcm_bn, float), -1, -2)
-    HC = np.asarray(H, float) @ C_nb
-    return -np.concatenate([HC @ skew(earth.f_n), HC @ skew(earth.omega_ie_n)], axis=-2)
-
-
-def gimbal_axes_n(dcm_bn) -> np.ndarray:
-    """The three gimbal axes in n for attitudes ``dcm_bn`` (base frame = n), shape (..., 3, 3).
-
-    Columns: outer (n z), middle (``Rz(q0) x``), inner (``Rz(q0) Rx(q1) y``), with
-    (q0, q1, q2) = :func:`rrins_mj.frames.gimbal_angles` of the attitude.
-    """
-    q = gimbal_angles(*dcm_to_attitude(dcm_bn))
-    Rz = rot_z(q[..., 0])
-    u0 = np.broadcast_to(np.array([0.0, 0.0, 1.0]), q.shape)
-    u1 = Rz[..., :, 0]
-    u2 = (Rz @ rot_x(q[..., 1]))[..., :, 1]
-    return np.stack([u0, u1, u2], axis=-1)
-
-
-def _sym_inv(S):
-    """Inverse of symmetric positive (semi)definite matrices with Jacobi scaling, (..., m, m).
-
-    Singular input gives inf on the diagonal of the unobservable directions' entries.
-    """
-    d = np.sqrt(np.abs(np.diagonal(S, axis1=-2, axis2=-1)))
-    d = np.where(d > 0, d, 1.0)
-    Ss = S / d[..., :, None] / d[..., None, :]
-    w, V = np.linalg.eigh(Ss)
-    tol = 1e-14 * np.max(np.abs(w), axis=-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        winv = np.where(w > tol, 1.0 / w, np.inf)
-        # singular directions -> inf variance on every bias that has a component in them
-        bad = ~np.isfinite(winv)
-        winv_f = np.where(bad, 0.0, winv)
-        inv = (V * winv_f[..., None, :]) @ np.swapaxes(V, -1, -2)
-        inf_diag = np.any(bad[..., None, :] & (np.abs(V) > 1e-8), axis=-1)
-        inv = inv / d[..., :, None] / d[..., None, :]
-        idx = np.arange(S.shape[-1])
-        diag = inv[..., idx, idx]
-        inv[..., idx, idx] = np.where(inf_diag, np.inf, diag)
-    return inv
-
-
-def _fisher_core(C, H, earth, std, enc: EncoderModel | None):
-    """Reduced bias information (..., 2n, 2n) from C (..., K, 3, 3), std (..., K, 2n)."""
-    A = attitude_jacobian(C, earth, H)                      # (..., K, 2n, 3)
-    var = std**2
-    m = var.shape[-1]
-    if enc is None:
-        W = 1.0 / var                                       # (..., K, 2n)
-        WA = W[..., :, None] * A                            # (..., K, 2n, 3)
-        N = np.swapaxes(A, -1, -2) @ WA                     # (..., K, 3, 3)
-        X = np.linalg.solve(N, np.swapaxes(WA, -1, -2))     # (..., K, 3, 2n)
-        Sk = -WA @ X
-        idx = np.arange(m)
-        Sk[..., idx, idx] += W
-        return Sk.sum(axis=-3)
-    if enc.per_axis:
-        U = gimbal_axes_n(C)                                # (..., K, 3, 3)
-        AU = A @ U
-    else:
-        AU = A
-    Sig = enc.sigma**2 * AU @ np.swapaxes(AU, -1, -2)
-    idx = np.arange(m)
-    Sig[..., idx, idx] += var
-    Wk = np.linalg.inv(Sig)                                 # (..., K, 2n, 2n)
-    Jbb = Wk.sum(axis=-3)
-    WA = Wk @ A
-    Jbp = WA.sum(axis=-3)                                   # (..., 2n, 3)
-    Jpp = (np.swapaxes(A, -1, -2) @ WA).sum(axis=-3)        # (..., 3, 3)
-    return Jbb - Jbp @ np.linalg.solve(Jpp, np.swapaxes(Jbp, -1, -2))
-
-
-def bias_fisher(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
-    """Reduced Fisher information of the 2n biases (attitudes eliminated), docs/method.md §6.4.
-
-    Parameters
-    ----------
-    dcm_bn : ndarray, shape (..., K, 3, 3)
-        True ``C_bn`` of the K stops (leading dims batch).
-    earth : Earth
-    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
-    noise : (sigma_f, sigma_w) or None
-        Std of one stop's mean (m/s^2, rad/s), each scalar, (n,) or (K, n); None = paper.
-    encoder : None, float (rad) or EncoderModel
-        None: an independent unknown attitude per stop. Otherwise one common unknown attitude
-        plus encoder errors of that std.
-
-    Returns
-    -------
-    S : ndarray, shape (..., 2n, 2n)
-        Units 1/(m/s^2)^2 (accel block), 1/(rad/s)^2 (gyro block). Order [accel; gyro].
-    """
-    earth = _earth(earth)
-    C = _as_dcm(dcm_bn)
-    layout = _layout(axes)
-    K, n = C.shape[-3], layout.n
-    std = noise_std(noise, K, n, earth)
-    return _fisher_core(C, layout.H, earth, std, EncoderModel.coerce(encoder))
-
-
-def bias_crlb(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None) -> np.ndarray:
-    """Cramér-Rao lower bound on the covariance of the 2n zero biases (docs/method.md §6.4).
-
-    Parameters
-    ----------
-    dcm_bn : ndarray, shape (..., K, 3, 3)
-        True ``C_bn`` at the K stops.
-    earth : Earth
-    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
-    noise : (sigma_f, sigma_w) or None
-        Standard deviation of one stop's *mean* (m/s^2, rad/s), each a scalar, (n,) or (K, n)
-        array. None: the paper's noise, 5e-6 g and 5e-3 deg/h per sample over 6000 samples.
-    encoder : None, float or EncoderModel
-        None: attitude of every stop unknown. A std (rad) or an :class:`EncoderModel`: one
-        common unknown attitude, relative rotations from encoders with that error.
-
-    Returns
-    -------
-    P : ndarray, shape (..., 2n, 2n)
-        Bound, ordered [accel (m/s^2); gyro (rad/s)]. Unobservable directions give inf on the
-        diagonal (see :func:`check_observability`).
-    """
-    return _sym_inv(bias_fisher(dcm_bn, earth=earth, axes=axes, noise=noise, encoder=encoder))
 
 
 # --------------------------------------------------------------------------- pairs
@@ -456,8 +170,8 @@ def _index_geometric(C, H, earth, S_extra=None):
     n = H.shape[0]
     T = np.r_[np.full(n, earth.gravity), np.full(n, earth.rate)]
     Tm = T[:, None] * T[None, :]
-    S = _fisher_core(C, H, earth, _unit_std(C.shape[-3], n, earth), None) * Tm
-    ref = _fisher_core(_best_pair(earth), H, earth, _unit_std(2, n, earth), None) * Tm
+    S = reduced_information(C, H, earth, _unit_std(C.shape[-3], n, earth), None) * Tm
+    ref = reduced_information(_best_pair(earth), H, earth, _unit_std(2, n, earth), None) * Tm
     lam = np.clip(_lam_min(S), 0.0, None)
     return np.sqrt(lam / _lam_min(ref))
 
@@ -466,9 +180,9 @@ def _index_statistical(C, H, earth, std, enc):
     var = np.mean(std**2, axis=-2)                           # (..., 2n)
     s = np.sqrt(var)
     Sm = s[..., :, None] * s[..., None, :]
-    S = _fisher_core(C, H, earth, std, enc) * Sm
+    S = reduced_information(C, H, earth, std, enc) * Sm
     ref_std = np.broadcast_to(s[..., None, :], s.shape[:-1] + (2, s.shape[-1]))
-    ref = _fisher_core(_best_pair(earth), H, earth, ref_std, None) * Sm
+    ref = reduced_information(_best_pair(earth), H, earth, ref_std, None) * Sm
     return np.sqrt(np.clip(_lam_min(S), 0.0, None) / _lam_min(ref))
 
 
@@ -688,13 +402,13 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
     else:
         best_pair_d = float("nan")
     s_mean = np.sqrt(np.mean(std**2, axis=0))
-    ref_std = np.sqrt(np.diag(_sym_inv(_fisher_core(
+    ref_std = np.sqrt(np.diag(sym_inverse(reduced_information(
         _best_pair(earth), H, earth, np.broadcast_to(s_mean, (2, 2 * n)), None))))
     if K >= 2 or enc is not None:
-        S = _fisher_core(C, H, earth, std, enc)
+        S = reduced_information(C, H, earth, std, enc)
         d = np.sqrt(np.abs(np.diag(S)))
         cond = float(np.linalg.cond(S / d[:, None] / d[None, :]))
-        crlb_std = np.sqrt(np.diag(_sym_inv(S)))
+        crlb_std = np.sqrt(np.diag(sym_inverse(S)))
         if enc is None:
             index = float(_index_geometric(C, H, earth))
         else:

@@ -63,12 +63,14 @@ import numpy as np
 
 from .. import paper
 from ..earth import Earth
-from ..estimation.observability import (
+from ..estimation.information import (
     EncoderModel,
-    attitude_jacobian,
-    gimbal_axes_n,
-    pair_observability,
+    schedule_information,
+    schedule_information_arrays,
+    stop_information,
+    unit_stop_information,
 )
+from ..estimation.observability import pair_observability
 from ..exceptions import ConfigurationError
 from ..frames import attitude_to_dcm
 from ..geometry import get_layout
@@ -201,92 +203,7 @@ def _problem(*, earth, noise, imu_rate_hz, time_budget_s, criterion, axes, encod
                     pitch_limit=float(pitch_limit_deg))
 
 
-# ----------------------------------------------------------------------------- information
-def stop_information(dcm_bn, *, earth: Earth, axes=None, sigma) -> np.ndarray:
-    """Reduced bias information of one *sample* at each attitude (its attitude unknown).
-
-    For white noise and an unknown attitude per stop, the information of a stop of N samples
-    is exactly ``N`` times this (the Schur complement is linear in the weight), so the
-    information of any dwell split is a weighted sum of these matrices.
-
-    Parameters
-    ----------
-    dcm_bn : ndarray, shape (..., 3, 3)
-        ``C_bn`` of each candidate stop.
-    earth : Earth
-    axes : (n, 3) array, SensorLayout, layout name or None (tetrahedron)
-    sigma : ndarray, shape (2n,)
-        Per-sample white-noise std [accel m/s^2; gyro rad/s].
-
-    Returns
-    -------
-    M : ndarray, shape (..., 2n, 2n)
-        ``W - W A (A^T W A)^-1 A^T W`` with ``W = diag(sigma^-2)`` and ``A`` the attitude
-        Jacobian (docs/method.md §6.4); units 1/(m/s^2)^2 and 1/(rad/s)^2.
-    """
-    return _stop_info(np.asarray(dcm_bn, float), earth, get_layout(axes).H, sigma)
-
-
-def _stop_info(dcm_bn, earth, H, sigma):
-    A = attitude_jacobian(dcm_bn, earth, H)                 # (..., 2n, 3)
-    W = 1.0 / np.asarray(sigma, float) ** 2                 # (2n,)
-    WA = W[:, None] * A
-    N = np.swapaxes(A, -1, -2) @ WA                         # (..., 3, 3)
-    X = np.linalg.solve(N, np.swapaxes(WA, -1, -2))         # (..., 3, 2n)
-    M = -WA @ X
-    idx = np.arange(W.size)
-    M[..., idx, idx] += W
-    return 0.5 * (M + np.swapaxes(M, -1, -2))
-
-
-def schedule_information(dcm_bn, n_samples, *, earth: Earth, axes=None, sigma,
-                         encoder=None) -> np.ndarray:
-    """Reduced bias information of schedules, batched over candidates.
-
-    Parameters
-    ----------
-    dcm_bn : ndarray, shape (..., K, 3, 3)
-        ``C_bn`` of the K stops of each candidate.
-    n_samples : ndarray, shape (..., K)
-        Samples averaged at each stop (dwell_s * imu_rate_hz; need not be integers).
-    earth : Earth
-    axes : layout spec or None
-    sigma : ndarray, shape (2n,)
-        Per-sample white-noise std [accel; gyro], SI.
-    encoder : None, float (rad) or EncoderModel
-        As :func:`rrins_mj.estimation.bias_fisher`: None = an unknown attitude per stop;
-        otherwise one common unknown attitude plus encoder errors of that std.
-
-    Returns
-    -------
-    S : ndarray, shape (..., 2n, 2n)
-        Equal to ``bias_fisher(dcm_bn, noise=(sigma_f/sqrt(N_k), sigma_w/sqrt(N_k)))``; its
-        inverse is the CRLB.
-    """
-    return _schedule_info(np.asarray(dcm_bn, float), np.asarray(n_samples, float), earth,
-                          get_layout(axes).H, np.asarray(sigma, float),
-                          EncoderModel.coerce(encoder))
-
-
-def _schedule_info(C, Nk, earth, H, sigma, enc):
-    if enc is None:
-        M = _stop_info(C, earth, H, sigma)                             # (..., K, m, m)
-        return np.einsum("...k,...kij->...ij", Nk, M)
-    A = attitude_jacobian(C, earth, H)                                 # (..., K, m, 3)
-    AU = A @ gimbal_axes_n(C) if enc.per_axis else A
-    Sig = enc.sigma**2 * AU @ np.swapaxes(AU, -1, -2)
-    m = sigma.size
-    idx = np.arange(m)
-    Sig[..., idx, idx] += sigma**2 / Nk[..., None]
-    Wk = np.linalg.inv(Sig)
-    Jbb = Wk.sum(axis=-3)
-    WA = Wk @ A
-    Jbp = WA.sum(axis=-3)
-    Jpp = (np.swapaxes(A, -1, -2) @ WA).sum(axis=-3)
-    S = Jbb - Jbp @ np.linalg.solve(Jpp, np.swapaxes(Jbp, -1, -2))
-    return 0.5 * (S + np.swapaxes(S, -1, -2))
-
-
+# ----------------------------------------------------------------------------- criteria
 def criterion_from_information(S, ref, criterion: str, *, bad=np.inf):
     """Criterion value (normalised std, module docstring) of information matrices.
 
@@ -487,7 +404,8 @@ def _result(prob: _Problem, att_rad, dwells, *, method, evaluations=1, wall_s=0.
     dwells = np.asarray(dwells, float).reshape(-1)
     slews = np.asarray(prob.slew.schedule_times(att_rad, prob.start), float)
     C = attitude_to_dcm(att_rad[:, 0], att_rad[:, 1], att_rad[:, 2])
-    S = _schedule_info(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma, prob.encoder)
+    S = schedule_information_arrays(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma,
+                                    prob.encoder)
     value = float(criterion_from_information(S, prob.ref, prob.criterion))
     P = _covariance(S)
     stds = np.sqrt(np.diag(P))
@@ -533,7 +451,8 @@ def _decode(prob: _Problem, X, K):
 def _objective(prob: _Problem, X, K):
     att, dwells, free = _decode(prob, X, K)
     C = attitude_to_dcm(att[..., 0], att[..., 1], att[..., 2])
-    S = _schedule_info(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma, prob.encoder)
+    S = schedule_information_arrays(C, dwells * prob.rate_hz, prob.earth, prob.H, prob.sigma,
+                                    prob.encoder)
     val = _search_criterion(S, prob.ref, prob.criterion)
     if prob.min_sep > 0:  # distinct stops: penalise pairs closer than min_sep
         i, j = np.triu_indices(K, 1)
@@ -789,7 +708,7 @@ def _two_stop(prob: _Problem, grid_deg, top_k, minimize):
     chunk = 30000
     st = prob.start
     C0 = attitude_to_dcm(st[0], st[1], st[2])
-    M0 = _schedule_info(C0[None], np.ones(1), prob.earth, prob.H, prob.sigma, None) \
+    M0 = schedule_information_arrays(C0[None], np.ones(1), prob.earth, prob.H, prob.sigma, None) \
         if prob.encoder is None else None
     for i in range(0, G, chunk):
         c = np.radians(cand[i:i + chunk])
@@ -800,11 +719,11 @@ def _two_stop(prob: _Problem, grid_deg, top_k, minimize):
         Nk = dw * prob.rate_hz
         Cc = attitude_to_dcm(c[:, 0], c[:, 1], c[:, 2])
         if M0 is not None:  # information is linear in the samples: reuse stop 1's
-            S = Nk[:, None, None] * (M0 + _stop_info(Cc, prob.earth, prob.H, prob.sigma))
+            S = Nk[:, None, None] * (M0 + unit_stop_information(Cc, prob.earth, prob.H, prob.sigma))
         else:
             CC = np.concatenate([np.broadcast_to(C0, (len(c), 1, 3, 3)), Cc[:, None]], axis=1)
-            S = _schedule_info(CC, np.column_stack([Nk, Nk]), prob.earth, prob.H, prob.sigma,
-                               prob.encoder)
+            S = schedule_information_arrays(CC, np.column_stack([Nk, Nk]), prob.earth, prob.H,
+                                            prob.sigma, prob.encoder)
         v = _search_criterion(S, prob.ref, prob.criterion)
         vals[i:i + chunk] = np.where(free < 0, _BAD, v)
     order = np.argsort(vals, kind="stable")
