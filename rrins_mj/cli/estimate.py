@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..earth import Earth
-from ..estimation import METHODS, estimate_biases
+from ..estimation import estimate_biases, registry
 from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from ..fileio import output_file, write_text_atomic
 from ..log import ImuLog
@@ -45,8 +45,10 @@ def register(sub) -> None:
     e.add_argument("log", help="log.npz written by `rrins-mj simulate`, or the stop_means.json "
                               "of `rrins-mj simulate --means-only`")
     e.add_argument("--method", default="joint",
-                   choices=["paper", "exact", "joint", "encoder", "all"],
-                   help="estimator (docs/method.md §2 / exact / joint ML / encoder-aided)")
+                   choices=[*registry.names(), "all"],
+                   help="estimator: " + "; ".join(f"{m}: {registry.get(m).summary}"
+                                                  for m in registry.names())
+                        + "; all: every one")
     e.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     e.add_argument("--gyro-bias-bound", type=float, default=None, metavar="DPH",
                    help="largest gyro bias the sensors can have, deg/h (data sheet): with "
@@ -60,7 +62,7 @@ def run(args) -> int:
     if args.json is not None:
         output_file(args.json, option="--json")
     sm, earth, g_unit = _stop_means_of(args)
-    methods = list(METHODS) if args.method == "all" else [args.method]
+    methods = list(registry.names()) if args.method == "all" else [args.method]
     truth_a, truth_g = true_biases(sm)
     result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {},
               "dropped_samples_per_stop": np.asarray(sm.meta["dropped_samples"]).tolist()}

@@ -90,6 +90,7 @@ from ..frames import attitude_to_dcm, orthonormalize, rot_x, rot_y, rot_z, skew
 from ..geometry import SensorLayout
 from ..stopmeans import StopMeans
 from ..units import DPH as DEG_PER_HOUR
+from . import registry
 from .information import (
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
@@ -101,19 +102,19 @@ from .information import (
     sym_inverse,
 )
 from .observability import ObservabilityReport, check_observability
+from .registry import Fit, StopData
 
 __all__ = [
     "METHODS", "PAPER_GROUPS_DEG", "BiasEstimate", "coarse_dcm", "estimate_biases",
     "estimate_biases_batch", "paper_biases", "stationary_means",
 ]
 
-#: The estimators of :func:`estimate_biases`.
-METHODS = ("paper", "exact", "joint", "encoder")
-
 #: Paper Tab. 2 position pairs, (roll, pitch, heading) in degrees (docs/method.md §4).
 PAPER_GROUPS_DEG = paper.TAB2_GROUPS_DEG
 
-_DEFAULT_MAX_ITER = {"paper": 1, "exact": 30, "joint": 30, "encoder": 30}
+#: Iteration cap of the iterative estimators (unless the caller sets one) and of the joint
+#: maximum-likelihood solves that check other estimates.
+DEFAULT_MAX_ITER = 30
 
 
 # --------------------------------------------------------------------------- test data
@@ -262,8 +263,9 @@ class BiasEstimate:
                                      "have the same shape (n,)")
         object.__setattr__(self, "accel", a)
         object.__setattr__(self, "gyro", g)
-        if self.method not in METHODS:
-            raise ConfigurationError(f"BiasEstimate.method={self.method!r}; allowed: {METHODS}")
+        if self.method not in registry.names():
+            raise ConfigurationError(f"BiasEstimate.method={self.method!r}; allowed: "
+                                     f"{registry.names()}")
         if self.covariance is not None:
             P = np.asarray(self.covariance, dtype=float)
             if P.shape != (2 * a.size, 2 * a.size):
@@ -611,9 +613,9 @@ def _joint_multistart(f, w, std, layout, earth, out, *, max_iter, tol, bound=Non
 def _attitudes_after_estimate(f, w, std, layout, earth, tol):
     """Stop attitudes of a (restarted) joint estimate, or None when it does not converge."""
     try:
-        j = _joint(f, w, std, layout, earth, max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+        j = _joint(f, w, std, layout, earth, max_iter=DEFAULT_MAX_ITER, tol=tol)
         j, _ = _joint_multistart(f, w, std, layout, earth, j,
-                                 max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+                                 max_iter=DEFAULT_MAX_ITER, tol=tol)
     except np.linalg.LinAlgError:
         return None
     if not np.all(j["converged"]) or not np.all(np.isfinite(j["dcm"])):
@@ -625,9 +627,9 @@ def _cross_check(out, f, w, std, layout, earth, tol, bound=None):
     """With large gyro biases the per-combination equations have several roots: compare the
     estimate with the (restarted) joint ML one; returns the largest difference in the joint's
     sigmas when the joint estimate is unambiguous, else None."""
-    j = _joint(f, w, std, layout, earth, max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol)
+    j = _joint(f, w, std, layout, earth, max_iter=DEFAULT_MAX_ITER, tol=tol)
     j, amb = _joint_multistart(f, w, std, layout, earth, j,
-                               max_iter=_DEFAULT_MAX_ITER["joint"], tol=tol, bound=bound)
+                               max_iter=DEFAULT_MAX_ITER, tol=tol, bound=bound)
     if amb is not None:
         return amb
     if not np.all(j["converged"]):
@@ -928,11 +930,6 @@ def _check_information(cov, method, K):
             "the reason and a stop to add", stops=tuple(range(K)), reason="singular system")
 
 
-def _check_method(method):
-    if method not in METHODS:
-        raise ConfigurationError(f"unknown method {method!r}; choose one of {METHODS}")
-
-
 def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint", noise=None,
                     encoder=None, dcm_encoder=None, encoder_sigma=DEFAULT_ENCODER_SIGMA,
                     check: bool = True, max_iter: int | None = None, tol: float = 1e-13,
@@ -1002,7 +999,7 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         The schedule cannot determine the biases (the message says which stops, why, and a
         stop to add).
     """
-    _check_method(method)
+    spec = registry.get(method)
     _check_formulation(formulation)
     if not isinstance(earth, Earth):
         raise ConfigurationError("earth must be an rrins_mj.Earth (e.g. Earth.paper())")
@@ -1025,19 +1022,19 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         noise = paper_noise(earth)
     std = noise_std(noise, K, n, earth)
     if max_iter is None:
-        max_iter = 1 if linearised else _DEFAULT_MAX_ITER[method]
+        max_iter = 1 if linearised else spec.default_max_iter
     if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
         raise ConfigurationError(f"max_iter={max_iter!r} must be an integer >= 1")
     E = enc = None
-    if method == "encoder":
+    if spec.needs_encoder:
         if encoder is None and dcm_encoder is None:
-            raise ConfigurationError("method 'encoder' needs the gimbal encoder angles "
+            raise ConfigurationError(f"method {method!r} needs the gimbal encoder angles "
                                      "(encoder=(K, 3) rad) or dcm_encoder=(K, 3, 3)")
         E = _encoder_dcm(encoder, dcm_encoder, K)
         if not np.all(np.isfinite(E)):
-            raise ConfigurationError("method 'encoder' needs finite gimbal encoder angles; the "
-                                     "log's are NaN or inf (a recorded log without encoders?): "
-                                     "use method 'joint'")
+            raise ConfigurationError(f"method {method!r} needs finite gimbal encoder angles; "
+                                     "the log's are NaN or inf (a recorded log without "
+                                     "encoders?): use method 'joint'")
         enc = EncoderModel.coerce(encoder_sigma)
         if enc is None:
             raise ConfigurationError("encoder_sigma must be a std in rad or an EncoderModel")
@@ -1045,14 +1042,14 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
         # DCMs (gimbal_axes_n; ambiguous only at gimbal lock, pitch = +-90 deg)
     # observability on measured data: coarse attitudes (or base x encoders)
     C_chk = coarse_dcm(f, w, earth, layout)
-    if method == "encoder":
+    if spec.needs_encoder:
         C_base = orthonormalize(np.sum(C_chk @ np.swapaxes(E, -1, -2), axis=0))
         C_chk = C_base @ E
     report = check_observability(C_chk, earth=earth, axes=layout, noise=noise,
                                  encoder=enc, method=method, fail_below=fail_below,
                                  warn_below=warn_below, raise_error=False, warn=False)
     if check and report.status == "fail" and report.reason != "pole" and K >= 2 and \
-            method != "encoder":
+            not spec.needs_encoder:
         # the coarse attitudes of the raw means can be wrong by degrees when the gyro biases
         # are large (their heading comes from the gyros): judge the schedule again on the
         # attitudes of a joint estimate before refusing it
@@ -1068,69 +1065,24 @@ def estimate_biases(f, w=None, *, earth: Earth, axes=None, method: str = "joint"
                                      encoder=enc, method=method, fail_below=fail_below,
                                      warn_below=warn_below, raise_error=True, warn=True,
                                      stacklevel=3)
+    data = StopData(f, w, std, layout, earth, int(max_iter), float(tol), bool(covariance), E,
+                    enc, {"formulation": formulation, "gyro_bias_bound": gyro_bias_bound})
     try:
-        if method in ("paper", "exact"):
-            out = _per_combination(f, w, layout, earth, exact=method == "exact",
-                                   max_iter=max_iter, tol=tol, std=std)
-            cov = None
-            if covariance:
-                cov = _numeric_cov(lambda ff, ww: _per_combination(
-                    ff, ww, layout, earth, exact=method == "exact", max_iter=max_iter,
-                    tol=tol, std=std), f, w, std)
-            combos = tuple(map(tuple, out["combinations"].tolist()))
-            extras = {}
-            if method == "paper":
-                ex = _per_combination(f, w, layout, earth, exact=True,
-                                      max_iter=_DEFAULT_MAX_ITER["exact"], tol=tol)
-                extras["linearisation_gap"] = np.r_[ex["accel"] - out["accel"],
-                                                    ex["gyro"] - out["gyro"]]
-            est = BiasEstimate(out["accel"], out["gyro"], cov, method,
-                               out["per_combination"], combos,
-                               out["residuals"], out["iterations"], bool(out["converged"]),
-                               report, C_chk, noise_source, extras=extras)
-            cross = None
-            if method == "exact" and \
-                    np.max(np.abs(out["gyro"])) > AMBIGUITY_GYRO_FRACTION * earth.rate:
-                cross = _cross_check(out, f, w, std, layout, earth, tol, gyro_bias_bound)
-            ambiguity = cross if isinstance(cross, tuple) and cross[0] != "differs" else None
-            return _with_verdict(est, f, w, std, layout, earth, noise_source,
-                                 iterated=method == "exact" and max_iter > 1,
-                                 ambiguity=ambiguity,
-                                 cross=cross[1] if ambiguity is None and cross else None)
-        ambiguity = None
-        if method == "joint":
-            if formulation == "ml":
-                out = _joint(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
-                if max_iter > 1:
-                    out, ambiguity = _joint_multistart(f, w, std, layout, earth, out,
-                                                       max_iter=max_iter, tol=tol,
-                                                       bound=gyro_bias_bound)
-                chi2 = float(out["chi2"])
-            else:
-                out = _joint_invariant(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
-                out["dcm"] = coarse_dcm(f - out["accel"], w - out["gyro"], earth, layout)
-                chi2 = None
-            cov = sym_inverse(out["fisher"]) if covariance else None
-            dof = 2 * n * K - 2 * n - 3 * K
-        else:
-            out = _encoder_ml(f, w, std, layout, earth, E, enc, max_iter=max_iter, tol=tol)
-            cov = out["covariance"] if covariance else None
-            dof = 2 * n * K - 2 * n - 3
-            chi2 = float(out["chi2"])
-        _check_information(cov if cov is not None else None, method, K)
+        fit = spec.fit(data)
     except np.linalg.LinAlgError as exc:
         raise UnobservableScheduleError(
             f"the {method!r} estimator hit a singular system ({exc}); the schedule does not "
             f"determine the biases: run check_observability() for the reason and a stop to add",
             stops=tuple(range(K)), reason="singular system") from None
-    est = BiasEstimate(out["accel"], out["gyro"], cov, method, None, (), out["residuals"],
-                       out["iterations"], bool(np.all(out["converged"])), report, out["dcm"],
-                       noise_source, chi2, dof)
-    if ambiguity is not None:
-        est = dataclasses.replace(est, extras={**est.extras, "ambiguity_sigma": ambiguity[0],
-                                               "ambiguous_solutions": ambiguity[1]})
-    return _with_verdict(est, f, w, std, layout, earth, noise_source, iterated=max_iter > 1,
-                         ambiguity=ambiguity)
+    extras = dict(fit.extras)
+    if fit.ambiguity is not None:
+        extras.update(ambiguity_sigma=fit.ambiguity[0], ambiguous_solutions=fit.ambiguity[1])
+    est = BiasEstimate(fit.accel, fit.gyro, fit.covariance, method, fit.per_combination,
+                       fit.combinations, fit.residuals, fit.iterations, bool(fit.converged),
+                       report, C_chk if fit.dcm_bn is None else fit.dcm_bn, noise_source,
+                       fit.chi2, fit.dof, extras=extras)
+    return _with_verdict(est, f, w, std, layout, earth, noise_source, iterated=fit.iterated,
+                         ambiguity=fit.ambiguity, cross=fit.cross)
 
 
 def _with_verdict(est, f, w, std, layout, earth, noise_source, *, iterated=True,
@@ -1198,28 +1150,136 @@ def estimate_biases_batch(f, w, *, earth: Earth, axes=None, method: str = "joint
         ``accel`` (M, n) m/s^2, ``gyro`` (M, n) rad/s, ``converged`` (M,) bool,
         ``iterations`` int.
     """
-    _check_method(method)
+    spec = registry.get(method)
     _check_formulation(formulation)
     layout = _layout(axes)
     f, w = _validate(f, w, layout, batch=True)
     M, K, n = f.shape
     std = noise_std(paper_noise(earth) if noise is None else noise, K, n, earth)
-    if max_iter is None:
-        max_iter = _DEFAULT_MAX_ITER[method]
-    if method in ("paper", "exact"):
-        out = _per_combination(f, w, layout, earth, exact=method == "exact",
-                               max_iter=max_iter, tol=tol, std=std)
-        conv = np.full(M, bool(out["converged"]))
-    elif method == "joint":
-        fun = _joint if formulation == "ml" else _joint_invariant
-        out = fun(f, w, std, layout, earth, max_iter=max_iter, tol=tol)
-        conv = out["converged"]
-    else:
+    E = enc = None
+    if spec.needs_encoder:
         if encoder is None and dcm_encoder is None:
-            raise ConfigurationError("method 'encoder' needs encoder= or dcm_encoder=")
+            raise ConfigurationError(f"method {method!r} needs encoder= or dcm_encoder=")
         E = _encoder_dcm(encoder, dcm_encoder, K)
-        out = _encoder_ml(f, w, std, layout, earth, E, EncoderModel.coerce(encoder_sigma),
-                          max_iter=max_iter, tol=tol)
-        conv = out["converged"]
-    return {"accel": out["accel"], "gyro": out["gyro"], "converged": np.asarray(conv),
-            "iterations": int(out["iterations"])}
+        enc = EncoderModel.coerce(encoder_sigma)
+    data = StopData(f, w, std, layout, earth,
+                    spec.default_max_iter if max_iter is None else int(max_iter), float(tol),
+                    False, E, enc, {"formulation": formulation})
+    out = spec.fit_batch(data)
+    return {"accel": out["accel"], "gyro": out["gyro"],
+            "converged": np.asarray(out["converged"]), "iterations": int(out["iterations"])}
+
+
+# --------------------------------------------------------------------------- the estimators
+def _fit_per_combination(data: StopData, *, exact: bool) -> Fit:
+    """"paper" (exact=False) and "exact": per 3-sensor combination, then averaged."""
+    f, w, std, layout, earth = data.f, data.w, data.std, data.layout, data.earth
+
+    def solve(ff, ww):
+        return _per_combination(ff, ww, layout, earth, exact=exact, max_iter=data.max_iter,
+                                tol=data.tol, std=std)
+
+    out = solve(f, w)
+    cov = _numeric_cov(solve, f, w, std) if data.covariance else None
+    extras = {}
+    if not exact:
+        ex = _per_combination(f, w, layout, earth, exact=True, max_iter=DEFAULT_MAX_ITER,
+                              tol=data.tol)
+        extras["linearisation_gap"] = np.r_[ex["accel"] - out["accel"],
+                                            ex["gyro"] - out["gyro"]]
+    ambiguity = cross = None
+    if exact and np.max(np.abs(out["gyro"])) > AMBIGUITY_GYRO_FRACTION * earth.rate:
+        c = _cross_check(out, f, w, std, layout, earth, data.tol,
+                         data.options.get("gyro_bias_bound"))
+        if isinstance(c, tuple) and c[0] != "differs":
+            ambiguity = c
+        elif c:
+            cross = c[1]
+    return Fit(out["accel"], out["gyro"], cov, out["residuals"], out["iterations"],
+               bool(out["converged"]), per_combination=out["per_combination"],
+               combinations=tuple(map(tuple, out["combinations"].tolist())), extras=extras,
+               iterated=exact and data.max_iter > 1, ambiguity=ambiguity, cross=cross)
+
+
+def _fit_paper(data: StopData) -> Fit:
+    return _fit_per_combination(data, exact=False)
+
+
+def _fit_exact(data: StopData) -> Fit:
+    return _fit_per_combination(data, exact=True)
+
+
+def _batch_per_combination(data: StopData, *, exact: bool) -> dict:
+    out = _per_combination(data.f, data.w, data.layout, data.earth, exact=exact,
+                           max_iter=data.max_iter, tol=data.tol, std=data.std)
+    return {**out, "converged": np.full(data.f.shape[0], bool(out["converged"]))}
+
+
+def _fit_joint(data: StopData) -> Fit:
+    """"joint": maximum likelihood over the biases and every stop's attitude."""
+    f, w, std, layout, earth = data.f, data.w, data.std, data.layout, data.earth
+    K, n = f.shape
+    ambiguity = None
+    if data.options.get("formulation", "ml") == "ml":
+        out = _joint(f, w, std, layout, earth, max_iter=data.max_iter, tol=data.tol)
+        if data.max_iter > 1:
+            out, ambiguity = _joint_multistart(f, w, std, layout, earth, out,
+                                               max_iter=data.max_iter, tol=data.tol,
+                                               bound=data.options.get("gyro_bias_bound"))
+        chi2 = float(out["chi2"])
+    else:
+        out = _joint_invariant(f, w, std, layout, earth, max_iter=data.max_iter, tol=data.tol)
+        out["dcm"] = coarse_dcm(f - out["accel"], w - out["gyro"], earth, layout)
+        chi2 = None
+    cov = sym_inverse(out["fisher"]) if data.covariance else None
+    _check_information(cov, "joint", K)
+    return Fit(out["accel"], out["gyro"], cov, out["residuals"], out["iterations"],
+               bool(np.all(out["converged"])), out["dcm"], chi2, 2 * n * K - 2 * n - 3 * K,
+               iterated=data.max_iter > 1, ambiguity=ambiguity)
+
+
+def _batch_joint(data: StopData) -> dict:
+    fun = _joint if data.options.get("formulation", "ml") == "ml" else _joint_invariant
+    return fun(data.f, data.w, data.std, data.layout, data.earth, max_iter=data.max_iter,
+               tol=data.tol)
+
+
+def _fit_encoder(data: StopData) -> Fit:
+    """"encoder": maximum likelihood with the attitudes from the gimbal encoders."""
+    f, w = data.f, data.w
+    K, n = f.shape
+    out = _encoder_ml(f, w, data.std, data.layout, data.earth, data.encoder_dcm,
+                      data.encoder_model, max_iter=data.max_iter, tol=data.tol)
+    cov = out["covariance"] if data.covariance else None
+    _check_information(cov, "encoder", K)
+    return Fit(out["accel"], out["gyro"], cov, out["residuals"], out["iterations"],
+               bool(np.all(out["converged"])), out["dcm"], float(out["chi2"]),
+               2 * n * K - 2 * n - 3, iterated=data.max_iter > 1)
+
+
+def _batch_encoder(data: StopData) -> dict:
+    return _encoder_ml(data.f, data.w, data.std, data.layout, data.earth, data.encoder_dcm,
+                       data.encoder_model, max_iter=data.max_iter, tol=data.tol)
+
+
+registry.register(registry.Estimator(
+    "paper", "paper (linearised)", "paper",
+    "the paper's method: per 3-sensor combination, the invariant equations linearised",
+    _fit_paper, lambda d: _batch_per_combination(d, exact=False), default_max_iter=1,
+    color="tab:red"))
+registry.register(registry.Estimator(
+    "exact", "exact", "exact",
+    "per 3-sensor combination, the exact (quadratic) invariant equations, noise-weighted",
+    _fit_exact, lambda d: _batch_per_combination(d, exact=True), color="tab:blue"))
+registry.register(registry.Estimator(
+    "joint", "joint ML", "joint",
+    "maximum likelihood over all biases and every stop's attitude (at the Cramér-Rao bound)",
+    _fit_joint, _batch_joint, color="tab:green"))
+registry.register(registry.Estimator(
+    "encoder", "encoder-aided†", "encoder†",
+    "maximum likelihood with the stop attitudes from the gimbal encoders and one base attitude",
+    _fit_encoder, _batch_encoder, needs_encoder=True, beyond_paper=True, color="tab:purple"))
+
+#: The built-in estimators of :func:`estimate_biases` (:func:`registry.names` lists any
+#: registered later too).
+METHODS = registry.names()

@@ -34,6 +34,7 @@ from ..earth import Earth
 from ..exceptions import ConfigurationError, UnobservableScheduleError, UnobservableScheduleWarning
 from ..frames import attitude_to_dcm, dcm_to_attitude
 from ..units import ARCSEC
+from . import registry
 from .information import (  # noqa: F401  (bias_fisher, paper_noise, ...: re-exported)
     DEFAULT_ENCODER_SIGMA,
     EncoderModel,
@@ -331,8 +332,9 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
     encoder : None, float or EncoderModel
         Encoder error model for method "encoder".
     method : str
-        The estimator the check is for ("paper", "exact", "joint": geometric index;
-        "encoder": statistical index with the encoder model).
+        The estimator the check is for (a name of :mod:`~rrins_mj.estimation.registry`):
+        geometric index, or for an estimator that needs the encoders ("encoder") the
+        statistical index with the encoder model.
     fail_below : float
         Raise :class:`UnobservableScheduleError` when the index is below this (default 0.01:
         two stops with |D/cos^3 L| < ~0.008).
@@ -357,9 +359,10 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
     ObservabilityReport
     """
     earth = _earth(earth)
-    if method not in ("paper", "exact", "joint", "encoder"):
+    if method not in registry.names():
         raise ConfigurationError(f"check_observability: unknown method {method!r}; choose "
-                                 "'paper', 'exact', 'joint' or 'encoder'")
+                                 f"one of {registry.names()}")
+    aided = registry.get(method).needs_encoder
     for label, v in (("fail_below", fail_below), ("warn_below", warn_below),
                      ("cond_max", cond_max)):
         if not (np.isfinite(v) and v > 0):
@@ -387,8 +390,8 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
             exc.report = rep
             raise exc
         return rep
-    enc = EncoderModel.coerce(encoder) if method == "encoder" else None
-    if method == "encoder" and enc is None:
+    enc = EncoderModel.coerce(encoder) if aided else None
+    if aided and enc is None:
         enc = EncoderModel()
     std = noise_std(noise, K, n, earth)
     pair_d = np.zeros((K, K))

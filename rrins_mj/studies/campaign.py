@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..estimation import METHODS
+from ..estimation import registry
 from ..exceptions import (
     ConfigurationError,
 )
@@ -335,12 +335,14 @@ def _prepare_out(out: Path, scenario, runs, evaluate, resume: bool) -> dict[int,
 
 # ------------------------------------------------------------------------------- summary
 def _crlb_key(name: str) -> str | None:
-    """``<method>.accel_err_ug.i`` -> ``crlb.accel_std_ug.i`` (``crlb_encoder`` for encoder)."""
+    """``<method>.accel_err_ug.i`` -> ``crlb.accel_std_ug.i`` (``crlb_encoder`` for a method
+    that needs the encoders)."""
     parts = name.split(".")
     if len(parts) != 3 or parts[1] not in ("accel_err_ug", "gyro_err_dph"):
         return None
     kind = "accel_std_ug" if parts[1].startswith("accel") else "gyro_std_dph"
-    bound = "crlb_encoder" if parts[0] == "encoder" else "crlb"
+    known = parts[0] in registry.names() and registry.get(parts[0]).needs_encoder
+    bound = "crlb_encoder" if known else "crlb"
     return f"{bound}.{kind}.{parts[2]}"
 
 
@@ -442,7 +444,7 @@ class CampaignResult:
         raise KeyError(run)
 
     def methods(self) -> list[str]:
-        """Estimators that appear in the results (in ``METHODS`` order)."""
+        """Estimators that appear in the results (in registration order)."""
         return _methods_in(self.values)
 
     def table(self) -> str:
@@ -460,7 +462,7 @@ def _methods_in(keys) -> list[str]:
 
     found = {k.split(".")[0] for k in keys
              if k.endswith(".accel_err_ug.1") or k.endswith(".unobservable")}
-    order = {m: i for i, m in enumerate(METHODS)}
+    order = {m: i for i, m in enumerate(registry.names())}
     return sorted(found, key=lambda m: (order.get(m, len(order)), m))
 
 

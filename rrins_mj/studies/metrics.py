@@ -38,7 +38,7 @@ import warnings
 import numpy as np
 
 from .. import paper
-from ..estimation import METHODS, align, bias_crlb, estimate_biases
+from ..estimation import align, bias_crlb, estimate_biases, registry
 from ..estimation.observability import EncoderModel
 from ..exceptions import (
     ConfigurationError,
@@ -195,7 +195,8 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     scenario : Scenario
         The scenario it came from (Earth, layout, per-sample noise).
     methods : sequence of str, optional
-        Estimators to evaluate (default every one in ``rrins_mj.estimation.METHODS``).
+        Estimators to evaluate (default every registered one,
+        ``rrins_mj.estimation.registry.names()``).
 
     Returns
     -------
@@ -219,10 +220,9 @@ def evaluate_run(log, scenario, *, methods=None) -> dict:
     # CRLB at the true attitudes; the noise of a stop's mean from the per-sample noise.
     noise = mean_noise(scenario.errors, sm.count, n)
     dcm_true = np.asarray(sm.dcm_true, dtype=float)
-    methods = tuple(METHODS if methods is None else methods)
+    methods = tuple(registry.names() if methods is None else methods)
     bounds = {"crlb": None}
-    if "encoder" in methods:
-
+    if any(registry.get(m).needs_encoder for m in methods):
         bounds["crlb_encoder"] = _encoder_spec(sm)
         bounds["crlb_encoder_exact"] = EncoderModel(sigma=0.0)
     for name, enc in bounds.items():

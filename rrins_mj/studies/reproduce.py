@@ -55,7 +55,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .. import paper
-from ..estimation import align, bias_crlb, estimate_biases, pair_observability
+from ..estimation import align, bias_crlb, estimate_biases, pair_observability, registry
 from ..estimation.bias import estimate_biases_batch, stationary_means
 from ..exceptions import ConfigurationError, RrinsError
 from ..fileio import output_dir, write_text_atomic
@@ -68,10 +68,10 @@ from ..units import ARCSEC, DPH
 from . import reproduce_report as rep
 from .metrics import mean_noise, true_biases
 
-#: Estimators run by default, in report order; "encoder" is beyond the paper.
-DEFAULT_METHODS = ("paper", "exact", "joint", "encoder")
+#: Estimators run by default, in report order (every registered one).
+DEFAULT_METHODS = registry.names()
 #: Methods that are not in the paper (marked in every table).
-BEYOND_PAPER = ("encoder",)
+BEYOND_PAPER = tuple(m for m in DEFAULT_METHODS if registry.get(m).beyond_paper)
 #: Positions of Tab. 4 (1-based) that are level (|roll|, |pitch| <= 5 deg).
 LEVEL_LIMIT_DEG = 5.0
 

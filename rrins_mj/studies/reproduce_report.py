@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..estimation import registry
 from ..plotting import save_figure, subplots
 from ..units import DPH
 
@@ -26,11 +27,11 @@ WIDTH = 100
 #: Share of the Monte Carlo draws in which a claim must hold to count as reproduced.
 MC_SHARE = 0.95
 
-METHOD_LABELS = {"paper": "paper (linearised)", "exact": "exact", "joint": "joint ML",
-                 "encoder": "encoder-aided†"}
-METHOD_COLORS = {"none": "0.35", "paper": "tab:red", "exact": "tab:blue", "joint": "tab:green",
-                 "encoder": "tab:purple"}
-SHORT_LABELS = {"paper": "paper", "exact": "exact", "joint": "joint", "encoder": "encoder†",
+#: Labels and colours of the estimators (their registration), plus the report's own rows.
+METHOD_LABELS = {m: registry.get(m).label for m in registry.names()}
+METHOD_COLORS = {"none": "0.35",
+                 **{m: registry.get(m).color for m in registry.names()}}
+SHORT_LABELS = {**{m: registry.get(m).short for m in registry.names()},
                 "tab3": "Tab. 3 values"}
 AXES = ("E", "N", "U")
 AXIS_TITLES = ("East (tilt)", "North (tilt)", "Up (heading)")

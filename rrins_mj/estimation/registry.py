@@ -1,0 +1,178 @@
+"""The bias estimators by name: the one list that the CLI, reports, campaigns and checks read.
+
+An estimator is a function from the validated stop means (:class:`StopData`) to a
+:class:`Fit`, plus how to call it on M data sets at once, registered under a name with the
+labels that tables and plots print. :func:`rrins_mj.estimation.estimate_biases` does what is
+common to all of them (checks the input and the units, the noise, the observability of the
+schedule, the verdict on the result); the estimator does only its arithmetic.
+
+Adding one: write a module with ``fit(data) -> Fit`` and ``fit_batch(data) -> dict`` and call
+:func:`register` with an :class:`Estimator` at its end; import the module in
+``rrins_mj/estimation/__init__.py`` (docs/architecture.md). The built-in four are registered
+by :mod:`rrins_mj.estimation.bias`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..geometry import SensorLayout
+
+__all__ = ["Estimator", "Fit", "StopData", "get", "names", "register"]
+
+
+@dataclass(frozen=True, eq=False)
+class StopData:
+    """What every estimator gets: checked stop means, their noise and the options (SI).
+
+    Attributes
+    ----------
+    f, w : ndarray, shape (K, n), or (M, K, n) for ``fit_batch``
+        Accelerometer (m/s^2) and gyro (rad/s) means per stop.
+    std : ndarray, shape (K, 2n)
+        Std of each stop mean [accel | gyro].
+    layout : SensorLayout
+    earth : Earth
+    max_iter : int
+        Iteration cap (the estimator's ``default_max_iter`` unless the caller set one).
+    tol : float
+        Convergence threshold (largest step of accel / g, gyro / omega_ie, attitude rad).
+    covariance : bool
+        Whether the caller wants the covariance.
+    encoder_dcm : ndarray, shape (K, 3, 3), or None
+        ``Rz(q0) Rx(q1) Ry(q2)`` of the gimbal encoders (estimators with ``needs_encoder``).
+    encoder_model : EncoderModel or None
+        The encoders' error model.
+    options : dict
+        Estimator-specific keywords of ``estimate_biases`` (``formulation``,
+        ``gyro_bias_bound``).
+    """
+
+    f: np.ndarray
+    w: np.ndarray
+    std: np.ndarray
+    layout: SensorLayout
+    earth: object
+    max_iter: int
+    tol: float
+    covariance: bool = True
+    encoder_dcm: np.ndarray | None = None
+    encoder_model: object | None = None
+    options: dict = field(default_factory=dict)
+
+
+@dataclass(eq=False)
+class Fit:
+    """What an estimator returns (shapes as in :class:`~rrins_mj.estimation.BiasEstimate`).
+
+    ``dcm_bn`` None keeps the coarse attitudes of the observability check. ``chi2``/``dof``
+    None let the verdict compute the chi-square from the invariant equations. ``iterated``
+    False: the estimate is one step (its convergence is not judged). ``ambiguity`` is
+    ``(sigma, count)`` when other solutions fit as well; ``cross`` the distance, in sigma, to
+    the maximum-likelihood estimate when the estimator checked against it.
+    """
+
+    accel: np.ndarray
+    gyro: np.ndarray
+    covariance: np.ndarray | None
+    residuals: np.ndarray | None
+    iterations: int
+    converged: bool
+    dcm_bn: np.ndarray | None = None
+    chi2: float | None = None
+    dof: int | None = None
+    per_combination: np.ndarray | None = None
+    combinations: tuple = ()
+    extras: dict = field(default_factory=dict)
+    iterated: bool = True
+    ambiguity: tuple | None = None
+    cross: float | None = None
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """A registered bias estimator.
+
+    Parameters
+    ----------
+    name : str
+        What users type (``estimate --method NAME``, ``methods = [...]`` in TOML).
+    label : str
+        Legend label of plots and long tables.
+    short : str
+        Column label of compact tables (a dagger marks a method beyond the paper).
+    summary : str
+        One line for ``--help`` and the docs.
+    fit : callable
+        ``fit(StopData) -> Fit`` for one data set.
+    fit_batch : callable
+        ``fit_batch(StopData) -> dict`` with ``accel`` (M, n), ``gyro`` (M, n),
+        ``converged`` (M,) and ``iterations`` for M data sets (f, w of shape (M, K, n)); no
+        checks, for Monte Carlo.
+    default_max_iter : int
+        Iteration cap when the caller gives none.
+    needs_encoder : bool
+        Needs the gimbal encoder angles; its observability is judged with the encoder model.
+    beyond_paper : bool
+        Not in the seed paper (reports mark it).
+    color : str or None
+        Matplotlib colour of its curves.
+    """
+
+    name: str
+    label: str
+    short: str
+    summary: str
+    fit: Callable[[StopData], Fit]
+    fit_batch: Callable[[StopData], dict]
+    default_max_iter: int = 30
+    needs_encoder: bool = False
+    beyond_paper: bool = False
+    color: str | None = None
+
+
+_REGISTRY: dict[str, Estimator] = {}
+
+
+def register(estimator: Estimator, *, replace: bool = False) -> Estimator:
+    """Add an estimator under ``estimator.name``; returns it.
+
+    Raises
+    ------
+    ConfigurationError
+        The name is taken (pass ``replace=True`` to override on purpose) or not an identifier.
+    """
+    if not isinstance(estimator, Estimator):
+        raise ConfigurationError(f"register() takes an Estimator, got {type(estimator).__name__}")
+    name = estimator.name
+    if not (isinstance(name, str) and name.replace("-", "_").isidentifier() and name != "all"):
+        raise ConfigurationError(f"estimator name {name!r} must be a word (letters, digits, _ "
+                                 "or -) other than 'all'")
+    if name in _REGISTRY and not replace:
+        raise ConfigurationError(f"an estimator named {name!r} is already registered; pass "
+                                 "replace=True to override it")
+    _REGISTRY[name] = estimator
+    return estimator
+
+
+def names() -> tuple[str, ...]:
+    """Names of the registered estimators, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def get(name: str) -> Estimator:
+    """The estimator registered as ``name``.
+
+    Raises
+    ------
+    ConfigurationError
+        No such estimator (the message lists the registered ones).
+    """
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ConfigurationError(f"unknown method {name!r}; choose one of {names()}") from None
