@@ -86,7 +86,6 @@ _LAZY = {
     "InvariantIsolation": "estimation",
     "exclude_sensor": "estimation",
     "parity_residuals": "estimation",
-    "inject_step_fault": "estimation",
     "StopScheduleEnv": "envs",
     "optimize_schedule": "studies.optimize",
     "SlewTimeModel": "slewtime",

@@ -45,7 +45,8 @@ TOML schema (units at the edge, in the key names; every field optional except ``
     duration_s = 30.0               # optional: how long it lasts, s (default: to the end)
     size_dph = 0.05                 # gyro step, deg/h    (accel step: size_ug, micro-g)
     # rate_dph_per_s = 1e-3         # gyro ramp, deg/h/s  (accel ramp: rate_ug_per_s, ug/s)
-    #                               # a stuck sensor takes no size: it holds its last reading
+    #                               # a stuck sensor takes no size: it holds its last reading,
+    # value_dph = 0.5               # or this value (gyro, deg/h; accel: value_ug, micro-g)
 
     [platform]
     timestep_s = 0.001              # MuJoCo timestep, s (the IMU period must be a multiple)
@@ -136,8 +137,13 @@ _FAULT_SIZE_KEYS = {
     ("accel", "ramp"): ("rate_ug_per_s", "ug"),
     ("gyro", "ramp"): ("rate_dph_per_s", units.DPH),
 }
+#: The value a stuck sensor holds (optional; default its last reading).
+_FAULT_VALUE_KEYS = {
+    ("accel", "stuck"): ("value_ug", "ug"),
+    ("gyro", "stuck"): ("value_dph", units.DPH),
+}
 _FAULT_KEYS = {"kind", "sensor", "type", "start_s", "duration_s"} | {
-    k for k, _ in _FAULT_SIZE_KEYS.values()}
+    k for k, _ in _FAULT_SIZE_KEYS.values()} | {k for k, _ in _FAULT_VALUE_KEYS.values()}
 
 
 def _number(value, where, *, lo=-math.inf, hi=math.inf, lo_open=False, what="a number"):
@@ -473,6 +479,9 @@ def _fault_to_dict(flt, g_unit: float) -> dict:
     if (flt.kind, flt.type) in _FAULT_SIZE_KEYS:
         key, factor = _FAULT_SIZE_KEYS[(flt.kind, flt.type)]
         out[key] = flt.size / (1e-6 * g_unit if factor == "ug" else factor)
+    if flt.value is not None:
+        key, factor = _FAULT_VALUE_KEYS[(flt.kind, flt.type)]
+        out[key] = flt.value / (1e-6 * g_unit if factor == "ug" else factor)
     return out
 
 
@@ -515,7 +524,17 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
             scale = 1e-6 * g_unit if factor == "ug" else factor
             lim = 1e6 if factor == "ug" else 3.6e4       # 1 g, 10 deg/s (per s for ramps)
             size = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
-        out.append(SensorFault(kind, sensor - 1, ftype, start, size, duration))
+        value = None
+        for (k_kind, k_type), (key, factor) in _FAULT_VALUE_KEYS.items():
+            if key not in t:
+                continue
+            if (k_kind, k_type) != (kind, ftype):
+                raise ScenarioError(f"{where}.{key}", f"does not apply to a {kind} {ftype} "
+                                    "fault (only a stuck sensor of that kind holds a value)")
+            scale = 1e-6 * g_unit if factor == "ug" else factor
+            lim = 1e8 if factor == "ug" else 3.6e7       # 100 g, 10000 deg/s
+            value = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
+        out.append(SensorFault(kind, sensor - 1, ftype, start, size, duration, value))
     return tuple(out)
 
 

@@ -188,8 +188,12 @@ class SensorFault:
     - ``"step"``: adds ``size`` (m/s^2 or rad/s);
     - ``"ramp"``: adds ``size * (k - k0 + 1/2) dt`` (``size`` in m/s^2/s or rad/s/s; the
       interval average of a ramp that starts at ``k0 dt``);
-    - ``"stuck"``: the output holds the (pre-quantisation) reading of the last sample before
-      the fault (sample 0's own reading when ``k0 = 0``); ``size`` is ignored.
+    - ``"stuck"``: the output holds ``value`` (m/s^2 or rad/s) or, when ``value`` is None,
+      the (pre-quantisation) reading of the last sample before the fault (sample 0's own
+      reading when ``k0 = 0``); ``size`` is ignored.
+
+    The simulator applies it as the samples are drawn; :meth:`apply` applies the same fault
+    to readings that exist already (a recorded or simulated log).
 
     When the fault ends the sensor reads normally again (a step or ramp disappears).
 
@@ -205,6 +209,9 @@ class SensorFault:
         Step size (m/s^2, rad/s) or ramp rate (m/s^2/s, rad/s/s); ignored for "stuck".
     duration_s : float or None
         How long the fault lasts, s (> 0); None = to the end of the run.
+    value : float or None
+        "stuck" only: the value the output is stuck at, m/s^2 or rad/s; None = its last
+        reading.
 
     Raises
     ------
@@ -218,6 +225,7 @@ class SensorFault:
     start_s: float = 0.0
     size: float = 0.0
     duration_s: float | None = None
+    value: float | None = None
 
     def __post_init__(self):
         if self.kind not in FAULT_KINDS:
@@ -246,12 +254,85 @@ class SensorFault:
                 raise ConfigurationError(f"SensorFault.duration_s = {d!r} is not allowed: give "
                                          "a finite number > 0 s, or None (to the end)")
             object.__setattr__(self, "duration_s", float(d))
+        v = self.value
+        if v is not None:
+            ok = not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
+            if self.type != "stuck" or not ok or not math.isfinite(float(v)):
+                raise ConfigurationError(f"SensorFault.value = {v!r} is not allowed: only a "
+                                         "stuck fault takes a value, a finite number (SI), or "
+                                         "None (its last reading)")
+            object.__setattr__(self, "value", float(v))
 
     def sample_range(self, dt: float) -> tuple[int, int | None]:
         """First faulty sample ``k0`` and the end ``k1`` (exclusive; None = no end)."""
         k0 = int(round(self.start_s / dt))
         k1 = None if self.duration_s is None else k0 + int(round(self.duration_s / dt))
         return k0, k1
+
+    def offsets(self, k, dt: float) -> np.ndarray:
+        """What a step or ramp adds at samples ``k``; zero outside the fault and for "stuck".
+
+        Parameters
+        ----------
+        k : array_like of int, shape (N,)
+            Sample indices since the start of the run.
+        dt : float
+            Sample interval, s.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            m/s^2 or rad/s.
+        """
+        k = np.asarray(k)
+        k0, k1 = self.sample_range(dt)
+        on = (k >= k0) if k1 is None else (k >= k0) & (k < k1)
+        if self.type == "step":
+            return np.where(on, self.size, 0.0)
+        if self.type == "ramp":   # interval average of size * (t - k0 dt)
+            return np.where(on, self.size * dt * (k - k0 + 0.5), 0.0)
+        return np.zeros(k.shape)
+
+    def apply(self, readings, dt: float, *, first_sample: int = 0) -> np.ndarray:
+        """A copy of existing readings with this fault applied, as the simulator would.
+
+        Parameters
+        ----------
+        readings : array_like, shape (N, n)
+            Rates of this fault's kind (m/s^2 for "accel", rad/s for "gyro"), one row per
+            sample.
+        dt : float
+            Sample interval, s (> 0).
+        first_sample : int
+            Index of the first row since the start of the run (default 0).
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            The readings with the step or ramp added, or the stuck value held, on column
+            ``sensor`` (the input is not modified).
+        """
+        y = np.array(readings, dtype=float, copy=True)
+        if y.ndim != 2:
+            raise ConfigurationError(f"SensorFault.apply: readings must be (N, n) samples, got "
+                                     f"shape {y.shape}")
+        if not self.sensor < y.shape[1]:
+            raise ConfigurationError(f"SensorFault.sensor = {self.sensor} is not allowed: the "
+                                     f"readings have {y.shape[1]} sensors (0-based index)")
+        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+            raise ConfigurationError(f"SensorFault.apply: dt={dt!r} must be a sample interval "
+                                     "> 0 s")
+        k = int(first_sample) + np.arange(y.shape[0])
+        if self.type != "stuck":
+            y[:, self.sensor] += self.offsets(k, dt)
+            return y
+        k0, k1 = self.sample_range(dt)
+        lo = max(k0 - int(first_sample), 0)
+        hi = y.shape[0] if k1 is None else max(min(k1 - int(first_sample), y.shape[0]), lo)
+        if lo < hi:
+            y[lo:hi, self.sensor] = (y[max(lo - 1, 0), self.sensor] if self.value is None
+                                     else self.value)
+        return y
 
     def to_dict(self) -> dict:
         """Plain (JSON-ready) fields, SI units, sensor 0-based."""
@@ -823,22 +904,17 @@ class SensorErrorModel:
     def _fault_offsets(self, N) -> np.ndarray:
         """Step and ramp offsets of this call's N samples, (ch, N), SI."""
         F = np.zeros((2 * self._n, N))
-        c0 = self._count
-        for c, flt, k0, k1 in self._additive:
-            lo = max(k0 - c0, 0)
-            hi = N if k1 is None else min(k1 - c0, N)
-            if lo >= hi:
-                continue
-            if flt.type == "step":
-                F[c, lo:hi] += flt.size
-            else:  # ramp: interval average of size * (t - k0 dt)
-                F[c, lo:hi] += flt.size * self._dt * (np.arange(c0 + lo, c0 + hi) - k0 + 0.5)
+        k = self._count + np.arange(N)
+        for c, flt, _, _ in self._additive:
+            F[c] += flt.offsets(k, self._dt)
         return F
 
     def _apply_stuck(self, kabs, R):
         """Hold the stuck channels of one block (R (ch, r) starts at absolute sample kabs)."""
         r = R.shape[1]
         for i, (c, _, k0, k1) in enumerate(self._stuck):
+            if self._held[i] is None and self._stuck[i][1].value is not None:
+                self._held[i] = float(self._stuck[i][1].value)
             if self._held[i] is None:
                 k_src = max(k0 - 1, 0)
                 if kabs <= k_src < kabs + r:

@@ -74,6 +74,7 @@ def detection_rate(windows: int, pfa: float = 1e-3, n_window: int = 100, sensor:
 
     from rrins_mj import tetrahedron
     from rrins_mj.estimation import fdi
+    from rrins_mj.sensor_errors import SensorFault
 
     sigma = 5e-6 * 9.8
     layout = tetrahedron()
@@ -88,7 +89,7 @@ def detection_rate(windows: int, pfa: float = 1e-3, n_window: int = 100, sensor:
     while done < windows:
         m = min(chunk, windows - done)
         a = sigma * rng.standard_normal((m * n_window, 4))
-        a = fdi.inject_step_fault(a, sensor, k * sigma, 0)
+        a = SensorFault("accel", sensor, "step", 0.0, k * sigma).apply(a, 0.01)
         rep = fdi.detect_faults(a, a, layout=layout, noise=(sigma, sigma), rate_hz=100.0,
                                 window_s=n_window / 100.0, stride=n_window, false_alarm=pfa,
                                 baseline_s=0)
@@ -166,6 +167,7 @@ def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int |
     from rrins_mj import Earth, attitude_to_dcm, dodecahedron, tetrahedron
     from rrins_mj.estimation import fdi
     from rrins_mj.estimation.bias import stationary_means
+    from rrins_mj.sensor_errors import SensorFault
 
     N = 200_000 if quick else 1_000_000
     repeats = 2 if quick else 5
@@ -174,7 +176,7 @@ def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int |
     for name, layout in (("tetra_8ch", tetrahedron()), ("dodeca_12ch", dodecahedron())):
         a = 5e-5 * rng.standard_normal((N, layout.n))
         w = 2.4e-8 * rng.standard_normal((N, layout.n))
-        a = fdi.inject_step_fault(a, 1, 1e-5, N // 2)
+        a = SensorFault("accel", 1, "step", (N // 2) / 100.0, 1e-5).apply(a, 0.01)
         kw = {"layout": layout, "noise": (5e-5, 2.4e-8), "rate_hz": 100.0}
         fdi.detect_faults(a, w, **kw)  # warm the threshold cache
         res = {}

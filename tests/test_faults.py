@@ -124,6 +124,34 @@ def test_step_ramp_stuck_shapes_exact_across_calls():
     assert np.array_equal(model.apply(f, w).gyro, first)
 
 
+def test_apply_to_readings_equals_the_simulator():
+    """One fault model: SensorFault.apply on fault-free readings gives what the simulator
+    gives with the fault (same seed; quantisation off, as it acts after the fault)."""
+    N = 400
+    t = np.arange(N) * DT
+    f, w = _inputs(N, seed=3)
+    w[:, 0, :] += np.sin(2 * np.pi * 0.7 * t)[:, None]
+    faults = (SensorFault("accel", 1, "step", 0.5, 1e-3, duration_s=0.3),
+              SensorFault("gyro", 2, "ramp", 0.2, 1e-4),
+              SensorFault("gyro", 0, "stuck", 0.7, duration_s=1.0),
+              SensorFault("accel", 3, "stuck", 1.5, value=2.5))
+    clean = SensorErrors.paper().with_(gyro_bias_instability=2e-3 * DPH, accel_scale=50e-6)
+    healthy = _cat(_run(clean, f, w, [N]), "gyro"), _cat(_run(clean, f, w, [N]), "accel")
+    faulty = _run(clean.with_(faults=faults), f, w, [150, 250])
+    acc, gyr = healthy[1], healthy[0]
+    for flt in faults:
+        if flt.kind == "accel":
+            acc = flt.apply(acc, DT)
+        else:
+            gyr = flt.apply(gyr, DT)
+    np.testing.assert_allclose(_cat(faulty, "accel"), acc, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(_cat(faulty, "gyro"), gyr, rtol=0, atol=1e-15)
+    # in pieces, with the index of each piece's first sample
+    parts = [faults[1].apply(healthy[0][k:k + 100], DT, first_sample=k) for k in (0, 100, 200,
+                                                                               300)]
+    assert np.array_equal(np.concatenate(parts), faults[1].apply(healthy[0], DT))
+
+
 # ------------------------------------------------------------------ parameters
 def test_sensor_fault_validation_and_round_trip():
     flt = SensorFault("gyro", 2, "ramp", 10.0, 1e-9, duration_s=5.0)
@@ -157,7 +185,8 @@ def test_toml_faults_round_trip_and_validation(tmp_path):
     faults = (SensorFault("accel", 0, "step", 1.0, 300e-6 * 9.8, 2.0),
               SensorFault("accel", 5, "ramp", 2.0, 1e-6 * 9.8),
               SensorFault("gyro", 1, "ramp", 3.0, 1e-3 * DPH),
-              SensorFault("gyro", 4, "stuck", 4.0, 0.0, 0.5))
+              SensorFault("gyro", 4, "stuck", 4.0, 0.0, 0.5),
+              SensorFault("accel", 2, "stuck", 5.0, value=-30e-6 * 9.8))
     sc2 = sc.replace(errors=sc.errors.with_(faults=faults))
     back = load_scenario(sc2.save_toml(tmp_path / "s.toml"))
     assert back.to_dict() == sc2.to_dict()
@@ -165,6 +194,8 @@ def test_toml_faults_round_trip_and_validation(tmp_path):
         assert (a.kind, a.sensor, a.type, a.start_s, a.duration_s) == \
             (b.kind, b.sensor, b.type, b.start_s, b.duration_s)
         assert a.size == pytest.approx(b.size, rel=1e-12, abs=0)
+        assert (a.value is None) == (b.value is None)
+    assert back.errors.faults[-1].value == pytest.approx(-30e-6 * 9.8, rel=1e-12)
 
     def bad(fault, field, match=None):
         dd = sc.to_dict()
@@ -189,6 +220,9 @@ def test_toml_faults_round_trip_and_validation(tmp_path):
         "required")
     bad({"kind": "gyro", "sensor": 1, "start_s": 1.0, "type": "stuck", "size_dph": 1.0},
         "size_dph", "no size")
+    bad({"kind": "gyro", "sensor": 1, "start_s": 1.0, "type": "stuck", "value_ug": 1.0},
+        "value_ug", "only a stuck sensor")
+    bad({**ok, "value_dph": 1.0}, "value_dph", "only a stuck sensor")
 
 
 # ------------------------------------------------------------------ end to end (MuJoCo)

@@ -23,7 +23,15 @@ from rrins_mj.estimation.bias import stationary_means
 from rrins_mj.exceptions import ConfigurationError
 from rrins_mj.frames import attitude_error
 from rrins_mj.log import DWELL, SLEW, ImuLog
+from rrins_mj.sensor_errors import SensorFault
 from rrins_mj.stopmeans import StopMeans
+
+
+def _step(x, kind, sensor, size, start, end=None):
+    """``x`` (N, n) with a step fault on one sensor from sample ``start`` (dt = 1 sample)."""
+    return SensorFault(kind, sensor, "step", start_s=start, size=size,
+                       duration_s=None if end is None else end - start).apply(x, 1.0)
+
 
 EARTH = Earth.paper()
 G = EARTH.gravity
@@ -164,7 +172,7 @@ def test_detection_probability_matches_theory(layout, method, sensor):
     k = math.sqrt(h / Nw) / np.linalg.norm(U[:, sensor])
     rng = np.random.default_rng(300 + sensor)
     a = SIGMA_F * rng.standard_normal((M * Nw, layout.n))
-    a = fdi.inject_step_fault(a, sensor, k * SIGMA_F, 0)
+    a = _step(a, "accel", sensor, k * SIGMA_F, 0)
     rep = fdi.detect_faults(a, a, layout=layout, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE,
                             window_s=Nw / RATE, stride=Nw, false_alarm=pfa, method=method,
                             baseline_s=0)
@@ -200,7 +208,7 @@ def test_detection_delay_of_a_step():
     overlap = []
     for _ in range(R):
         a = SIGMA_F * rng.standard_normal((start + 2 * Nw, 4))
-        a = fdi.inject_step_fault(a, 2, mu, start)
+        a = _step(a, "accel", 2, mu, start)
         rep = fdi.detect_faults(a, a, layout=L, noise=(SIGMA_F, SIGMA_F), rate_hz=RATE,
                                 window_s=Nw / RATE, false_alarm=pfa, baseline_s=0)
         assert rep.accel.detected
@@ -227,9 +235,9 @@ def test_dodecahedron_isolates_every_sensor_by_parity(kind):
         a, w = _stop_samples(C, D, 3000, rng)
         mu = (-1) ** j * 1.5 * sigma
         if kind == "accel":
-            a = fdi.inject_step_fault(a, j, mu, 1000)
+            a = _step(a, "accel", j, mu, 1000)
         else:
-            w = fdi.inject_step_fault(w, j, mu, 1000)
+            w = _step(w, "gyro", j, mu, 1000)
         rep = fdi.detect_faults(a, w, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
                                 window_s=Nw / RATE, baseline_s=0)
         k = getattr(rep, kind)
@@ -247,12 +255,12 @@ def test_ramp_and_stuck_faults_are_detected_and_isolated():
     rng = np.random.default_rng(9)
     C = attitude_to_dcm(0.2, 0.1, 0.5)
     a, w = _stop_samples(C, D, 4000, rng)
-    ramp = fdi.inject_ramp_fault(a, 3, 0.01 * SIGMA_F, 1000)          # 1 sigma after 100 samples
+    ramp = SensorFault("accel", 3, "ramp", 1000, 0.01 * SIGMA_F).apply(a, 1.0)  # 1 sigma / 100
     rep = fdi.detect_faults(ramp, w, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
                             window_s=1.0, baseline_s=0)
     assert rep.accel.detected and rep.accel.isolated == 3
     assert 1000 < rep.accel.first_alarm_index < 1400
-    stuck = fdi.inject_stuck_fault(w, 5, 2000, value=w[0, 5] + 3 * SIGMA_W)
+    stuck = SensorFault("gyro", 5, "stuck", 2000, value=w[0, 5] + 3 * SIGMA_W).apply(w, 1.0)
     rep = fdi.detect_faults(a, stuck, layout=D, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
                             window_s=1.0, baseline_s=0)
     assert rep.gyro.detected and rep.gyro.isolated == 5 and not rep.accel.detected
@@ -339,9 +347,9 @@ def test_blind_spot_one_stop_ambiguous_second_stop_isolates():
         # samples at the stop: parity detects and sizes the fault
         a, w = _stop_samples(C1, T, N_STOP, rng)
         if kind == "accel":
-            a = fdi.inject_step_fault(a, j, mu, 0)
+            a = _step(a, "accel", j, mu, 0)
         else:
-            w = fdi.inject_step_fault(w, j, mu, 0)
+            w = _step(w, "gyro", j, mu, 0)
         rep = fdi.detect_faults(a, w, layout=T, noise=(SIGMA_F, SIGMA_W), rate_hz=RATE,
                                 window_s=N_STOP / RATE, baseline_s=0)
         kr = getattr(rep, kind)
@@ -451,7 +459,7 @@ def _synthetic_log(layout, rng, fault_sensor=None, fault_size=0.0):
     a = np.vstack([p[0] for p in parts])
     g = np.vstack([p[1] for p in parts])
     if fault_sensor is not None:
-        a = fdi.inject_step_fault(a, fault_sensor, fault_size, 4500)
+        a = _step(a, "accel", fault_sensor, fault_size, 4500)
     N = a.shape[0]
     return ImuLog(t=(np.arange(N) + 1) / RATE, gyro=g, accel=a, dtheta=g / RATE, dvel=a / RATE,
                   encoder=np.zeros((N, 3)), C_bn=np.concatenate([p[4] for p in parts]),
@@ -491,21 +499,23 @@ def test_log_input_mask_and_exclusion():
 
 # ------------------------------------------------------------------------------ injection, errors
 def test_injection_helpers():
+    """SensorFault.apply: the simulator's fault model applied to existing readings."""
     x = np.zeros((10, 4))
-    y = fdi.inject_step_fault(x, 1, 2.0, 3, end_index=6)
+    y = _step(x, "accel", 1, 2.0, 3, end=6)
     assert np.all(x == 0) and y[:, 1].tolist() == [0, 0, 0, 2, 2, 2, 0, 0, 0, 0]
-    r = fdi.inject_ramp_fault(x, 0, 0.5, 8)
-    assert r[:, 0].tolist() == [0] * 8 + [0.5, 1.0]
+    r = SensorFault("accel", 0, "ramp", 8, 0.5).apply(x, 1.0)
+    assert r[:, 0].tolist() == [0] * 8 + [0.25, 0.75]      # interval averages of 0.5 t
     z = np.arange(40.0).reshape(10, 4)
-    s = fdi.inject_stuck_fault(z, 2, 4)
+    s = SensorFault("gyro", 2, "stuck", 4).apply(z, 1.0)
     assert np.all(s[4:, 2] == z[3, 2]) and np.all(s[:4] == z[:4])
-    s1 = fdi.inject_stuck_fault(z, 2, 4, rng=np.random.default_rng(1), noise_std=0.1)
-    s2 = fdi.inject_stuck_fault(z, 2, 4, rng=np.random.default_rng(1), noise_std=0.1)
-    assert np.array_equal(s1, s2) and not np.array_equal(s1, s)
-    with pytest.raises(ConfigurationError, match="rng"):
-        fdi.inject_stuck_fault(z, 2, 4, noise_std=0.1)
+    s1 = SensorFault("gyro", 2, "stuck", 4, value=-1.0).apply(z, 1.0, first_sample=2)
+    assert np.all(s1[2:, 2] == -1.0) and np.all(s1[:2] == z[:2])
     with pytest.raises(ConfigurationError, match="sensor"):
-        fdi.inject_step_fault(x, 4, 1.0, 0)
+        _step(x, "accel", 4, 1.0, 0)
+    with pytest.raises(ConfigurationError, match="value"):
+        SensorFault("gyro", 2, "step", 4, 1.0, value=1.0)
+    with pytest.raises(AttributeError, match="SensorFault"):
+        fdi.inject_step_fault  # noqa: B018
 
 
 def test_validation_messages():
@@ -560,7 +570,7 @@ def test_mujoco_log_fault_detected_isolated_and_excluded():
     dwell2 = [s for s in log.segments() if s["name"] == "dwell"][1]
     start = dwell2["start"] + 2000
     j, mu = 1, 0.005 * DEG_PER_HOUR          # half the smallest gyro bias, 1 sigma per sample
-    faulty = dataclasses.replace(log, gyro=fdi.inject_step_fault(log.gyro, j, mu, start))
+    faulty = dataclasses.replace(log, gyro=_step(log.gyro, "gyro", j, mu, start))
     rep = fdi.detect_faults(faulty, **kw)
     assert rep.gyro.detected and not rep.accel.detected and rep.gyro.isolated is None
     assert start <= rep.gyro.first_alarm_index < start + 500
@@ -574,7 +584,7 @@ def test_mujoco_log_fault_detected_isolated_and_excluded():
     # Group 3's second stop [90, 0, 90] puts h_3 - h_4 (code 2, 3) along east: a gyro fault in
     # sensor 2 is exactly blind there in the combination without 3, so 2 and 3 stay ambiguous
     # (a third stop would separate them)
-    other = dataclasses.replace(log, gyro=fdi.inject_step_fault(log.gyro, 2, mu, start))
+    other = dataclasses.replace(log, gyro=_step(log.gyro, "gyro", 2, mu, start))
     res2 = fdi.isolate_by_invariants(other.stop_means(), earth=sc.earth,
                                      bias=(e.accel_bias, e.gyro_bias))
     assert res2.detected and res2.sensor is None and res2.candidates == (2, 3)
@@ -609,8 +619,8 @@ def test_random_layouts_parity_properties(n, seed):
     # a fault far above the noise in sensor j: detected, and isolated when the layout can
     j = int(rng.integers(n))
     m = rng.standard_normal((400, n)) * sigma + x[:1] @ layout.H.T
-    m = fdi.inject_step_fault(m, j, 40.0 * sigma[j] / max(np.linalg.norm(U[:, j] * sigma[j]),
-                                                          0.05), 200)
+    m = _step(m, "accel", j, 40.0 * sigma[j] / max(np.linalg.norm(U[:, j] * sigma[j]), 0.05),
+              200)
     rep = fdi.detect_faults(m, m, layout=layout, noise=(sigma, sigma), rate_hz=RATE,
                             window_s=0.5, false_alarm=1e-9, baseline_s=0)
     assert rep.accel.detected and rep.accel.first_alarm_index >= 200

@@ -117,8 +117,8 @@ __all__ = [
     "isolate_after_alarm",
     "FDI_METHODS", "FaultReport", "InvariantIsolation", "KindReport", "best_isolating_stop",
     "detect_faults",
-    "detection_probability", "exclude_sensor", "glr_false_alarm", "inject_ramp_fault",
-    "inject_step_fault", "inject_stuck_fault", "invariant_sensitivity", "isolate_by_invariants",
+    "detection_probability", "exclude_sensor", "glr_false_alarm",
+    "invariant_sensitivity", "isolate_by_invariants",
     "parity_covariance", "parity_directions", "parity_residuals", "parity_threshold",
 ]
 
@@ -1059,50 +1059,20 @@ def exclude_sensor(data, sensor, layout=None):
 
 
 # ------------------------------------------------------------------------------ injection
-def _inject_setup(x, sensor, start_index):
-    y = np.array(x, dtype=float, copy=True)
-    if y.ndim != 2:
-        raise ConfigurationError(f"x must be (N, n) samples, got shape {y.shape}")
-    N, n = y.shape
-    if not (0 <= int(sensor) < n):
-        raise ConfigurationError(f"sensor={sensor!r} must be in 0..{n - 1}")
-    if not (0 <= int(start_index) <= N):
-        raise ConfigurationError(f"start_index={start_index!r} must be in 0..{N}")
-    return y, int(sensor), int(start_index)
+#: Injection helpers of earlier releases: a fault is now described once, by
+#: rrins_mj.SensorFault, which the simulator applies and ``SensorFault.apply`` applies to
+#: existing readings.
+_REPLACED = {"inject_step_fault": "step", "inject_ramp_fault": "ramp",
+             "inject_stuck_fault": "stuck"}
 
 
-def inject_step_fault(x, sensor, size, start_index, end_index=None) -> np.ndarray:
-    """Copy of ``x`` (N, n) with ``size`` added to sensor ``sensor`` from ``start_index`` on
-    (up to ``end_index``, exclusive)."""
-    y, j, s = _inject_setup(x, sensor, start_index)
-    y[s:end_index, j] += float(size)
-    return y
-
-
-def inject_ramp_fault(x, sensor, rate_per_sample, start_index) -> np.ndarray:
-    """Copy of ``x`` (N, n) with a ramp ``rate * (k - start + 1)`` on one sensor from
-    ``start_index`` on (unit of x per sample)."""
-    y, j, s = _inject_setup(x, sensor, start_index)
-    y[s:, j] += float(rate_per_sample) * np.arange(1, y.shape[0] - s + 1)
-    return y
-
-
-def inject_stuck_fault(x, sensor, start_index, value=None, rng: np.random.Generator | None = None,
-                       noise_std=0.0) -> np.ndarray:
-    """Copy of ``x`` (N, n) with one sensor stuck from ``start_index`` on.
-
-    ``value`` (default: the sensor's last good sample, or its first sample when
-    ``start_index`` is 0), plus optional white noise of ``noise_std`` drawn from ``rng``.
-    """
-    y, j, s = _inject_setup(x, sensor, start_index)
-    v = y[max(s - 1, 0), j] if value is None else float(value)
-    y[s:, j] = v
-    if noise_std:
-        if rng is None:
-            raise ConfigurationError("inject_stuck_fault: noise_std given but no rng; pass "
-                                     "rng=numpy.random.default_rng(seed)")
-        y[s:, j] += float(noise_std) * rng.standard_normal(y.shape[0] - s)
-    return y
+def __getattr__(name):
+    if name in _REPLACED:
+        raise AttributeError(
+            f"{name} was replaced by rrins_mj.SensorFault(kind, sensor, "
+            f"{_REPLACED[name]!r}, start_s=..., size=...).apply(readings, dt): one fault model "
+            "for the simulator and for existing readings (sensor 0-based, SI units)")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def isolate_after_alarm(log, sm, earth, alarm_t, window_s, false_alarm):
