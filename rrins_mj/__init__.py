@@ -64,6 +64,7 @@ _LAZY = {
     "SensorErrors": "sensor_errors",
     "SensorErrorModel": "sensor_errors",
     "SensorFault": "sensor_errors",
+    "BaseMotion": "base_motion",
     "Stop": "scenario",
     "Scenario": "scenario",
     "load_scenario": "scenario",

@@ -35,6 +35,7 @@ import numpy as np
 from mujoco import rollout as _mj_rollout
 
 from . import frames
+from .base_motion import BaseMotion
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout
@@ -69,8 +70,8 @@ def _axis_quat(h: np.ndarray) -> np.ndarray:
 
 
 def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
-               timestep: float | None = None,
-               site_radius_m: float = SITE_RADIUS_M) -> mujoco.MjSpec:
+               timestep: float | None = None, site_radius_m: float = SITE_RADIUS_M,
+               base_motion: BaseMotion | None = None) -> mujoco.MjSpec:
     """The model as an :class:`mujoco.MjSpec`, with one sensor site per row of ``layout.H``.
 
     Parameters
@@ -85,6 +86,9 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
         Simulation timestep, s (None keeps the model's 1 ms).
     site_radius_m : float
         Distance of site i from the IMU centre, along ``h_i``, m.
+    base_motion : BaseMotion or None
+        Adds what a moving base needs (:meth:`BaseMotion.attach`); None or a still base: the
+        model as it is.
 
     Returns
     -------
@@ -132,12 +136,14 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     for joint, name in zip(JOINT_NAMES, ENCODER_NAMES, strict=True):
         spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                         objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    if base_motion is not None:
+        base_motion.attach(spec)
     return spec
 
 
 def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
                 timestep: float | None = None, site_radius_m: float = SITE_RADIUS_M,
-                return_spec: bool = False):
+                base_motion: BaseMotion | None = None, return_spec: bool = False):
     """Compile the gimbal model for a sensor layout.
 
     Parameters are those of :func:`build_spec`.
@@ -153,7 +159,7 @@ def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
         If the model files are missing or do not compile.
     """
     spec = build_spec(layout, earth, scene=scene, timestep=timestep,
-                      site_radius_m=site_radius_m)
+                      site_radius_m=site_radius_m, base_motion=base_motion)
     try:
         model = spec.compile()
     except Exception as exc:
@@ -276,6 +282,8 @@ class Platform:
         velocity once settling is detected (see the module notes).
     render : bool
         Create an offscreen renderer on first use of :meth:`render`.
+    base_motion : BaseMotion or None
+        What the base does (:mod:`rrins_mj.base_motion`); None: at rest.
 
     Attributes
     ----------
@@ -293,11 +301,15 @@ class Platform:
                  settle_hold_s: float = 0.2, max_slew_s: float = 60.0,
                  slew_band_rad: float = 1e-5, max_rate_rad_s: float = math.radians(60.0),
                  max_accel_rad_s2: float = math.radians(120.0), stop_lock: bool = True,
-                 render: bool = False):
+                 render: bool = False, base_motion: BaseMotion | None = None):
         self.earth = Earth.paper() if earth is None else earth
         if not isinstance(self.earth, Earth):
             raise ConfigurationError(f"earth must be an rrins_mj.Earth, got {type(earth)!r}")
         self.layout = get_layout(layout)
+        if base_motion is not None and not isinstance(base_motion, BaseMotion):
+            raise ConfigurationError(f"base_motion must be an rrins_mj.BaseMotion or None, got "
+                                     f"{type(base_motion).__name__}")
+        self.base_motion = BaseMotion() if base_motion is None else base_motion
         for name, value in (("imu_rate_hz", imu_rate_hz), ("timestep", timestep),
                             ("settle_tol_rad", settle_tol_rad),
                             ("settle_rate_tol", settle_rate_tol),
@@ -329,7 +341,8 @@ class Platform:
         self._render_enabled = bool(render)
         self._renderer = None
 
-        self.model = build_model(self.layout, self.earth, timestep=self.timestep)
+        self.model = build_model(self.layout, self.earth, timestep=self.timestep,
+                                 base_motion=self.base_motion)
         self.data = mujoco.MjData(self.model)
         self._index_model()
         self._roller = _mj_rollout.Rollout(nthread=0)
@@ -503,7 +516,13 @@ class Platform:
         return self._state0.copy()
 
     def _rollout(self, state0: np.ndarray, ctrl: np.ndarray, nstep: int):
-        """Step nstep timesteps from state0 with ctrl (nstep, nu) or (1, nu) in C."""
+        """Step nstep timesteps from state0 with ctrl (nstep, nu) or (1, nu) in C.
+
+        The base motion fills its actuators' setpoints first (nothing for a still base).
+        """
+        if not self.base_motion.still:
+            t = state0[0] + self.timestep * np.arange(nstep)   # the state starts with time
+            ctrl = self.base_motion.controls(self.model, ctrl, t)
         state, sensordata = self._roller.rollout(
             self.model, self.data, state0[None], ctrl[None], nstep=nstep)
         return state[0], sensordata[0]
@@ -630,7 +649,6 @@ class Platform:
         ok_run = 0
         band_sample = None
         settled_at = None
-        f_n = self.earth.f_n
         while settled_at is None:
             if done_samples >= max_samples:
                 err = np.abs(self.encoder() - q_goal).max() if not parts else np.abs(
@@ -641,26 +659,14 @@ class Platform:
                     "raise max_slew_s or loosen settle_tol_rad / settle_rate_tol")
             if first and len(P):
                 nsamp = min(len(P) // k + chunk, max_samples)
-                ctrl = np.tile(hold_ctrl, (nsamp * k, 1))
-                npre = min(len(P), nsamp * k)
-                ctrl[:npre, self._ctrl_pos] = P[:npre]
-                ctrl[:npre, self._ctrl_vel] = Vel[:npre]
+                ctrl = self._trajectory_controls(P, Vel, hold_ctrl, nsamp * k)
             else:
                 nsamp = min(chunk, max_samples - done_samples)
                 ctrl = hold_ctrl[None, :]
             first = False
             state, sd = self._rollout(state0, ctrl.reshape(-1, nu), nsamp * k)
             f_b, omega_b, enc, C_bn, q_seen = self._process(q_start, state, sd)
-            # per-step criteria, reduced to per-sample flags
-            qv = state[:, self._st_v]
-            err = np.abs(state[:, self._st_q] - q_goal).max(axis=1)
-            gyro = np.abs(sd[:, self._gyro_idx]).max(axis=(1, 2))
-            f_s_ref = np.einsum("nji,tj->tni", self._R_bs, self._rotate_nb(q_seen, f_n))
-            acc_dev = np.abs(sd[:, self._accel_idx] - f_s_ref).max(axis=(1, 2))
-            step_ok = ((err < self.settle_tol_rad) & (np.abs(qv).max(axis=1) < self.settle_rate_tol)
-                       & (gyro < self.settle_rate_tol) & (acc_dev < self.settle_accel_tol))
-            sample_ok = step_ok.reshape(nsamp, k).all(axis=1)
-            in_band = (err < self.slew_band_rad).reshape(nsamp, k)
+            sample_ok, in_band = self._settle_flags(state, sd, q_seen, q_goal, nsamp)
             if band_sample is None and in_band.any():
                 i_step = int(np.argmax(in_band.ravel()))
                 band_sample = done_samples + i_step / k + 1.0 / k  # fractional samples
@@ -679,14 +685,7 @@ class Platform:
             done_samples += keep
 
         self._set_state(state0)
-        q_end = self.encoder()
-        if self.stop_lock:
-            # re-wrap the continuous joints into (-pi, pi] (same geometry), then lock
-            wrapped = np.where(_CONTINUOUS, np.mod(q_end + np.pi, 2 * np.pi) - np.pi, q_end)
-            self.data.qpos[self._qadr] = wrapped
-            self._lock(wrapped)
-        else:
-            self.data.ctrl[:] = hold_ctrl
+        self._hold_stop(hold_ctrl)
         f_b, omega_b, enc, C_bn = (np.concatenate(x) for x in zip(*parts, strict=True))
         N = f_b.shape[0]
         period = 1.0 / self.imu_rate_hz
@@ -700,6 +699,39 @@ class Platform:
         self.last_slew_time_s = seg.slew_time_s
         self.last_settle_time_s = seg.settle_time_s
         return seg
+
+    def _trajectory_controls(self, P, Vel, hold_ctrl, nstep):
+        """Servo inputs for ``nstep`` steps: the trajectory ``P``, ``Vel`` (per step), then
+        ``hold_ctrl``; shape (nstep, nu)."""
+        ctrl = np.tile(hold_ctrl, (nstep, 1))
+        npre = min(len(P), nstep)
+        ctrl[:npre, self._ctrl_pos] = P[:npre]
+        ctrl[:npre, self._ctrl_vel] = Vel[:npre]
+        return ctrl
+
+    def _settle_flags(self, state, sd, q_seen, q_goal, nsamp):
+        """Per IMU sample: settled (every step within every tolerance) and, per step, inside
+        the "in position" band; shapes (nsamp,) and (nsamp, substeps)."""
+        k = self.substeps
+        qv = state[:, self._st_v]
+        err = np.abs(state[:, self._st_q] - q_goal).max(axis=1)
+        gyro = np.abs(sd[:, self._gyro_idx]).max(axis=(1, 2))
+        f_s_ref = np.einsum("nji,tj->tni", self._R_bs, self._rotate_nb(q_seen, self.earth.f_n))
+        acc_dev = np.abs(sd[:, self._accel_idx] - f_s_ref).max(axis=(1, 2))
+        step_ok = ((err < self.settle_tol_rad) & (np.abs(qv).max(axis=1) < self.settle_rate_tol)
+                   & (gyro < self.settle_rate_tol) & (acc_dev < self.settle_accel_tol))
+        return step_ok.reshape(nsamp, k).all(axis=1), (err < self.slew_band_rad).reshape(nsamp, k)
+
+    def _hold_stop(self, hold_ctrl):
+        """After settling: lock the stop (``stop_lock``) or keep the servos on the goal."""
+        if self.stop_lock:
+            q_end = self.encoder()
+            # re-wrap the continuous joints into (-pi, pi] (same geometry), then lock
+            wrapped = np.where(_CONTINUOUS, np.mod(q_end + np.pi, 2 * np.pi) - np.pi, q_end)
+            self.data.qpos[self._qadr] = wrapped
+            self._lock(wrapped)
+        else:
+            self.data.ctrl[:] = hold_ctrl
 
     def _advance(self, nsamples: int) -> None:
         self._nsample += int(nsamples)
@@ -725,8 +757,10 @@ class Platform:
             Dwell length, s.
         mode : {"closed", "physics"}
             "closed": closed-form stationary samples from the simulated attitude (read-only
-            broadcast views, no stepping; time advances, the MuJoCo state stays at rest).
-            "physics": step MuJoCo through the dwell (in C, in chunks) and average the sensors.
+            broadcast views, no stepping; time advances, the MuJoCo state stays at rest) when
+            the base is still; on a moving base there is no closed form and the dwell is
+            stepped. "physics": step MuJoCo through the dwell (in C, in chunks) and average
+            the sensors.
 
         Returns
         -------
@@ -736,7 +770,9 @@ class Platform:
         N = self._nsamples(duration_s)
         n = self.layout.n
         t = self._times(N)
-        if mode == "closed":
+        if mode not in ("closed", "physics"):
+            raise ConfigurationError(f"dwell mode={mode!r}; choose 'closed' or 'physics'")
+        if mode == "closed" and self.base_motion.still:
             q = self.encoder()
             C_bn = self._cbn_from_q(q)
             f1, w1 = self.ideal_stationary(C_bn)
@@ -747,8 +783,6 @@ class Platform:
                           label=np.broadcast_to(np.int8(DWELL), (N,)), stationary=True)
             self._advance(N)
             return seg
-        if mode != "physics":
-            raise ConfigurationError(f"dwell mode={mode!r}; choose 'closed' or 'physics'")
         k = self.substeps
         f_b = np.empty((N, n, 3))
         omega_b = np.empty((N, n, 3))

@@ -74,6 +74,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper, toml_writer, units
+from .base_motion import BaseMotion
 from .earth import Earth
 from .exceptions import ScenarioError
 from .fileio import write_text_atomic
@@ -246,6 +247,9 @@ class Scenario:
         Time after which a slew that has not settled raises SettlingError, s.
     name : str
         Label.
+    base_motion : BaseMotion or None
+        What the gimbal's base does (:mod:`rrins_mj.base_motion`); None: it stands still.
+        The platform of the run gets it (:func:`rrins_mj.simulate.make_platform`).
     """
     earth: Earth = field(default_factory=Earth.paper)
     errors: object = field(default_factory=_default_errors)
@@ -258,6 +262,7 @@ class Scenario:
     timestep_s: float = 0.001
     max_slew_s: float = 60.0
     name: str = "scenario"
+    base_motion: BaseMotion | None = None
 
     def __post_init__(self):
         stops = tuple(self.stops)
@@ -290,6 +295,9 @@ class Scenario:
         if n_err != layout.n:
             raise ScenarioError("errors", f"has {n_err} sensors but the layout has {layout.n}; "
                                 "give per-sensor arrays of the layout's length")
+        if self.base_motion is not None and not isinstance(self.base_motion, BaseMotion):
+            raise ScenarioError("base_motion", f"must be an rrins_mj.BaseMotion or None, got "
+                                f"{type(self.base_motion).__name__}")
         if self.start is not None:
             if len(self.start) != 3:
                 raise ScenarioError("start", "must be [roll_deg, pitch_deg, heading_deg]")
@@ -326,6 +334,16 @@ class Scenario:
     @property
     def total_dwell_s(self) -> float:
         return float(sum(s.dwell_s for s in self.stops))
+
+    @property
+    def moving_base(self) -> bool:
+        """True when the base moves: every dwell is then stepped in MuJoCo."""
+        return self.base_motion is not None and not self.base_motion.still
+
+    @property
+    def effective_dwell_mode(self) -> str:
+        """``dwell_mode``, except "physics" on a moving base (no closed form there)."""
+        return "physics" if self.moving_base else self.dwell_mode
 
     # ------------------------------------------------------------------ (de)serialise
     def to_dict(self, *, compact: bool = False) -> dict:

@@ -28,7 +28,8 @@ def make_platform(scenario: Scenario, **overrides):
     from .gimbal import Platform
 
     kw = dict(earth=scenario.earth, layout=scenario.layout, imu_rate_hz=scenario.imu_rate_hz,
-              timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s)
+              timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s,
+              base_motion=scenario.base_motion)
     kw.update(overrides)
     platform = Platform(**kw)
     platform.reset(*scenario.start_attitude_deg)
@@ -53,7 +54,7 @@ def memory_estimate_bytes(scenario: Scenario, *, dwell_mode: str | None = None) 
     n = scenario.layout.n
     per = 8 * (1 + 4 * n + 3 + 9 + 2 * n) + 3                 # the log, bytes per sample
     per = 2 * per + 8 * 4 * n                                  # joining + the error model
-    if (dwell_mode or scenario.dwell_mode) == "physics":
+    if ("physics" if scenario.moving_base else (dwell_mode or scenario.dwell_mode)) == "physics":
         per += 8 * (6 * n + 12)
     return int(samples_upper_bound(scenario) * per)
 
@@ -115,7 +116,7 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
         The segments in order (stop index, Segment), with slew and settle times per stop.
     """
     scenario = as_scenario(scenario)
-    mode = dwell_mode or scenario.dwell_mode
+    mode = "physics" if scenario.moving_base else (dwell_mode or scenario.dwell_mode)
     check_memory(scenario, dwell_mode=mode)
     if platform is None:
         platform = make_platform(scenario)
@@ -276,7 +277,7 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
     scenario = as_scenario(scenario)
     if not (isinstance(chunk_samples, (int, np.integer)) and chunk_samples >= 1):
         raise ConfigurationError(f"chunk_samples={chunk_samples!r} must be an integer >= 1")
-    mode = dwell_mode or scenario.dwell_mode
+    mode = "physics" if scenario.moving_base else (dwell_mode or scenario.dwell_mode)
     if platform is None:
         platform = make_platform(scenario)
     else:
