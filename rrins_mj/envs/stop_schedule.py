@@ -18,25 +18,25 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..earth import Earth
 from ..estimation import estimate_biases
 from ..estimation.information import BiasInformation
 from ..exceptions import ConfigurationError, RrinsError, SettlingError
-from ..frames import attitude_to_dcm, dcm_to_attitude, joints_to_dcm
-from ..geometry import SensorLayout, get_layout
+from ..frames import attitude_to_dcm, joints_to_dcm
 from ..gl import prefer_egl_if_headless
-from ..scenario import PAPER_ALIGN_POSITIONS, PAPER_GROUPS
 from ..sensor_errors import SensorErrorModel, SensorErrors
 from ..slewtime import SlewTimeModel
 from ..stopmeans import StopMeans
-from ..units import ARCSEC, DPH
+from .config import (  # noqa: F401  (re-exported: the catalogue and the limits)
+    ACTION_TYPES,
+    CRITERIA,
+    PITCH_LIMIT_DEG,
+    REWARD_MODES,
+    SLEW_MODES,
+    StopScheduleConfig,
+    cube_orientations_deg,
+    default_catalogue_deg,
+)
 
-ACTION_TYPES = ("continuous", "discrete")
-SLEW_MODES = ("physics", "model")
-REWARD_MODES = ("budget", "penalty", "rate")
-CRITERIA = ("worst", "mean")
-#: Largest |pitch| an action may command, deg (the gimbal's middle joint stops at 85 deg).
-PITCH_LIMIT_DEG = 80.0
 _TWO_PI = 2.0 * math.pi
 _STOP_KEYS = ("mean", "std", "count", "dcm_true", "encoder", "duration", "command")
 #: ``platform_kwargs`` that trade physics fidelity for speed (~6x fewer CPU seconds per
@@ -52,87 +52,9 @@ COARSE_PLATFORM = {**FAST_PLATFORM, "timestep": 0.01}
 
 
 # ---------------------------------------------------------------------------- helpers
-def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
-    """The 24 axis-aligned orientations of the IMU (rotations of the cube) as gimbal attitudes.
-
-    Parameters
-    ----------
-    pitch_limit_deg : float
-        Largest reachable |pitch|, deg. The 8 orientations with the body y axis vertical need
-        pitch = +-90 deg (gimbal lock, out of the joint range); they are replaced by the same
-        (roll, heading) at pitch = +-``pitch_limit_deg``.
-
-    Returns
-    -------
-    ndarray, shape (24, 3)
-        [roll, pitch, heading] in deg, rounded to 1e-9 deg; heading in [0, 360).
-    """
-    mats = []
-    for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
-        for signs in np.ndindex(2, 2, 2):
-            M = np.zeros((3, 3))
-            for r, (c, s) in enumerate(zip(perm, signs, strict=True)):
-                M[r, c] = -1.0 if s else 1.0
-            if np.linalg.det(M) > 0:
-                mats.append(M)
-    roll, pitch, heading = dcm_to_attitude(np.array(mats))
-    att = np.degrees(np.stack([roll, pitch, heading], axis=-1))
-    lock = np.abs(att[:, 1]) > 89.0
-    att[lock, 1] = np.sign(att[lock, 1]) * pitch_limit_deg
-    att = np.round(att, 9) + 0.0
-    att[:, 2] = np.mod(att[:, 2], 360.0)
-    att[:, 2] = np.where(np.isclose(att[:, 2], 360.0), 0.0, att[:, 2])
-    att[:, 0] = np.where(np.isclose(att[:, 0], -180.0), 180.0, att[:, 0])
-    return att
-
-
-def default_catalogue_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarray:
-    """The discrete action catalogue: the 24 cube orientations, then the paper's positions.
-
-    The paper's Tab. 2 / Tab. 4 positions (docs/method.md §4) are appended in Tab. 4 order, except
-    those that equal a cube orientation ([0, 0, 0], [90, 0, 90], [0, 0, 90]); the Tab. 2 pairs
-    are all among the Tab. 4 positions. Result: 29 attitudes.
-
-    Returns
-    -------
-    ndarray, shape (K, 3)
-        [roll, pitch, heading], deg.
-    """
-    cube = cube_orientations_deg(pitch_limit_deg)
-    extra = [p for g in PAPER_GROUPS.values() for p in g] + list(PAPER_ALIGN_POSITIONS)
-    out = list(cube)
-    dcms = [attitude_to_dcm(*np.radians(a)) for a in out]
-    for p in extra:
-        C = attitude_to_dcm(*np.radians(p))
-        if not any(np.allclose(C, D, atol=1e-9) for D in dcms):
-            out.append(np.array(p, dtype=float))
-            dcms.append(C)
-    return np.array(out)
-
-
 @functools.lru_cache(maxsize=1)
 def _default_slew_model():
     return SlewTimeModel.default()
-
-
-def _range(name: str, value, *, lo=-math.inf, hi=math.inf) -> tuple[float, float]:
-    """Validate a (low, high) range argument."""
-    try:
-        a, b = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}): give a (low, high) pair "
-                                 "of numbers") from None
-    if not (math.isfinite(a) and math.isfinite(b)) or a > b or a < lo or b > hi:
-        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}): need low <= high within "
-                                 f"[{lo:g}, {hi:g}]")
-    return a, b
-
-
-def _positive(name: str, value) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise ConfigurationError(f"StopScheduleEnv({name}={value!r}) must be a finite number > 0")
-    return v
 
 
 # ---------------------------------------------------------------------------- the environment
@@ -289,48 +211,10 @@ class StopScheduleEnv(gym.Env):
 
     Arguments
     ---------
-    action_type : {"continuous", "discrete"}, default "continuous"
-    slew_mode : {"model", "physics"}, default "model"
-    render_mode : {None, "rgb_array"}
-    earth : Earth, default Earth.paper()
-    layout : SensorLayout or str, default tetrahedron
-    imu_rate_hz : float, default 100
-    time_budget_s : float, default 300
-    max_stops : int, default 16
-    dwell_min_s, dwell_max_s : float, default 5, 120 (continuous dwell range)
-    dwell_choices_s : tuple of float, default (15, 30, 60) (discrete dwells)
-    catalogue_deg : array (K, 3) or None, default :func:`default_catalogue_deg`
-    pitch_limit_deg : float, default 80
-    target_accel_std_ug, target_gyro_std_dph : float, default 5 ug, 1e-4 deg/h (the paper's
-        Group 3 with 60 s dwells reaches about 1.1 and 0.9 of them)
-    prior_accel_std_ug, prior_gyro_std_dph : float, default 1000 ug, 1 deg/h
-    encoder_std_arcsec : float or None, default None (joint bound: attitude per stop unknown);
-        a number: one common unknown attitude and an isotropic error of that std about each
-        axis of every stop's encoder attitude (``EncoderModel(per_axis=False)``)
-    accel_bias_ug, gyro_bias_dph : (low, high), default (-500, 500) ug, (-0.05, 0.05) deg/h
-    accel_noise_ug, gyro_noise_dph : (low, high), default (4, 6) ug, (0.004, 0.006) deg/h
-    init_roll_deg, init_pitch_deg, init_heading_deg : (low, high), default (-180, 180),
-        (-60, 60), (0, 360)
-    base_errors : SensorErrors or None, the error terms other than the drawn biases and
-        white noise (default none); physics mode applies all of them, model mode only the
-        scale factors and misalignments
-    reward_mode : {"budget", "penalty", "rate"}, default "budget"; criterion : {"worst",
-        "mean"}, default "worst"
-    reward_time_scale_s : float, default 60 ("rate"); terminal_weight : float, default 1
-    success_bonus : float >= 1, default 1 ("budget": the terminal reward for reaching the
-        target)
-    final_estimate : str or None, default "linear": the estimate reported at the end, "linear"
-        (:meth:`BiasInformation.estimate`, the joint ML estimate linearised at the encoder
-        attitudes, ~free), an ``estimate_biases`` method ("paper", "exact", "joint",
-        "encoder": ~10 ms each) or None
-    slew_time_model : object with ``predict(q_from, q_to) -> s`` or None (model mode; None =
-        ``SlewTimeModel.default()``)
-    dwell_mode : {"closed", "physics"} (physics slews: how the dwell is generated)
-    timestep_s, max_slew_s : MuJoCo timestep and settling give-up time (physics)
-    platform_kwargs : dict or None, more :class:`~rrins_mj.gimbal.Platform` arguments, e.g.
-        :data:`FAST_PLATFORM` (5 ms step, looser settling: ~6x faster physics steps) or
-        :data:`COARSE_PLATFORM` (10 ms: ~10x)
-    render_width, render_height : int, default 480, 360
+    ``StopScheduleEnv(config)`` with a :class:`~rrins_mj.envs.config.StopScheduleConfig`, or
+    its fields as keywords (``StopScheduleEnv(max_stops=8)``, as ``gym.make`` passes them), or
+    both (the keywords then change the config). The config's docstring lists every setting
+    with its unit and default; ``env.config`` is the one in use.
 
     Registered ids
     --------------
@@ -364,143 +248,35 @@ class StopScheduleEnv(gym.Env):
     """
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    def __init__(
-        self,
-        *,
-        action_type: str = "continuous",
-        slew_mode: str = "model",
-        render_mode: str | None = None,
-        earth: Earth | None = None,
-        layout: SensorLayout | str | None = None,
-        imu_rate_hz: float = 100.0,
-        time_budget_s: float = 300.0,
-        max_stops: int = 16,
-        dwell_min_s: float = 5.0,
-        dwell_max_s: float = 120.0,
-        dwell_choices_s: tuple[float, ...] = (15.0, 30.0, 60.0),
-        catalogue_deg=None,
-        pitch_limit_deg: float = PITCH_LIMIT_DEG,
-        target_accel_std_ug: float = 5.0,
-        target_gyro_std_dph: float = 1e-4,
-        prior_accel_std_ug: float = 1000.0,
-        prior_gyro_std_dph: float = 1.0,
-        encoder_std_arcsec: float | None = None,
-        accel_bias_ug: tuple[float, float] = (-500.0, 500.0),
-        gyro_bias_dph: tuple[float, float] = (-0.05, 0.05),
-        accel_noise_ug: tuple[float, float] = (4.0, 6.0),
-        gyro_noise_dph: tuple[float, float] = (0.004, 0.006),
-        init_roll_deg: tuple[float, float] = (-180.0, 180.0),
-        init_pitch_deg: tuple[float, float] = (-60.0, 60.0),
-        init_heading_deg: tuple[float, float] = (0.0, 360.0),
-        base_errors=None,
-        reward_mode: str = "budget",
-        criterion: str = "worst",
-        reward_time_scale_s: float = 60.0,
-        terminal_weight: float = 1.0,
-        success_bonus: float = 1.0,
-        final_estimate: str | None = "linear",
-        slew_time_model=None,
-        dwell_mode: str = "closed",
-        timestep_s: float = 0.001,
-        max_slew_s: float = 60.0,
-        platform_kwargs: dict | None = None,
-        render_width: int = 480,
-        render_height: int = 360,
-    ):
+    def __init__(self, config: StopScheduleConfig | None = None, **settings):
         super().__init__()
-        for name, value, allowed in (("action_type", action_type, ACTION_TYPES),
-                                     ("slew_mode", slew_mode, SLEW_MODES),
-                                     ("reward_mode", reward_mode, REWARD_MODES),
-                                     ("criterion", criterion, CRITERIA),
-                                     ("dwell_mode", dwell_mode, ("closed", "physics"))):
-            if value not in allowed:
-                raise ConfigurationError(f"StopScheduleEnv({name}={value!r}) is not one of "
-                                         f"{allowed}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigurationError(f"StopScheduleEnv(render_mode={render_mode!r}) is not one "
-                                     f"of {self.metadata['render_modes']} or None")
-        self.action_type = action_type
-        self.slew_mode = slew_mode
-        self.render_mode = render_mode
-        self.reward_mode = reward_mode
-        self.criterion = criterion
-        self.dwell_mode = dwell_mode
-        self.earth = earth if earth is not None else Earth.paper()
-        if not isinstance(self.earth, Earth):
-            raise ConfigurationError("StopScheduleEnv(earth=...) must be an rrins_mj.Earth")
-        self.layout = get_layout("tetrahedron" if layout is None else layout)
+        if config is not None and not isinstance(config, StopScheduleConfig):
+            raise ConfigurationError(f"StopScheduleEnv(config=...) must be a "
+                                     f"StopScheduleConfig, got {type(config).__name__}")
+        try:
+            cfg = (StopScheduleConfig(**settings) if config is None
+                   else dataclasses.replace(config, **settings))
+        except TypeError as exc:   # an unknown keyword
+            known = sorted(f.name for f in dataclasses.fields(StopScheduleConfig))
+            raise ConfigurationError(f"StopScheduleEnv: {exc}; the settings are {known}") from None
+        self.config = cfg
+        # the settings the task reads, as attributes
+        for name in ("action_type", "slew_mode", "render_mode", "reward_mode", "criterion",
+                     "dwell_mode", "earth", "layout", "imu_rate_hz", "time_budget_s",
+                     "max_stops", "dwell_min_s", "dwell_max_s", "dwell_choices_s",
+                     "pitch_limit_deg", "catalogue_deg", "base_errors", "reward_time_scale_s",
+                     "terminal_weight", "success_bonus", "final_estimate", "timestep_s",
+                     "max_slew_s", "platform_kwargs", "render_width", "render_height"):
+            setattr(self, name, getattr(cfg, name))
         self.H = self.layout.H
         n = self.layout.n
-        self.imu_rate_hz = _positive("imu_rate_hz", imu_rate_hz)
-        self.time_budget_s = _positive("time_budget_s", time_budget_s)
-        if int(max_stops) != max_stops or max_stops < 1:
-            raise ConfigurationError(f"StopScheduleEnv(max_stops={max_stops!r}) must be an "
-                                     "integer >= 1")
-        self.max_stops = int(max_stops)
-        self.dwell_min_s, self.dwell_max_s = _range("(dwell_min_s, dwell_max_s)",
-                                                    (dwell_min_s, dwell_max_s), lo=0.0)
-        if self.dwell_min_s * self.imu_rate_hz < 2:
-            raise ConfigurationError(f"StopScheduleEnv(dwell_min_s={dwell_min_s!r}) must give "
-                                     "at least 2 IMU samples")
-        self.dwell_choices_s = tuple(_positive("dwell_choices_s", d) for d in dwell_choices_s)
-        if not self.dwell_choices_s:
-            raise ConfigurationError("StopScheduleEnv(dwell_choices_s=()) needs a dwell")
-        self.pitch_limit_deg = float(pitch_limit_deg)
-        if not 0.0 < self.pitch_limit_deg <= 85.0:
-            raise ConfigurationError(f"StopScheduleEnv(pitch_limit_deg={pitch_limit_deg!r}) "
-                                     "must be in (0, 85] (gimbal lock at 90)")
-        cat = (default_catalogue_deg(self.pitch_limit_deg) if catalogue_deg is None
-               else np.asarray(catalogue_deg, dtype=float))
-        if cat.ndim != 2 or cat.shape[1] != 3 or len(cat) == 0 \
-                or np.any(np.abs(cat[:, 1]) > self.pitch_limit_deg + 1e-9):
-            raise ConfigurationError("StopScheduleEnv(catalogue_deg=...) must be (K, 3) "
-                                     "[roll, pitch, heading] deg with |pitch| <= "
-                                     f"{self.pitch_limit_deg:g}")
-        self.catalogue_deg = cat
-        g_unit = 1e-6 * self.earth.gravity
-        self.target_std = np.concatenate((
-            np.full(n, _positive("target_accel_std_ug", target_accel_std_ug) * g_unit),
-            np.full(n, _positive("target_gyro_std_dph", target_gyro_std_dph) * DPH)))
-        self.prior_std = np.concatenate((
-            np.full(n, _positive("prior_accel_std_ug", prior_accel_std_ug) * g_unit),
-            np.full(n, _positive("prior_gyro_std_dph", prior_gyro_std_dph) * DPH)))
-        if np.any(self.prior_std <= 1.01 * self.target_std):
-            raise ConfigurationError("StopScheduleEnv: the prior stds must be larger than the "
-                                     "target stds (the prior is what the schedule improves on)")
-        self.encoder_std = (None if encoder_std_arcsec is None
-                            else _positive("encoder_std_arcsec", encoder_std_arcsec)
-                            * ARCSEC)
-        self._ranges = {
-            "accel_bias": np.array(_range("accel_bias_ug", accel_bias_ug)) * g_unit,
-            "gyro_bias": np.array(_range("gyro_bias_dph", gyro_bias_dph)) * DPH,
-            "accel_noise": np.array(_range("accel_noise_ug", accel_noise_ug, lo=0.0)) * g_unit,
-            "gyro_noise": np.array(_range("gyro_noise_dph", gyro_noise_dph, lo=0.0)) * DPH,
-            "roll": np.radians(_range("init_roll_deg", init_roll_deg, lo=-360, hi=360)),
-            "pitch": np.radians(_range("init_pitch_deg", init_pitch_deg,
-                                       lo=-self.pitch_limit_deg, hi=self.pitch_limit_deg)),
-            "heading": np.radians(_range("init_heading_deg", init_heading_deg,
-                                         lo=-720, hi=720)),
-        }
-        if self._ranges["accel_noise"][0] <= 0 or self._ranges["gyro_noise"][0] <= 0:
-            raise ConfigurationError("StopScheduleEnv: noise ranges must be > 0 (the bound "
-                                     "needs the noise of each stop mean)")
-        self.base_errors = base_errors
-        self.reward_time_scale_s = _positive("reward_time_scale_s", reward_time_scale_s)
-        self.terminal_weight = float(terminal_weight)
-        if not math.isfinite(self.terminal_weight):
-            raise ConfigurationError(f"StopScheduleEnv(terminal_weight={terminal_weight!r}) "
-                                     "must be a finite number")
-        self.success_bonus = float(success_bonus)
-        if not (math.isfinite(self.success_bonus) and self.success_bonus >= 1.0):
-            # B >= 1 is what makes every reaching return beat every non-reaching one
-            raise ConfigurationError(f"StopScheduleEnv(success_bonus={success_bonus!r}) must be "
-                                     "a finite number >= 1 (the budget reward's guarantee)")
-        self.final_estimate = final_estimate
-        self.timestep_s = _positive("timestep_s", timestep_s)
-        self.max_slew_s = _positive("max_slew_s", max_slew_s)
-        self.platform_kwargs = dict(platform_kwargs or {})
-        self.render_width = int(render_width)
-        self.render_height = int(render_height)
+        cat = self.catalogue_deg
+        action_type, render_mode, slew_mode = cfg.action_type, cfg.render_mode, cfg.slew_mode
+        slew_time_model = cfg.slew_time_model
+        self.target_std = cfg.target_std
+        self.prior_std = cfg.prior_std
+        self.encoder_std = cfg.encoder_std
+        self._ranges = cfg.draw_ranges
 
         r = self._ranges
         self._draw_lo = np.concatenate([np.full(n, r[k][0]) for k in
