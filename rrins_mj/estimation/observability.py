@@ -310,6 +310,52 @@ def _suggest(C, H, earth, std, enc, warn_below):
     return text, eta_after, cand_deg[j]
 
 
+def _pole_report(earth, K, n, raise_error):
+    """At the poles the Earth rate is parallel to gravity: no schedule separates heading."""
+    msg = (f"no stop schedule can determine the biases at latitude "
+           f"{earth.latitude_deg:.4g} deg: there the Earth rate is (nearly) parallel to "
+           "gravity, so the heading and the gyro biases along it cannot be separated on a "
+           "stationary base (gyrocompassing fails at the poles); align with an external "
+           "heading reference or a moving-base method")
+    rep = ObservabilityReport(K, np.zeros((K, K)), float("nan"), 0.0, "geometric",
+                              float("inf"), np.full(2 * n, np.inf), np.full(2 * n, np.inf),
+                              "fail", "pole", "", msg, tuple(range(K)))
+    if raise_error:
+        exc = UnobservableScheduleError(msg, stops=rep.stops, reason="pole")
+        exc.suggested_stop_deg = None
+        exc.report = rep
+        raise exc
+    return rep
+
+
+def _pair_figures(C):
+    """``D / cos^3 L`` of every pair (K, K) (antisymmetric) and the largest in magnitude."""
+    K = C.shape[0]
+    pair_d = np.zeros((K, K))
+    for i, j in itertools.combinations(range(K), 2):
+        pair_d[i, j] = pair_observability(C[i], C[j])
+        pair_d[j, i] = -pair_d[i, j]
+    if K < 2:
+        return pair_d, float("nan")
+    vals = pair_d[np.triu_indices(K, 1)]
+    return pair_d, float(vals[np.argmax(np.abs(vals))])
+
+
+def _schedule_figures(C, H, earth, std, enc):
+    """Condition number, CRLB std (2n,) and observability index of a schedule."""
+    if C.shape[0] < 2 and enc is None:
+        return float("inf"), np.full(H.shape[0] * 2, np.inf), 0.0
+    S = reduced_information(C, H, earth, std, enc)
+    d = np.sqrt(np.abs(np.diag(S)))
+    cond = float(np.linalg.cond(S / d[:, None] / d[None, :]))
+    crlb_std = np.sqrt(np.diag(sym_inverse(S)))
+    if enc is None:
+        index = float(_index_geometric(C, H, earth))
+    else:
+        index = float(_index_statistical(C, H, earth, std, enc))
+    return cond, crlb_std, index
+
+
 def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=None,
                         method: str = "joint", fail_below: float = 0.01,
                         warn_below: float = 0.2, cond_max: float = 1e12,
@@ -376,48 +422,16 @@ def check_observability(dcm_bn, *, earth: Earth, axes=None, noise=None, encoder=
         raise ConfigurationError("check_observability: the schedule has no stops (K = 0); "
                                  "give the C_bn of at least two stops")
     if abs(math.cos(earth.latitude)) < POLE_COS_LAT:
-        msg = (f"no stop schedule can determine the biases at latitude "
-               f"{earth.latitude_deg:.4g} deg: there the Earth rate is (nearly) parallel to "
-               "gravity, so the heading and the gyro biases along it cannot be separated on a "
-               "stationary base (gyrocompassing fails at the poles); align with an external "
-               "heading reference or a moving-base method")
-        rep = ObservabilityReport(K, np.zeros((K, K)), float("nan"), 0.0, "geometric",
-                                  float("inf"), np.full(2 * n, np.inf), np.full(2 * n, np.inf),
-                                  "fail", "pole", "", msg, tuple(range(K)))
-        if raise_error:
-            exc = UnobservableScheduleError(msg, stops=rep.stops, reason="pole")
-            exc.suggested_stop_deg = None
-            exc.report = rep
-            raise exc
-        return rep
+        return _pole_report(earth, K, n, raise_error)
     enc = EncoderModel.coerce(encoder) if aided else None
     if aided and enc is None:
         enc = EncoderModel()
     std = noise_std(noise, K, n, earth)
-    pair_d = np.zeros((K, K))
-    for i, j in itertools.combinations(range(K), 2):
-        pair_d[i, j] = pair_observability(C[i], C[j])
-        pair_d[j, i] = -pair_d[i, j]
-    if K >= 2:
-        iu = np.triu_indices(K, 1)
-        vals = pair_d[iu]
-        best_pair_d = float(vals[np.argmax(np.abs(vals))])
-    else:
-        best_pair_d = float("nan")
+    pair_d, best_pair_d = _pair_figures(C)
     s_mean = np.sqrt(np.mean(std**2, axis=0))
     ref_std = np.sqrt(np.diag(sym_inverse(reduced_information(
         _best_pair(earth), H, earth, np.broadcast_to(s_mean, (2, 2 * n)), None))))
-    if K >= 2 or enc is not None:
-        S = reduced_information(C, H, earth, std, enc)
-        d = np.sqrt(np.abs(np.diag(S)))
-        cond = float(np.linalg.cond(S / d[:, None] / d[None, :]))
-        crlb_std = np.sqrt(np.diag(sym_inverse(S)))
-        if enc is None:
-            index = float(_index_geometric(C, H, earth))
-        else:
-            index = float(_index_statistical(C, H, earth, std, enc))
-    else:
-        cond, crlb_std, index = float("inf"), np.full(2 * n, np.inf), 0.0
+    cond, crlb_std, index = _schedule_figures(C, H, earth, std, enc)
     kind = "geometric" if enc is None else "statistical"
     names = [f"acc{i + 1}" for i in range(n)] + [f"gyro{i + 1}" for i in range(n)]
 
