@@ -133,6 +133,8 @@ def report(g: Graph, edges: bool = False) -> str:
     cyc = g.cycles()
     lines.append(f"cycles: {len(cyc)}")
     lines += [f"  {' -> '.join(c)}" for c in cyc]
+    root = sorted(m for m, v in g.edges.items() if PACKAGE in v)
+    lines.append(f"modules importing the package's __init__: {', '.join(root) or '-'}")
     argp = sorted(m for m, ext in g.external.items() if "argparse" in ext)
     lines.append(f"argparse imported in: {', '.join(argp) or '-'}")
     lines.append(f"imports inside functions (package modules): "

@@ -68,10 +68,6 @@ from ..units import ARCSEC, DPH
 from . import reproduce_report as rep
 from .metrics import mean_noise, true_biases
 
-#: Estimators run by default, in report order (every registered one).
-DEFAULT_METHODS = registry.names()
-#: Methods that are not in the paper (marked in every table).
-BEYOND_PAPER = tuple(m for m in DEFAULT_METHODS if registry.get(m).beyond_paper)
 #: Positions of Tab. 4 (1-based) that are level (|roll|, |pitch| <= 5 deg).
 LEVEL_LIMIT_DEG = 5.0
 
@@ -327,7 +323,7 @@ def _rngs_for(seed: int, runs: int, groups) -> list[dict]:
 # ---------------------------------------------------------------------------- main API
 def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None,
               progress: bool = True, dwell_s: float = 60.0, imu_rate_hz: float = 100.0,
-              groups=(1, 2, 3), methods=DEFAULT_METHODS, align_positions=PAPER_ALIGN_POSITIONS,
+              groups=(1, 2, 3), methods=None, align_positions=PAPER_ALIGN_POSITIONS,
               figures: bool = True, write: bool = True, echo: bool = True,
               mc_draws: int = DEFAULT_MC_DRAWS, wide: bool = False) -> dict:
     """Reproduce the paper's simulation (Tab. 2-4) through the MuJoCo gimbal.
@@ -358,8 +354,9 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
         IMU output rate, Hz (the paper states none; 100 Hz is our assumption).
     groups : sequence of int
         Tab. 2 groups to run.
-    methods : sequence of str
-        Estimators (:data:`rrins_mj.estimation.METHODS`).
+    methods : sequence of str or None
+        Estimators (names of :mod:`rrins_mj.estimation.registry`); None: every registered
+        one, in registration order.
     align_positions : sequence of (roll, pitch, heading) deg or None
         Alignment test positions (default Tab. 4); None skips the alignment.
     figures : bool
@@ -397,6 +394,9 @@ def reproduce(*, out=None, runs: int = 1, seed: int = 0, jobs: int | None = None
     runs = int(runs)
     mc_draws = int(mc_draws)
     groups = tuple(int(g) for g in groups)
+    methods = registry.names() if methods is None else tuple(methods)
+    for m in methods:
+        registry.get(m)          # an unknown name fails here, before any work
     for g in groups:
         if g not in PAPER_GROUPS:
             raise ConfigurationError(f"group {g!r} is not one of {sorted(PAPER_GROUPS)}")
@@ -517,7 +517,8 @@ def _assemble(scenarios, ideals, al_sc, main, clean, mc, methods, *, seed, runs,
             "noise_interpretation": NOISE_INTERPRETATION,
             "rate_assumption": f"{imu_rate_hz:g} Hz IMU output rate (our assumption; the "
                                "paper states none)",
-            "methods": list(methods), "beyond_paper": [m for m in methods if m in BEYOND_PAPER],
+            "methods": list(methods),
+            "beyond_paper": [m for m in methods if registry.get(m).beyond_paper],
             "g_unit_mps2": g_unit,
             "seeding": "run k, group g: SeedSequence(seed).spawn(runs)[k].spawn(G+1)[g]; "
                        "alignment schedule: ...[G]; Monte Carlo of the stop means, group g: "

@@ -27,12 +27,30 @@ WIDTH = 100
 #: Share of the Monte Carlo draws in which a claim must hold to count as reproduced.
 MC_SHARE = 0.95
 
-#: Labels and colours of the estimators (their registration), plus the report's own rows.
-METHOD_LABELS = {m: registry.get(m).label for m in registry.names()}
-METHOD_COLORS = {"none": "0.35",
-                 **{m: registry.get(m).color for m in registry.names()}}
-SHORT_LABELS = {**{m: registry.get(m).short for m in registry.names()},
-                "tab3": "Tab. 3 values"}
+#: Colour and labels of the report's own rows (the estimators' come from their registration).
+_OWN_COLORS = {"none": "0.35"}
+_OWN_SHORT = {"tab3": "Tab. 3 values"}
+
+
+def method_label(m: str) -> str:
+    """Legend label of an estimator (its registration), or the name itself."""
+    return registry.get(m).label if m in registry.names() else m
+
+
+def short_label(m: str) -> str:
+    """Column label of an estimator (its registration; a dagger: beyond the paper)."""
+    if m in registry.names():
+        return registry.get(m).short
+    return _OWN_SHORT.get(m, m)
+
+
+def method_color(m: str):
+    """Matplotlib colour of an estimator's curves (None: matplotlib's cycle)."""
+    if m in registry.names():
+        return registry.get(m).color
+    return _OWN_COLORS.get(m)
+
+
 AXES = ("E", "N", "U")
 AXIS_TITLES = ("East (tilt)", "North (tilt)", "Up (heading)")
 ACCEL_UNIT = "µg"
@@ -590,7 +608,7 @@ def tab3_rows(results: dict, group: str) -> tuple[list[str], list[list[str]]]:
     n = len(gr["truth"]["accel_ug"])
     head = ["sensor", "unit", "truth", "Tab. 3", "paper σ=0", "σ paper", "z Tab.3"]
     for m in ms:
-        head += [SHORT_LABELS.get(m, m), "err %"]
+        head += [short_label(m), "err %"]
     head += ["CRLB 1σ", "CRLB enc. 1σ"]
     rows = []
     for kind, i in _sensor_rows(n):
@@ -645,7 +663,7 @@ def error_rows(results: dict, group: str):
     n = len(gr["truth"]["accel_ug"])
     head = ["sensor", "unit"]
     for m in ms:
-        head += [f"{SHORT_LABELS.get(m, m)}\nerror", "\nerr %"]
+        head += [f"{short_label(m)}\nerror", "\nerr %"]
     rows = []
     for kind, i in _sensor_rows(n):
         r = [_sensor_name(kind, i), _unit(kind)]
@@ -679,11 +697,11 @@ def mc_bound_rows(results: dict):
             continue
         for m, rec in mc["methods"].items():
             if "rms_over_crlb_accel" not in rec:      # failed or no bound: see mc_failures
-                rows.append([f"G{g}", SHORT_LABELS.get(m, m)] + ["-"] * (2 * n + 1)
+                rows.append([f"G{g}", short_label(m)] + ["-"] * (2 * n + 1)
                             + ["failed"])
                 continue
             rel = rec["relative_to_bound"]
-            rows.append([f"G{g}", SHORT_LABELS.get(m, m)]
+            rows.append([f"G{g}", short_label(m)]
                         + [f"{v:.3f}" for v in _ratios(rec)]
                         + [f"{rec['max_abs_deviation']:.4f}",
                            "yes" if rel == "at" else f"no, {rel}"])
@@ -710,7 +728,7 @@ def mc_error_rows(results: dict, group: str):
     n = len(gr["truth"]["accel_ug"])
     head = ["sensor", "unit", "CRLB 1σ", "CRLB enc. 1σ"]
     for m in ms:
-        head += [f"{SHORT_LABELS.get(m, m)} mean err", "RMS err", "RMS/CRLB"]
+        head += [f"{short_label(m)} mean err", "RMS err", "RMS/CRLB"]
     rows = []
     for kind, i in _sensor_rows(n):
         k = "accel_ug" if kind == "accel" else "gyro_dph"
@@ -736,7 +754,7 @@ def sensors_rows(results: dict, noise_free: bool = False):
     rows = []
     for g in by[skeys[0]]:
         for m in by[skeys[0]][g]:
-            r = [f"Group {g}", SHORT_LABELS.get(m, m)]
+            r = [f"Group {g}", short_label(m)]
             for k in skeys:
                 sm = by[k].get(g, {}).get(m)
                 r.append(_factor(sm["factor_total_min"]) if sm else "-")
@@ -764,9 +782,9 @@ def align_comp_rows(results: dict, group: str, methods=("paper", "joint")):
     ms = [m for m in methods if m in comp]
     head = ["pos"]
     for m in ms:
-        head += [f"{SHORT_LABELS.get(m, m)}\nφE″", "\nφN″", "\nφU″"]
+        head += [f"{short_label(m)}\nφE″", "\nφN″", "\nφU″"]
     for m in ms:
-        head += [f"{SHORT_LABELS.get(m, m)}\n×|φ|", "\n×φU"]
+        head += [f"{short_label(m)}\n×|φ|", "\n×φU"]
     rows = []
     for k in range(len(al["positions_deg"])):
         lev = "*" if (k + 1) in al["level_positions"] else ""
@@ -814,9 +832,9 @@ def mc_align_rows(results: dict):
     for g, per in amc["groups"].items():
         for m, s in per.items():
             if "error" in s:
-                rows.append([f"Group {g}", SHORT_LABELS.get(m, m), s["error"], "", "", "", ""])
+                rows.append([f"Group {g}", short_label(m), s["error"], "", "", "", ""])
                 continue
-            rows.append([f"Group {g}", SHORT_LABELS.get(m, m), _factor(s["median_factor_rms"]),
+            rows.append([f"Group {g}", short_label(m), _factor(s["median_factor_rms"]),
                          _pct(s["share_factor_rms_above_10"]),
                          _pct(s["share_all_positions_above_10"]),
                          _factor(s.get("median_heading_level_median")),
@@ -838,7 +856,7 @@ def mc_align_pos_rows(results: dict):
         for m, s in per.items():
             if "error" in s:
                 continue
-            rows.append([f"Group {g}", SHORT_LABELS.get(m, m)]
+            rows.append([f"Group {g}", short_label(m)]
                         + [_pct(v) for v in s["share_factor_total_above_10"]])
     return head, rows
 
@@ -884,7 +902,7 @@ def _mc_align_rows(results):
         for m, s in per.items():
             frac = np.asarray(s["fraction_above_10"])
             k = int(np.argmin(frac))
-            rows.append([f"Group {g}", SHORT_LABELS.get(m, m), s["runs"],
+            rows.append([f"Group {g}", short_label(m), s["runs"],
                          f"{_pct(frac[k])} (pos {k + 1})",
                          " ".join(_factor(s["median_factor_heading"][i]) for i in lev)])
     return head, rows
@@ -900,7 +918,7 @@ def _mc_align_pos_runs_rows(results):
     rows = []
     for g, per in mc.items():
         for m, s in per.items():
-            rows.append([f"Group {g}", SHORT_LABELS.get(m, m)]
+            rows.append([f"Group {g}", short_label(m)]
                         + [_factor(v) for v in s["median_factor_total"]])
     return head, rows
 
@@ -926,7 +944,7 @@ def _mc_rows(results, g, wide=True):
         if wide:
             head += [f"{m} mean", "RMS err", "RMS/CRLB"]
         else:
-            head += [f"{SHORT_LABELS.get(m, m)}\nRMS err", "\n/CRLB"]
+            head += [f"{short_label(m)}\nRMS err", "\n/CRLB"]
     if wide:
         head += ["1σ CRLB", "1σ CRLB enc."]
     rows = []
@@ -956,7 +974,7 @@ def _summary_rows(results):
     rows = []
     for g, per in al["summary"].items():
         for m, s in per.items():
-            rows.append([f"Group {g}", METHOD_LABELS.get(m, m),
+            rows.append([f"Group {g}", method_label(m),
                          fmt_sig(s["rms_uncompensated_arcsec"]),
                          fmt_sig(s["rms_compensated_arcsec"]), _factor(s["factor_rms"]),
                          _factor(s["factor_total_min"]),
@@ -1357,7 +1375,7 @@ def bias_figure(results, path):
                 crlb = gr.get("crlb_1sigma_encoder" if m == "encoder" else "crlb_1sigma")
                 yerr = None if not crlb else np.asarray(crlb[ka])
                 ax.errorbar(x - 0.4 + width * (k + 1.5), err, yerr=yerr, fmt="o", ms=5,
-                            capsize=3, color=METHOD_COLORS.get(m), label=METHOD_LABELS.get(m, m))
+                            capsize=3, color=method_color(m), label=method_label(m))
             ax.axhline(0.0, color="k", lw=0.8)
             ax.set_xticks(x)
             ax.set_xticklabels([f"{'acc' if kind == 'accel' else 'gyro'}{i}" for i in x])
@@ -1390,12 +1408,12 @@ def alignment_figure(results, path):
         width = 0.8 / (len(ms) + 1)
         for c in range(3):
             ax = axs[r, c]
-            ax.bar(x - 0.4 + width / 2, unc[:, c], width, color=METHOD_COLORS["none"],
+            ax.bar(x - 0.4 + width / 2, unc[:, c], width, color=method_color("none"),
                    label="no compensation")
             for k, m in enumerate(ms):
                 v = np.abs(np.asarray(comp[m]["phi_arcsec"]))[:, c]
                 ax.bar(x - 0.4 + width * (k + 1.5), np.maximum(v, 1e-4), width,
-                       color=METHOD_COLORS.get(m), label=METHOD_LABELS.get(m, m))
+                       color=method_color(m), label=method_label(m))
             ax.set_yscale("log")
             _plain_log_axis(ax.yaxis)
             ax.set_ylabel(f"|φ_{AXES[c]}| (arcsec)")
@@ -1431,7 +1449,7 @@ def improvement_figure(results, path):
         width = 0.8 / len(ms)
         for k, m in enumerate(ms):
             ax.bar(x - 0.4 + width * (k + 0.5), comp[m]["factor_total"], width,
-                   color=METHOD_COLORS.get(m), label=METHOD_LABELS.get(m, m))
+                   color=method_color(m), label=method_label(m))
         t3 = al.get("tab3_compensated", {}).get(g)
         if t3:
             ax.plot(x, t3["factor_total"], "k_", ms=22, mew=2.5,
