@@ -885,7 +885,7 @@ class SensorErrorModel:
         F = self._fault_offsets(N) if self._additive else None
         for k0 in range(0, N, _CHUNK):
             k1 = min(N, k0 + _CHUNK)
-            self._block(k0, k1, P if P.shape[1] == 1 else P[:, k0:k1],
+            self._apply_block(k0, k1, P if P.shape[1] == 1 else P[:, k0:k1],
                         rate[:, k0:k1], incr[:, k0:k1],
                         None if bias is None else bias[:, k0:k1],
                         None if F is None else F[:, k0:k1])
@@ -956,14 +956,15 @@ class SensorErrorModel:
                 f"({nf}, {nw}); leave n_samples out for full inputs")
         return n_samples
 
-    def _block(self, k0, k1, P, R, D, B, F=None):
-        """One block of r = k1 - k0 samples; R, D, B (and the fault offsets F) are (ch, r)."""
+    def _apply_block(self, k0, k1, ideal, rate, incr, bias, fault=None):
+        """Samples k0..k1 (r of them) from the ideal projections: rates, increments, total bias
+        and the fault offsets, each (ch, r)."""
         r = k1 - k0
-        # --- total bias (constant + Gauss-Markov + rate random walk) into B
-        if B is not None:
-            gm_all = self._gm_idx.size == B.shape[0] and self._gm_all_scan
+        # --- total bias (constant + Gauss-Markov + rate random walk) into bias
+        if bias is not None:
+            gm_all = self._gm_idx.size == bias.shape[0] and self._gm_all_scan
             if not gm_all:
-                B[...] = self._const[:, None]
+                bias[...] = self._const[:, None]
             if self._gm_idx.size:
                 U = self._U[:, :r + 1]
                 U[:, 0] = self._gm_x
@@ -973,12 +974,12 @@ class SensorErrorModel:
                     np.multiply(U[:, 1:], self._gm_T1[:, 1:r + 1], out=U[:, 1:])
                     np.cumsum(U, axis=1, out=U)
                     self._gm_x = U[:, r] * self._gm_T2[:, r]
-                    np.multiply(U[:, :r], self._gm_T2[:, :r], out=B)
-                    np.add(B, self._const[:, None], out=B)
+                    np.multiply(U[:, :r], self._gm_T2[:, :r], out=bias)
+                    np.add(bias, self._const[:, None], out=bias)
                 else:
                     self._gm_rows(U, r)
                     self._gm_x = U[:, r].copy()
-                    _add_rows(B, self._gm_idx, U[:, :r])
+                    _add_rows(bias, self._gm_idx, U[:, :r])
             if self._rrw_idx.size:
                 V = self._V[:, :r + 1]
                 V[:, 0] = self._rrw_x
@@ -987,50 +988,50 @@ class SensorErrorModel:
                 np.multiply(V[:, 1:], self._rrw_k, out=V[:, 1:])
                 np.cumsum(V, axis=1, out=V)
                 self._rrw_x = V[:, r].copy()
-                _add_rows(B, self._rrw_idx, V[:, :r])
-        # --- reading = projection + bias + white noise, into R
+                _add_rows(bias, self._rrw_idx, V[:, :r])
+        # --- reading = projection + bias + white noise, into rate
         if self._w_idx.size:
-            if self._w_idx.size < R.shape[0]:
-                R[...] = 0.0
+            if self._w_idx.size < rate.shape[0]:
+                rate[...] = 0.0
             for c, g in zip(self._w_idx, self._gen_w, strict=True):
-                g.standard_normal(out=R[c])
-            np.multiply(R, self._sigma_col, out=R)
-            if B is not None:
-                np.add(R, B, out=R)
-                np.add(R, P, out=R)
+                g.standard_normal(out=rate[c])
+            np.multiply(rate, self._sigma_col, out=rate)
+            if bias is not None:
+                np.add(rate, bias, out=rate)
+                np.add(rate, ideal, out=rate)
             else:
-                np.add(R, P + self._const[:, None], out=R)
-        elif B is not None:
-            np.add(P, B, out=R)
+                np.add(rate, ideal + self._const[:, None], out=rate)
+        elif bias is not None:
+            np.add(ideal, bias, out=rate)
         else:
-            np.add(P, self._const[:, None], out=R)
+            np.add(ideal, self._const[:, None], out=rate)
         # --- faults (none: nothing touched)
-        if F is not None:
-            np.add(R, F, out=R)
+        if fault is not None:
+            np.add(rate, fault, out=rate)
         if self._stuck:
-            self._apply_stuck(self._count + k0, R)
+            self._apply_stuck(self._count + k0, rate)
         # --- increments, quantised with the residual carried over
         nq = self._q_idx.size
         if nq == 0:
-            np.multiply(R, self._dt, out=D)
+            np.multiply(rate, self._dt, out=incr)
             return
-        if nq == R.shape[0]:  # every channel quantised: no copies
-            R[:, 0] += self._q_resid * self._rate    # carry the residual (|resid| <= q/2)
+        if nq == rate.shape[0]:  # every channel quantised: no copies
+            rate[:, 0] += self._q_resid * self._rate    # carry the residual (|resid| <= q/2)
             S = self._S[:, :r]
-            np.cumsum(R, axis=1, out=S)              # S_k * dt = resid + sum_{j<=k} increments
+            np.cumsum(rate, axis=1, out=S)              # S_k * dt = resid + sum_{j<=k} increments
             s_last = S[:, -1] * self._dt
             np.multiply(S, self._dt / self._q, out=S)
             np.rint(S, out=S)                        # LSB counts since the last block
             self._q_resid = s_last - self._q[:, 0] * S[:, -1]
-            D[:, 0] = S[:, 0]
-            np.subtract(S[:, 1:], S[:, :-1], out=D[:, 1:])
-            np.multiply(D, self._q * self._rate, out=R)
-            np.multiply(D, self._q, out=D)
+            incr[:, 0] = S[:, 0]
+            np.subtract(S[:, 1:], S[:, :-1], out=incr[:, 1:])
+            np.multiply(incr, self._q * self._rate, out=rate)
+            np.multiply(incr, self._q, out=incr)
             return
-        np.multiply(R, self._dt, out=D)
+        np.multiply(rate, self._dt, out=incr)
         S = self._S[:, :r + 1]
         S[:, 0] = self._q_resid
-        S[:, 1:] = D[self._q_idx]
+        S[:, 1:] = incr[self._q_idx]
         np.cumsum(S, axis=1, out=S)                  # S[:, k+1] = resid + sum_{j<=k} increments
         s_last = S[:, r].copy()
         np.multiply(S, 1.0 / self._q, out=S)
@@ -1038,8 +1039,8 @@ class SensorErrorModel:
         S[:, 0] = 0.0                                # the residual is below half an LSB
         self._q_resid = s_last - self._q[:, 0] * S[:, r]
         cnt = S[:, 1:] - S[:, :-1]
-        D[self._q_idx] = cnt * self._q
-        R[self._q_idx] = cnt * (self._q * self._rate)
+        incr[self._q_idx] = cnt * self._q
+        rate[self._q_idx] = cnt * (self._q * self._rate)
 
     def _gm_rows(self, U, r):
         """Gauss-Markov rows one by one: scan where tau is long enough, lfilter elsewhere."""

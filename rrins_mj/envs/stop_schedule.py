@@ -294,7 +294,7 @@ class StopScheduleEnv(gym.Env):
         self._ln_u0 = np.log(self.prior_std / self.target_std)
         self._u0 = self.prior_std / self.target_std
         self._neg_inv_log10_u0 = -1.0 / self._log10_u0
-        self._n2 = 2 * n
+        self._n_biases = 2 * n
         self._fw_n = np.column_stack((self.earth.f_n, self.earth.omega_ie_n))
 
         # spaces
@@ -435,7 +435,7 @@ class StopScheduleEnv(gym.Env):
         # noise] (n each), then the attitude; the noise stream follows on the same generator
         x = self._draw_lo + self._draw_span * rng.random(self._draw_lo.shape[0])
         if self._platform is None:  # model mode: the stop means' unit normals, drawn at once
-            self._z = rng.standard_normal((self.max_stops, self._n2))
+            self._z = rng.standard_normal((self.max_stops, self._n_biases))
         self._bias = x[:2 * n]
         self._sigma = x[2 * n:4 * n]
         roll, pitch, heading = x[4 * n:].tolist()
@@ -461,7 +461,7 @@ class StopScheduleEnv(gym.Env):
         self._info.reset()
         self._elapsed = 0.0
         self._stops = {k: [] for k in _STOP_KEYS}
-        self._u = self._u0
+        self._norm_std = self._u0
         self._log10_u = self._log10_u0
         self._progress = 0.0
         self._episode_ready = True
@@ -506,8 +506,8 @@ class StopScheduleEnv(gym.Env):
             inv_var = count / (std * std) if self._platform is None else \
                 count / np.maximum(std * std, 1e-300)
             self._info.add_stop(C_enc, inv_var, mean)
-            self._u = self._info.normalised_std()
-            self._log10_u = np.log10(self._u)
+            self._norm_std = self._info.normalised_std()
+            self._log10_u = np.log10(self._norm_std)
             st = self._stops
             st["mean"].append(mean)
             st["std"].append(std)
@@ -520,22 +520,22 @@ class StopScheduleEnv(gym.Env):
         gain = progress - self._progress
         self._progress = progress
         n_stops = len(self._stops["count"])
-        terminated = bool(self._u.max() <= 1.0)
+        terminated = bool(self._norm_std.max() <= 1.0)
         # the budget is spent when not even 2 IMU samples fit any more
         truncated = (not terminated) and (self._elapsed > self.time_budget_s - self._min_stop_s
                                           or n_stops >= self.max_stops or settling_failed)
         reward_info, reward_terminal = self.reward_terms(
             gain, dt, elapsed_before, self._elapsed, terminated or truncated, terminated,
-            self._u)
+            self._norm_std)
         info = {"slew_time_s": slew_s, "settle_time_s": settle_s, "dwell_s": dwell_s,
                 "step_time_s": dt, "elapsed_s": self._elapsed, "n_stops": n_stops,
                 "stop_collected": stop is not None,
                 "command_deg": np.array((roll, pitch, heading)) * (180.0 / math.pi),
-                "encoder_rad": self._encoder, "norm_std": self._u,   # fresh arrays per step
-                "crlb_std": self._u * self.target_std, "progress": progress,
+                "encoder_rad": self._encoder, "norm_std": self._norm_std,   # fresh arrays per step
+                "crlb_std": self._norm_std * self.target_std, "progress": progress,
                 "info_gain": gain, "reward_info": reward_info}
         if terminated or truncated:
-            u = self._u
+            u = self._norm_std
             rms = math.sqrt(float(u @ u) / u.shape[0])
             info["final_norm_rms_std"] = rms
             info["target_reached"] = terminated
@@ -603,7 +603,7 @@ class StopScheduleEnv(gym.Env):
         ideal = self._m_H2.dot(C_bn.T.dot(self._fw_n)).ravel()[self._pick]
         k = len(self._stops["count"])
         z = self._z[k]
-        chi = self.np_random.chisquare(n_samp - 1, size=self._n2)
+        chi = self.np_random.chisquare(n_samp - 1, size=self._n_biases)
         sig = self._sigma
         mean = ideal + self._bias + sig * z * (1.0 / math.sqrt(n_samp))
         std = sig * np.sqrt(chi * (1.0 / (n_samp - 1)))
@@ -670,7 +670,7 @@ class StopScheduleEnv(gym.Env):
         if self.final_estimate is None:
             return out
         # observable only if the data, not the prior, bound every bias
-        if len(self._stops["count"]) < 2 or (self._u > 1e-2 * self._u0).any():
+        if len(self._stops["count"]) < 2 or (self._norm_std > 1e-2 * self._u0).any():
             out["estimate_error"] = "schedule not observable (bound still prior-limited)"
             return out
         n = self.layout.n

@@ -115,7 +115,7 @@ class _PackedSegment:
         return obj
 
 
-def _ship(ideal) -> bytes:
+def _pack_ideal(ideal) -> bytes:
     """Serialise an IdealRun for the workers.
 
     Stationary dwells are ``np.broadcast_to`` views; plain pickling would materialise them,
@@ -133,8 +133,8 @@ def _ship(ideal) -> bytes:
 _UNSHIPPED: dict = {}
 
 
-def _unship(blob: bytes, digest: str | None = None):
-    """The IdealRun of :func:`_ship` (cached per process by ``digest``)."""
+def _unpack_ideal(blob: bytes, digest: str | None = None):
+    """The IdealRun of :func:`_pack_ideal` (cached per process by ``digest``)."""
     if digest is not None and digest in _UNSHIPPED:
         return _UNSHIPPED[digest]
     packed = pickle.loads(blob)
@@ -160,7 +160,7 @@ def _init_worker(blob: bytes, evaluate, parent_pid: int | None = None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if parent_pid is not None:
         _exit_with_parent(parent_pid)
-    _WORKER["ideal"] = _unship(blob)
+    _WORKER["ideal"] = _unpack_ideal(blob)
     _WORKER["evaluate"] = evaluate
 
 
@@ -205,7 +205,7 @@ def _pool_run(index: int) -> dict:
 
 
 def _dask_run(index: int, blob: bytes, digest: str, evaluate) -> dict:
-    return _one_run(_unship(blob, digest), index, evaluate)
+    return _one_run(_unpack_ideal(blob, digest), index, evaluate)
 
 
 def _mp_context():
@@ -825,7 +825,7 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
     if todo and ideal is None:
         ideal = simulate_ideal(scenario)
     ideal_s = time.perf_counter() - t0
-    blob = _ship(ideal) if todo else None
+    blob = _pack_ideal(ideal) if todo else None
 
     records = {i: r for i, r in done.items() if i < runs}
     fh = (out / RUNS_FILE).open("a") if out is not None else contextlib.nullcontext()
@@ -847,7 +847,7 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
             elif dask is not None:
                 _run_dask(dask, blob, todo, evaluate, finished)
             elif jobs == 1 or len(todo) == 1:
-                local = _unship(blob)
+                local = _unpack_ideal(blob)
                 for i in todo:
                     finished(_one_run(local, i, evaluate))
             else:
