@@ -51,14 +51,25 @@ import numpy as np
 from .exceptions import ConfigurationError
 from .frames import rot_x, rot_y, rot_z
 
-__all__ = ["AXES", "BaseKinematics", "BaseMotion", "MovingBase", "Oscillation", "Shock",
-           "Sway", "Vibration", "point_readings"]
+__all__ = ["AXES", "BASE_JOINTS", "BaseKinematics", "BaseMotion", "MovingBase", "Oscillation",
+           "Shock", "Sway", "Vibration", "angular_kinematics", "point_readings"]
 
 #: The base-frame axes a term acts about or along.
 AXES = ("x", "y", "z")
 _AXIS = {a: i for i, a in enumerate(AXES)}
 #: Sinusoids per vibration term (default).
 VIBRATION_COMPONENTS = 64
+_SLIDE, _HINGE = 2, 3          # mujoco.mjtJoint values (mjJNT_SLIDE, mjJNT_HINGE)
+#: The base's joints in the model, outermost first: (name, type, axis).
+BASE_JOINTS = (("base_x", _SLIDE, (1, 0, 0)), ("base_y", _SLIDE, (0, 1, 0)),
+               ("base_z", _SLIDE, (0, 0, 1)), ("base_yaw", _HINGE, (0, 0, 1)),
+               ("base_pitch", _HINGE, (0, 1, 0)), ("base_roll", _HINGE, (1, 0, 0)))
+#: Armature of each base joint, kg (slides) or kg m^2 (hinges): a heavy base.
+BASE_ARMATURE = 1.0e4
+#: Mass of the base body itself, kg.
+BASE_MASS_KG = 50.0
+#: Bandwidth of the base servos, Hz (with the acceleration fed forward).
+BASE_SERVO_HZ = 20.0
 
 
 class BaseMotion:
@@ -453,6 +464,93 @@ class MovingBase(BaseMotion):
         self.centre_m = c
         self.still = not terms
 
+    # ------------------------------------------------------------------ MuJoCo
+    def attach(self, spec) -> None:
+        """Give the gimbal's base six driven degrees of freedom (see :data:`BASE_JOINTS`).
+
+        Slides along n x, y, z, then hinges about z, y, x through the rotation centre (so
+        ``C_nm = Rz Ry Rx``), each with a large armature (:data:`BASE_ARMATURE`: the base is
+        much heavier than the gimbal, whose reactions hardly move it) and two actuators: a
+        stiff position/velocity servo on the prescribed motion and a force that feeds its
+        acceleration forward. The base body gets :data:`BASE_MASS_KG` and gravity
+        compensation like the gimbal's bodies.
+        """
+        import mujoco
+
+        if self.still:
+            return
+        base = spec.body("base")
+        if base is None:
+            raise ConfigurationError("the model has no body named 'base' to move")
+        # semi-implicit Euler: the stiff, damped base servos would make implicitfast's
+        # acceleration (which the accelerometers read) differ from the motion by h D qacc
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        base.gravcomp = 1.0
+        base.mass = BASE_MASS_KG
+        base.inertia = [BASE_MASS_KG * 0.05] * 3
+        base.explicitinertial = True
+        for name, jtype, axis in BASE_JOINTS:
+            j = base.add_joint(name=name, type=jtype, axis=axis,
+                               pos=self.centre_m.tolist() if jtype == _HINGE else [0, 0, 0],
+                               armature=BASE_ARMATURE, damping=0.0, frictionloss=0.0)
+            j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        w = 2.0 * math.pi * BASE_SERVO_HZ
+        for name, _, _ in BASE_JOINTS:
+            act = spec.add_actuator(name=f"{name}_servo", target=name,
+                                    trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            act.set_to_pid(kp=BASE_ARMATURE * w * w, kv=2.0 * BASE_ARMATURE * w, ki=0.0,
+                           ctrlspec=3)            # inputs: position and velocity setpoints
+            spec.add_actuator(name=f"{name}_force", target=name,
+                              trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_motor()
+
+    def _addresses(self, model):
+        """ctrl columns (pos, vel, force) of the six base actuators and their feed-forward
+        inertia, cached per model."""
+        import mujoco
+
+        cache = getattr(self, "_cache", None)
+        if cache is not None and cache[0] is model:
+            return cache[1]
+        pos, frc, dof = [], [], []
+        for name, _, _ in BASE_JOINTS:
+            a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_servo")
+            b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_force")
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if min(a, b, j) < 0:
+                raise ConfigurationError("the model has no base joints: it was built without "
+                                         "this base motion (Platform(base_motion=...))")
+            pos.append(model.actuator_ctrladr[a])
+            frc.append(model.actuator_ctrladr[b])
+            dof.append(model.jnt_dofadr[j])
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        inertia = np.diag(M)[dof]
+        out = (np.array(pos), np.array(pos) + 1, np.array(frc), inertia)
+        self._cache = (model, out)
+        return out
+
+    def setpoints(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration of the six base joints at times t, (N, 6).
+
+        Joint order :data:`BASE_JOINTS`: slides x, y, z (m), hinges z, y, x (rad).
+        """
+        lin, ang = self.axis_values(t)
+        order = [2, 1, 0]                       # hinges about z, y, x
+        return tuple(np.concatenate([lin[k], ang[k][:, order]], axis=1) for k in range(3))
+
+    def controls(self, model, ctrl, t):
+        """Servo setpoints and the feed-forward force of the base joints for steps at t."""
+        pos_c, vel_c, frc_c, inertia = self._addresses(model)
+        q, v, a = self.setpoints(t)
+        out = np.repeat(np.asarray(ctrl, float).reshape(-1, model.nu), len(t), axis=0) \
+            if np.shape(ctrl)[0] == 1 else np.array(ctrl, dtype=float)
+        out[:, pos_c] = q
+        out[:, vel_c] = v
+        out[:, frc_c] = a * inertia
+        return out
+
     # ------------------------------------------------------------------ description
     def to_dict(self) -> dict:
         """The TOML-schema description (term tables by type; draws are not described)."""
@@ -549,19 +647,43 @@ class MovingBase(BaseMotion):
         t = np.atleast_1d(np.asarray(t, float))
         lin, ang = self.axis_values(t)
         angle, rate, acc = ang
-        Rx, Ry, Rz = rot_x(angle[:, 0]), rot_y(angle[:, 1]), rot_z(angle[:, 2])
-        C = Rz @ Ry @ Rx
-        # omega = e_z dz + Rz e_y dy + Rz Ry e_x dx  (each rate about its axis after the outer
-        # rotations); alpha = its derivative: d(u_i)/dt = omega_outer x u_i
-        ez = np.broadcast_to([0.0, 0.0, 1.0], (t.size, 3))
-        uy = Rz[:, :, 1]
-        ux = (Rz @ Ry)[:, :, 0]
-        w_z = ez * rate[:, 2:3]
-        w_zy = w_z + uy * rate[:, 1:2]
-        omega = w_zy + ux * rate[:, 0:1]
-        alpha = (ez * acc[:, 2:3] + uy * acc[:, 1:2] + ux * acc[:, 0:1]
-                 + np.cross(w_z, uy) * rate[:, 1:2] + np.cross(w_zy, ux) * rate[:, 0:1])
+        C, omega, alpha = angular_kinematics(angle, rate, acc)
         return BaseKinematics(t, lin[0], lin[1], lin[2], angle, rate, acc, C, omega, alpha)
+
+
+def angular_kinematics(angles, rates, ang_accel=None):
+    """Attitude, angular rate and acceleration of the base from its three angles.
+
+    Parameters
+    ----------
+    angles, rates : array_like, shape (N, 3)
+        ``(a_x, a_y, a_z)`` (rad) and their rates (rad/s).
+    ang_accel : array_like, shape (N, 3), optional
+        Their second derivatives (rad/s^2); None: zero.
+
+    Returns
+    -------
+    dcm_nm : ndarray, shape (N, 3, 3)
+        ``Rz(a_z) Ry(a_y) Rx(a_x)``.
+    omega_n, alpha_n : ndarray, shape (N, 3)
+        ``omega = e_z a_z' + Rz e_y a_y' + Rz Ry e_x a_x'`` in n, and its derivative
+        (``d(u_i)/dt = omega_outer x u_i``).
+    """
+    angle = np.asarray(angles, float).reshape(-1, 3)
+    rate = np.asarray(rates, float).reshape(-1, 3)
+    acc = np.zeros_like(rate) if ang_accel is None else np.asarray(ang_accel, float).reshape(-1, 3)
+    Rx, Ry, Rz = rot_x(angle[:, 0]), rot_y(angle[:, 1]), rot_z(angle[:, 2])
+    RzRy = Rz @ Ry
+    C = RzRy @ Rx
+    ez = np.broadcast_to([0.0, 0.0, 1.0], angle.shape)
+    uy = Rz[:, :, 1]
+    ux = RzRy[:, :, 0]
+    w_z = ez * rate[:, 2:3]
+    w_zy = w_z + uy * rate[:, 1:2]
+    omega = w_zy + ux * rate[:, 0:1]
+    alpha = (ez * acc[:, 2:3] + uy * acc[:, 1:2] + ux * acc[:, 0:1]
+             + np.cross(w_z, uy) * rate[:, 1:2] + np.cross(w_zy, ux) * rate[:, 0:1])
+    return C, omega, alpha
 
 
 def point_readings(kin: BaseKinematics, r_m, dcm_mb, *, gravity: float,

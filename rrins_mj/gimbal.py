@@ -35,7 +35,7 @@ import numpy as np
 from mujoco import rollout as _mj_rollout
 
 from . import frames
-from .base_motion import BaseMotion
+from .base_motion import BASE_JOINTS, BaseMotion, angular_kinematics
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout
@@ -53,6 +53,13 @@ IMU_BODY = "imu"
 SITE_RADIUS_M = 0.05
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+#: The stop brake on a moving base: a joint equality constraint, time constant and damping
+#: ratio (stiff: a 1 N m reaction moves a braked joint by ~1e-7 rad).
+BRAKE_SOLREF = (0.005, 1.0)
+#: Settling tolerances on a moving base, where the base's motion keeps the joint errors and
+#: speeds from reaching the still base's: joint error (rad) and joint speed (rad/s).
+MOVING_SETTLE_TOL_RAD = 2e-5
+MOVING_SETTLE_RATE_TOL = 2e-4
 _CONTINUOUS = np.array([True, False, True])  # outer and inner are continuous (slip rings)
 
 
@@ -136,8 +143,12 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     for joint, name in zip(JOINT_NAMES, ENCODER_NAMES, strict=True):
         spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                         objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
-    if base_motion is not None:
+    if base_motion is not None and not base_motion.still:
         base_motion.attach(spec)
+        for joint in JOINT_NAMES:   # the stop brakes (engaged once a stop has settled)
+            spec.add_equality(name=f"brake_{joint}", type=mujoco.mjtEq.mjEQ_JOINT,
+                              name1=joint, active=False, solref=BRAKE_SOLREF,
+                              data=np.zeros(12))
     return spec
 
 
@@ -192,6 +203,10 @@ class Segment:
     slew_time_s, settle_time_s : float
         For a slew segment: time until the joints first entered the slew band, and the rest
         until settling was detected, s (0 for a dwell).
+    base : dict or None
+        On a moving base, its true state at each sample end: ``dcm_nm`` (N, 3, 3) base frame
+        to n, ``omega_n`` (N, 3) rad/s, ``position_n`` and ``velocity_n`` (N, 3) m, m/s of
+        the rotation centre; None on a still base.
     """
 
     t: np.ndarray
@@ -203,6 +218,7 @@ class Segment:
     stationary: bool = False
     slew_time_s: float = 0.0
     settle_time_s: float = 0.0
+    base: dict | None = None
 
     def __post_init__(self):
         N = np.shape(self.t)[0]
@@ -247,6 +263,13 @@ class Segment:
         return (np.einsum("tij,ij->ti", self.f_b, H), np.einsum("tij,ij->ti", self.omega_b, H))
 
 
+def _join_base(parts):
+    """Concatenate per-chunk base states (dicts of arrays)."""
+    if not parts:
+        return None
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
 # ---------------------------------------------------------------------------------- platform
 class Platform:
     """The MuJoCo gimbal carrying the redundant IMU, with ideal sensor outputs.
@@ -283,7 +306,13 @@ class Platform:
     render : bool
         Create an offscreen renderer on first use of :meth:`render`.
     base_motion : BaseMotion or None
-        What the base does (:mod:`rrins_mj.base_motion`); None: at rest.
+        What the base does (:mod:`rrins_mj.base_motion`); None: at rest. On a moving base
+        settling is judged on the joints alone (their errors below
+        ``moving_settle_tol_rad`` and speeds relative to the base below
+        ``moving_settle_rate_tol`` for ``settle_hold_s``), a settled stop is held by brakes
+        (joint equality constraints), and every dwell is stepped.
+    moving_settle_tol_rad, moving_settle_rate_tol : float
+        Settling tolerances on a moving base, rad and rad/s.
 
     Attributes
     ----------
@@ -301,7 +330,9 @@ class Platform:
                  settle_hold_s: float = 0.2, max_slew_s: float = 60.0,
                  slew_band_rad: float = 1e-5, max_rate_rad_s: float = math.radians(60.0),
                  max_accel_rad_s2: float = math.radians(120.0), stop_lock: bool = True,
-                 render: bool = False, base_motion: BaseMotion | None = None):
+                 render: bool = False, base_motion: BaseMotion | None = None,
+                 moving_settle_tol_rad: float = MOVING_SETTLE_TOL_RAD,
+                 moving_settle_rate_tol: float = MOVING_SETTLE_RATE_TOL):
         self.earth = Earth.paper() if earth is None else earth
         if not isinstance(self.earth, Earth):
             raise ConfigurationError(f"earth must be an rrins_mj.Earth, got {type(earth)!r}")
@@ -316,7 +347,9 @@ class Platform:
                             ("settle_accel_tol", settle_accel_tol),
                             ("max_slew_s", max_slew_s), ("slew_band_rad", slew_band_rad),
                             ("max_rate_rad_s", max_rate_rad_s),
-                            ("max_accel_rad_s2", max_accel_rad_s2)):
+                            ("max_accel_rad_s2", max_accel_rad_s2),
+                            ("moving_settle_tol_rad", moving_settle_tol_rad),
+                            ("moving_settle_rate_tol", moving_settle_rate_tol)):
             if not (np.isfinite(value) and value > 0):
                 raise ConfigurationError(f"Platform {name}={value!r} must be a positive number")
         if not (np.isfinite(settle_hold_s) and settle_hold_s >= 0):
@@ -338,6 +371,8 @@ class Platform:
         self.max_rate_rad_s = float(max_rate_rad_s)
         self.max_accel_rad_s2 = float(max_accel_rad_s2)
         self.stop_lock = bool(stop_lock)
+        self.moving_settle_tol_rad = float(moving_settle_tol_rad)
+        self.moving_settle_rate_tol = float(moving_settle_rate_tol)
         self._render_enabled = bool(render)
         self._renderer = None
 
@@ -402,6 +437,16 @@ class Platform:
         self._st_q = offset(T) + self._qadr
         self._st_v = offset(T | Q) + self._dadr
         self._st_act = offset(T | Q | V)
+        self._moving = not self.base_motion.still
+        if self._moving:
+            bj = [obj(mujoco.mjtObj.mjOBJ_JOINT, name) for name, _, _ in BASE_JOINTS]
+            self._st_base_q = offset(T) + m.jnt_qposadr[bj]
+            self._st_base_v = offset(T | Q) + m.jnt_dofadr[bj]
+            self._base_qadr = m.jnt_qposadr[bj].copy()
+            self._base_dadr = m.jnt_dofadr[bj].copy()
+            self._brakes = np.array([obj(mujoco.mjtObj.mjOBJ_EQUALITY, f"brake_{j}")
+                                     for j in JOINT_NAMES])
+            self._frictionloss = m.dof_frictionloss[self._dadr].copy()
         lo, hi = m.jnt_range[joints].T
         self._limited = m.jnt_limited[joints].astype(bool)
         self._jnt_lo, self._jnt_hi = lo.copy(), hi.copy()
@@ -485,6 +530,11 @@ class Platform:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[self._qadr] = q
+        if self._moving:
+            self._release_brakes()
+            bq, bv, _ = self.base_motion.setpoints(np.zeros(1))
+            d.qpos[self._base_qadr] = bq[0]
+            d.qvel[self._base_dadr] = bv[0]
         self._lock(q)
         self._nsample = 0
         d.time = 0.0
@@ -498,8 +548,11 @@ class Platform:
         m, d = self.model, self.data
         d.ctrl[self._ctrl_pos] = q_hold
         d.ctrl[self._ctrl_vel] = 0.0
-        d.qvel[:] = 0.0
-        d.qacc_warmstart[:] = 0.0
+        d.qvel[self._dadr] = 0.0
+        if self._moving:   # the base keeps moving: brake the joints on the settled angles
+            self._engage_brakes(q_hold)
+        else:
+            d.qacc_warmstart[:] = 0.0
         if m.na:
             d.act[:] = 0.0
             mujoco.mj_forward(m, d)
@@ -509,6 +562,23 @@ class Platform:
                 if m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_PID and ki != 0:
                     d.act[self._actadr[k] + m.actuator_actnum[a] - 1] = tau[k] / ki
         mujoco.mj_forward(m, d)
+
+    def _engage_brakes(self, q_hold):
+        """Hold the gimbal joints at ``q_hold`` (a braked joint does not slip: its bearing
+        friction is off while the brake holds; with both, MuJoCo's two soft constraints
+        chatter at ~1e-5 rad/s)."""
+        m, d = self.model, self.data
+        for k, e in enumerate(self._brakes):
+            m.eq_data[e, 0] = q_hold[k]          # polynomial: q_joint = q_hold
+            m.eq_data[e, 1:5] = 0.0
+        m.eq_active0[self._brakes] = 1           # rollouts start from the model's flags
+        d.eq_active[self._brakes] = 1
+        m.dof_frictionloss[self._dadr] = 0.0
+
+    def _release_brakes(self):
+        self.model.eq_active0[self._brakes] = 0
+        self.data.eq_active[self._brakes] = 0
+        self.model.dof_frictionloss[self._dadr] = self._frictionloss
 
     # ------------------------------------------------------------------ stepping
     def _get_state(self) -> np.ndarray:
@@ -539,12 +609,14 @@ class Platform:
     def _rotate_nb(q: np.ndarray, v_n: np.ndarray) -> np.ndarray:
         """``C_nb(q) v_n = Ry(q2)^T Rx(q1)^T Rz(q0)^T v_n`` for q (T, 3), shape (T, 3).
 
-        Element-wise (no stacks of 3x3 matrices): the hot path of the physics dwell.
+        ``v_n`` is one vector (3,) or one per step (T, 3). Element-wise (no stacks of 3x3
+        matrices): the hot path of the physics dwell.
         """
         c, s = np.cos(q), np.sin(q)
-        x = c[:, 0] * v_n[0] + s[:, 0] * v_n[1]
-        y = -s[:, 0] * v_n[0] + c[:, 0] * v_n[1]
-        z = np.full_like(x, v_n[2])
+        v_n = np.asarray(v_n)
+        x = c[:, 0] * v_n[..., 0] + s[:, 0] * v_n[..., 1]
+        y = -s[:, 0] * v_n[..., 0] + c[:, 0] * v_n[..., 1]
+        z = np.broadcast_to(v_n[..., 2], x.shape).astype(float)
         y, z = c[:, 1] * y + s[:, 1] * z, -s[:, 1] * y + c[:, 1] * z
         x, z = c[:, 2] * x - s[:, 2] * z, s[:, 2] * x + c[:, 2] * z
         return np.stack([x, y, z], axis=-1)
@@ -568,11 +640,37 @@ class Platform:
         accel_s = sd[:, self._accel_idx]  # (N, n, 3)
         R = self._R_bs
         f_b = np.einsum("nij,tnj->tni", R, accel_s)
-        earth_b = self._rotate_nb(q_seen[: N * k], self.earth.omega_ie_n)
+        w_ie = self.earth.omega_ie_n
+        if self._moving:   # the Earth rate in the base frame the base had at each step
+            b_after = state[:, self._st_base_q]
+            b_seen = np.empty_like(b_after)
+            b_seen[0] = self._base_q_start
+            b_seen[1:] = b_after[:-1]
+            C_nm_seen = self._base_dcm(b_seen[: N * k])
+            w_ie = np.einsum("tji,j->ti", C_nm_seen, w_ie)
+            self._base_q_start = b_after[-1].copy()
+        earth_b = self._rotate_nb(q_seen[: N * k], w_ie)
         earth_b = earth_b.reshape(N, k, 3).mean(axis=1)                  # (N, 3)
         omega_b = np.einsum("nij,tnj->tni", R, gyro_s) + earth_b[:, None, :]
         enc = q_after[k - 1:: k][:N]
-        return f_b, omega_b, enc, self._cbn_from_q(enc), q_seen
+        C_bn = self._cbn_from_q(enc)
+        if self._moving:
+            base = self._base_state(state[k - 1:: k][:N])
+            self._last_base = base
+            C_bn = base["dcm_nm"] @ C_bn
+        return f_b, omega_b, enc, C_bn, q_seen
+
+    def _base_dcm(self, bq):
+        """``C_nm`` of base joint positions (T, 6) (slides x, y, z, hinges z, y, x)."""
+        return (frames.rot_z(bq[:, 3]) @ frames.rot_y(bq[:, 4])) @ frames.rot_x(bq[:, 5])
+
+    def _base_state(self, states):
+        """The base's true pose and rates at the given MuJoCo states (rows), as logged."""
+        bq = states[:, self._st_base_q]
+        bv = states[:, self._st_base_v]
+        C, omega, _ = angular_kinematics(bq[:, [5, 4, 3]], bv[:, [5, 4, 3]])
+        return {"dcm_nm": C, "omega_n": omega, "position_n": bq[:, :3].copy(),
+                "velocity_n": bv[:, :3].copy()}
 
     def _times(self, N: int) -> np.ndarray:
         return (self._nsample + np.arange(1, N + 1)) / self.imu_rate_hz
@@ -626,6 +724,9 @@ class Platform:
             If the gimbal has not settled within ``max_slew_s``.
         """
         q_goal = self._joint_target(roll_deg, pitch_deg, heading_deg)
+        if self._moving:
+            self._release_brakes()
+            self._base_q_start = self.data.qpos[self._base_qadr].copy()
         q_now = self.encoder()
         dq = q_goal - q_now
         dq = np.where(_CONTINUOUS, np.mod(dq + np.pi, 2 * np.pi) - np.pi, dq)
@@ -641,7 +742,7 @@ class Platform:
         hold_ctrl[self._ctrl_pos] = q_goal
         hold_ctrl[self._ctrl_vel] = 0.0
 
-        parts = []
+        parts, base_parts = [], []
         state0 = self._get_state()
         q_start = q_now
         first = True
@@ -680,6 +781,8 @@ class Platform:
             ok_run = int(run[-1]) if nsamp else ok_run
             keep = nsamp if settled_at is None else settled_at
             parts.append((f_b[:keep], omega_b[:keep], enc[:keep], C_bn[:keep]))
+            if self._moving:
+                base_parts.append({k_: v[:keep] for k_, v in self._last_base.items()})
             state0 = state[keep * k - 1].copy()
             q_start = state0[self._st_q]
             done_samples += keep
@@ -694,7 +797,8 @@ class Platform:
         label[: int(math.ceil((band_sample or N) - 1e-9))] = SLEW
         seg = Segment(t=self._times(N), f_b=f_b, omega_b=omega_b, encoder=enc, C_bn=C_bn,
                       label=label, stationary=False, slew_time_s=float(slew_time),
-                      settle_time_s=float(N * period - slew_time))
+                      settle_time_s=float(N * period - slew_time),
+                      base=_join_base(base_parts) if self._moving else None)
         self._advance(N)
         self.last_slew_time_s = seg.slew_time_s
         self.last_settle_time_s = seg.settle_time_s
@@ -715,6 +819,11 @@ class Platform:
         k = self.substeps
         qv = state[:, self._st_v]
         err = np.abs(state[:, self._st_q] - q_goal).max(axis=1)
+        if self._moving:   # settled = joints on target and at rest relative to the base
+            step_ok = ((err < self.moving_settle_tol_rad)
+                       & (np.abs(qv).max(axis=1) < self.moving_settle_rate_tol))
+            return (step_ok.reshape(nsamp, k).all(axis=1),
+                    (err < self.slew_band_rad).reshape(nsamp, k))
         gyro = np.abs(sd[:, self._gyro_idx]).max(axis=(1, 2))
         f_s_ref = np.einsum("nji,tj->tni", self._R_bs, self._rotate_nb(q_seen, self.earth.f_n))
         acc_dev = np.abs(sd[:, self._accel_idx] - f_s_ref).max(axis=(1, 2))
@@ -792,17 +901,23 @@ class Platform:
         ctrl[0, self._ctrl_vel] = 0.0
         state0 = self._get_state()
         q_start = self.encoder()
+        base_parts = []
+        if self._moving:
+            self._base_q_start = self.data.qpos[self._base_qadr].copy()
         chunk = max(1, int(10.0 * self.imu_rate_hz))  # ~10 s per rollout call
         for i0 in range(0, N, chunk):
             nsamp = min(chunk, N - i0)
             state, sd = self._rollout(state0, ctrl, nsamp * k)
             sl = slice(i0, i0 + nsamp)
             f_b[sl], omega_b[sl], enc[sl], C_bn[sl], _ = self._process(q_start, state, sd)
+            if self._moving:
+                base_parts.append(self._last_base)
             state0 = state[-1].copy()
             q_start = state0[self._st_q]
         self._set_state(state0)
         seg = Segment(t=t, f_b=f_b, omega_b=omega_b, encoder=enc, C_bn=C_bn,
-                      label=np.full(N, DWELL, dtype=np.int8), stationary=False)
+                      label=np.full(N, DWELL, dtype=np.int8), stationary=False,
+                      base=_join_base(base_parts) if self._moving else None)
         self._advance(N)
         return seg
 
