@@ -53,9 +53,10 @@ IMU_BODY = "imu"
 SITE_RADIUS_M = 0.05
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: The stop brake on a moving base: a joint equality constraint, time constant and damping
-#: ratio (stiff: a 1 N m reaction moves a braked joint by ~1e-7 rad).
-BRAKE_SOLREF = (0.005, 1.0)
+#: The stop brake on a moving base: a joint equality constraint, its time constant (s) and
+#: damping ratio. 10 ms: under 2 deg of sway a braked joint yields ~3e-7 rad; stiffer brakes
+#: chatter under semi-implicit Euler (5 ms: 2e-5 m/s^2 of spurious specific force at rest).
+BRAKE_SOLREF = (0.01, 1.0)
 #: Settling tolerances on a moving base, where the base's motion keeps the joint errors and
 #: speeds from reaching the still base's: joint error (rad) and joint speed (rad/s).
 MOVING_SETTLE_TOL_RAD = 2e-5

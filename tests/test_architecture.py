@@ -141,21 +141,22 @@ def test_registry_refuses_bad_names():
         registry.get("nope")
 
 
-class _RecordingBase(rm.BaseMotion):
-    """A base that reports motion but does not move: every hook is called, nothing changes."""
-
-    still = False
+class _RecordingBase(rm.MovingBase):
+    """A base that is declared moving but stands still: every hook is called, and the
+    numbers must be those of a still base."""
 
     def __init__(self):
+        super().__init__([rm.Sway("x", 0.0, 10.0)])
         self.attached = 0
         self.times = []
 
     def attach(self, spec):
         self.attached += 1
+        super().attach(spec)
 
     def controls(self, model, ctrl, t):
         self.times.append(np.asarray(t).copy())
-        return ctrl
+        return super().controls(model, ctrl, t)
 
 
 def test_the_base_motion_seam():
@@ -174,9 +175,13 @@ def test_the_base_motion_seam():
     seg_s = still.dwell(1.0)
     assert len(base.times) > n_calls and not seg_m.stationary and seg_s.stationary
     assert base.times[-1][0] == pytest.approx(moving.time - 1.0, abs=1e-12)
-    # the hooks change nothing here, so the stepped dwell reads the closed form
-    np.testing.assert_allclose(seg_m.f_b, seg_s.f_b, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(seg_m.omega_b, seg_s.omega_b, rtol=0, atol=1e-12)
+    # the base does not actually move, so the stepped dwell reads the closed form at the
+    # attitude where the (braked) gimbal stopped
+    f1, w1 = moving.ideal_stationary(seg_m.C_bn[-1])
+    np.testing.assert_allclose(seg_m.f_b, np.broadcast_to(f1, seg_m.f_b.shape), rtol=0,
+                               atol=1e-9)
+    np.testing.assert_allclose(seg_m.omega_b, np.broadcast_to(w1, seg_m.omega_b.shape),
+                               rtol=0, atol=2e-11)
     # a scenario carries it to the platform, and the dwells are then stepped
     sc = rm.Scenario.paper(3, dwell_s=1.0).replace(base_motion=_RecordingBase())
     assert sc.moving_base and sc.effective_dwell_mode == "physics"
