@@ -330,14 +330,35 @@ class Vibration:
         x = np.zeros(t.size)
         v = np.zeros(t.size)
         a = np.zeros(t.size)
-        step = max(1, int(2**22 // max(f.size, 1)))       # bounded temporaries
+        step = max(256, int(2**21 // max(f.size, 1)))      # bounded temporaries
         for i0 in range(0, t.size, step):
-            ph = np.multiply.outer(t[i0:i0 + step], w) + phase
-            s, c = np.sin(ph), np.cos(ph)
+            s, c = _sin_cos(t[i0:i0 + step], w, phase)
             a[i0:i0 + step] = s @ amp
             v[i0:i0 + step] = -(c @ (amp / w))
             x[i0:i0 + step] = -(s @ (amp / w**2))
         return x.reshape(out_shape), v.reshape(out_shape), a.reshape(out_shape)
+
+
+def _sin_cos(t, w, phase, block: int = 256):
+    """``sin`` and ``cos`` of ``outer(t, w) + phase``, (T, M).
+
+    Uniformly spaced times (the simulator's steps) take phasor products: ``exp(i w t)`` at
+    every 256th time, times ``exp(i w k dt)`` for the offsets k within a block, each exact
+    to rounding (no recurrence), at a few complex multiplications per value instead of two
+    transcendental functions.
+    """
+    T = t.size
+    if T > 2 * block:
+        dt = t[1] - t[0]
+        k = np.arange(T)
+        if np.allclose(t, t[0] + k * dt, rtol=0, atol=1e-9 * max(1.0, abs(t[-1]))):
+            starts = t[::block]
+            z0 = np.exp(1j * (np.multiply.outer(starts, w) + phase))          # (nb, M)
+            rot = np.exp(1j * np.multiply.outer(np.arange(block) * dt, w))   # (block, M)
+            z = (z0[:, None, :] * rot[None, :, :]).reshape(-1, w.size)[:T]
+            return z.imag, z.real
+    ph = np.multiply.outer(t, w) + phase
+    return np.sin(ph), np.cos(ph)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from .base_motion import BASE_JOINTS, BaseMotion, angular_kinematics
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout
+from .gimbal_config import SITE_RADIUS_M, GimbalConfig  # noqa: F401 (re-exported)
 from .gl import offscreen_renderer
 from .resources import MODEL_DIR_ENV, model_dir  # noqa: F401 (re-exported)
 
@@ -49,8 +50,6 @@ JOINT_NAMES = ("outer", "middle", "inner")
 ACTUATOR_NAMES = ("servo_outer", "servo_middle", "servo_inner")
 ENCODER_NAMES = ("encoder_outer", "encoder_middle", "encoder_inner")
 IMU_BODY = "imu"
-#: Distance of each sensor site from the IMU centre along its axis, m.
-SITE_RADIUS_M = 0.05
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: The stop brake on a moving base: a joint equality constraint, its time constant (s) and
@@ -58,9 +57,12 @@ _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: chatter under semi-implicit Euler (5 ms: 2e-5 m/s^2 of spurious specific force at rest).
 BRAKE_SOLREF = (0.01, 1.0)
 #: Settling tolerances on a moving base, where the base's motion keeps the joint errors and
-#: speeds from reaching the still base's: joint error (rad) and joint speed (rad/s).
-MOVING_SETTLE_TOL_RAD = 2e-5
-MOVING_SETTLE_RATE_TOL = 2e-4
+#: speeds from reaching the still base's: joint error (rad, ~20 arcsec) and joint speed
+#: (rad/s). Under the vibrating bench of examples/ the servos alone hold the joints within
+#: 2e-5 rad at up to 3e-4 rad/s; the brake then holds the settled angles (the encoders read
+#: them).
+MOVING_SETTLE_TOL_RAD = 1e-4
+MOVING_SETTLE_RATE_TOL = 2e-3
 _CONTINUOUS = np.array([True, False, True])  # outer and inner are continuous (slip rings)
 
 
@@ -78,8 +80,9 @@ def _axis_quat(h: np.ndarray) -> np.ndarray:
 
 
 def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
-               timestep: float | None = None, site_radius_m: float = SITE_RADIUS_M,
-               base_motion: BaseMotion | None = None) -> mujoco.MjSpec:
+               timestep: float | None = None, site_radius_m: float | None = None,
+               base_motion: BaseMotion | None = None,
+               gimbal: GimbalConfig | None = None) -> mujoco.MjSpec:
     """The model as an :class:`mujoco.MjSpec`, with one sensor site per row of ``layout.H``.
 
     Parameters
@@ -92,11 +95,15 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
         Load ``scene.xml`` (floor, lights, cameras) rather than the bare ``rrins.xml``.
     timestep : float or None
         Simulation timestep, s (None keeps the model's 1 ms).
-    site_radius_m : float
-        Distance of site i from the IMU centre, along ``h_i``, m.
+    site_radius_m : float or None
+        Distance of site i from the IMU centre, along ``h_i``, m (None: the gimbal
+        config's, 5 cm nominally).
     base_motion : BaseMotion or None
         Adds what a moving base needs (:meth:`BaseMotion.attach`); None or a still base: the
         model as it is.
+    gimbal : GimbalConfig or None
+        Its imperfections (tilted axes, IMU imbalance, torque limits, site radius); None:
+        the nominal gimbal.
 
     Returns
     -------
@@ -106,6 +113,9 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     """
     layout = get_layout(layout)
     earth = Earth.paper() if earth is None else earth
+    gimbal = GimbalConfig() if gimbal is None else gimbal
+    if site_radius_m is None:
+        site_radius_m = gimbal.site_radius_m
     path = model_dir() / ("scene.xml" if scene else "rrins.xml")
     try:
         spec = mujoco.MjSpec.from_file(str(path))
@@ -144,6 +154,7 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     for joint, name in zip(JOINT_NAMES, ENCODER_NAMES, strict=True):
         spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                         objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    _apply_imperfections(spec, gimbal)
     if base_motion is not None and not base_motion.still:
         base_motion.attach(spec)
         for joint in JOINT_NAMES:   # the stop brakes (engaged once a stop has settled)
@@ -153,9 +164,34 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     return spec
 
 
+#: Mass of the point that carries the IMU's uncompensated imbalance, kg.
+IMBALANCE_MASS_KG = 0.1
+
+
+def _apply_imperfections(spec, gimbal: GimbalConfig) -> None:
+    """Tilt the joint axes, add the imbalance mass, set the torque limits (none: nothing)."""
+    if gimbal.misaligned:
+        axes = gimbal.joint_axes()
+        for name, axis in zip(JOINT_NAMES[1:], axes[1:], strict=True):
+            spec.joint(name).axis = axis.tolist()
+    if any(gimbal.imbalance_kgm):
+        imu = spec.body(IMU_BODY)
+        pos = np.asarray(gimbal.imbalance_kgm) / IMBALANCE_MASS_KG
+        extra = imu.add_body(name="imu_imbalance", pos=pos.tolist(), gravcomp=0.0)
+        extra.mass = IMBALANCE_MASS_KG
+        extra.inertia = [1e-9] * 3
+        extra.explicitinertial = True
+    if gimbal.torque_limit_nm is not None:
+        for name, limit in zip(ACTUATOR_NAMES, gimbal.torque_limit_nm, strict=True):
+            act = spec.actuator(name)
+            act.forcelimited = 1
+            act.forcerange = [-limit, limit]
+
+
 def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
-                timestep: float | None = None, site_radius_m: float = SITE_RADIUS_M,
-                base_motion: BaseMotion | None = None, return_spec: bool = False):
+                timestep: float | None = None, site_radius_m: float | None = None,
+                base_motion: BaseMotion | None = None, gimbal: GimbalConfig | None = None,
+                return_spec: bool = False):
     """Compile the gimbal model for a sensor layout.
 
     Parameters are those of :func:`build_spec`.
@@ -171,7 +207,7 @@ def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
         If the model files are missing or do not compile.
     """
     spec = build_spec(layout, earth, scene=scene, timestep=timestep,
-                      site_radius_m=site_radius_m, base_motion=base_motion)
+                      site_radius_m=site_radius_m, base_motion=base_motion, gimbal=gimbal)
     try:
         model = spec.compile()
     except Exception as exc:
@@ -264,6 +300,13 @@ class Segment:
         return (np.einsum("tij,ij->ti", self.f_b, H), np.einsum("tij,ij->ti", self.omega_b, H))
 
 
+def _axis_rotation(axis, angle):
+    """Rotation matrices about a fixed unit axis by angles (...), shape (..., 3, 3)."""
+    K = frames.skew(np.asarray(axis, dtype=float))
+    a = np.asarray(angle, dtype=float)[..., None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
 def _join_base(parts):
     """Concatenate per-chunk base states (dicts of arrays)."""
     if not parts:
@@ -314,6 +357,10 @@ class Platform:
         (joint equality constraints), and every dwell is stepped.
     moving_settle_tol_rad, moving_settle_rate_tol : float
         Settling tolerances on a moving base, rad and rad/s.
+    gimbal : GimbalConfig or None
+        The gimbal's imperfections (:mod:`rrins_mj.gimbal_config`); None: nominal. Tilted
+        axes change the true attitude for given joint angles; the encoder errors are applied
+        to the log, not here (the segments hold the true joint angles).
 
     Attributes
     ----------
@@ -332,6 +379,7 @@ class Platform:
                  slew_band_rad: float = 1e-5, max_rate_rad_s: float = math.radians(60.0),
                  max_accel_rad_s2: float = math.radians(120.0), stop_lock: bool = True,
                  render: bool = False, base_motion: BaseMotion | None = None,
+                 gimbal: GimbalConfig | None = None,
                  moving_settle_tol_rad: float = MOVING_SETTLE_TOL_RAD,
                  moving_settle_rate_tol: float = MOVING_SETTLE_RATE_TOL):
         self.earth = Earth.paper() if earth is None else earth
@@ -342,6 +390,11 @@ class Platform:
             raise ConfigurationError(f"base_motion must be an rrins_mj.BaseMotion or None, got "
                                      f"{type(base_motion).__name__}")
         self.base_motion = BaseMotion() if base_motion is None else base_motion
+        if gimbal is not None and not isinstance(gimbal, GimbalConfig):
+            raise ConfigurationError(f"gimbal must be an rrins_mj.GimbalConfig or None, got "
+                                     f"{type(gimbal).__name__}")
+        self.gimbal = GimbalConfig() if gimbal is None else gimbal
+        self._axes = self.gimbal.joint_axes() if self.gimbal.misaligned else None
         for name, value in (("imu_rate_hz", imu_rate_hz), ("timestep", timestep),
                             ("settle_tol_rad", settle_tol_rad),
                             ("settle_rate_tol", settle_rate_tol),
@@ -378,7 +431,7 @@ class Platform:
         self._renderer = None
 
         self.model = build_model(self.layout, self.earth, timestep=self.timestep,
-                                 base_motion=self.base_motion)
+                                 base_motion=self.base_motion, gimbal=self.gimbal)
         self.data = mujoco.MjData(self.model)
         self._index_model()
         self._roller = _mj_rollout.Rollout(nthread=0)
@@ -603,18 +656,23 @@ class Platform:
         mujoco.mj_forward(self.model, self.data)
 
     def _cbn_from_q(self, q: np.ndarray) -> np.ndarray:
-        """Exact chain kinematics ``Rz(q0) Rx(q1) Ry(q2)``, shape (..., 3, 3)."""
+        """Exact chain kinematics ``Rz(q0) Rx(q1) Ry(q2)``, shape (..., 3, 3) (about the
+        tilted axes when the gimbal is misaligned)."""
+        if self._axes is not None:
+            R = [_axis_rotation(a, q[..., i]) for i, a in enumerate(self._axes)]
+            return R[0] @ R[1] @ R[2]
         return frames.rot_z(q[..., 0]) @ frames.rot_x(q[..., 1]) @ frames.rot_y(q[..., 2])
 
-    @staticmethod
-    def _rotate_nb(q: np.ndarray, v_n: np.ndarray) -> np.ndarray:
+    def _rotate_nb(self, q: np.ndarray, v_n: np.ndarray) -> np.ndarray:
         """``C_nb(q) v_n = Ry(q2)^T Rx(q1)^T Rz(q0)^T v_n`` for q (T, 3), shape (T, 3).
 
         ``v_n`` is one vector (3,) or one per step (T, 3). Element-wise (no stacks of 3x3
         matrices): the hot path of the physics dwell.
         """
-        c, s = np.cos(q), np.sin(q)
         v_n = np.asarray(v_n)
+        if self._axes is not None:
+            return np.einsum("tji,...j->ti", self._cbn_from_q(q), v_n)
+        c, s = np.cos(q), np.sin(q)
         x = c[:, 0] * v_n[..., 0] + s[:, 0] * v_n[..., 1]
         y = -s[:, 0] * v_n[..., 0] + c[:, 0] * v_n[..., 1]
         z = np.broadcast_to(v_n[..., 2], x.shape).astype(float)
@@ -755,10 +813,14 @@ class Platform:
             if done_samples >= max_samples:
                 err = np.abs(self.encoder() - q_goal).max() if not parts else np.abs(
                     parts[-1][2][-1] - q_goal).max()
+                tol, names = ((self.moving_settle_tol_rad,
+                               "moving_settle_tol_rad / moving_settle_rate_tol")
+                              if self._moving else
+                              (self.settle_tol_rad, "settle_tol_rad / settle_rate_tol"))
                 raise SettlingError(
                     f"the gimbal did not settle within max_slew_s = {self.max_slew_s} s "
-                    f"(joint error {err:.3g} rad, tolerance {self.settle_tol_rad:.3g} rad); "
-                    "raise max_slew_s or loosen settle_tol_rad / settle_rate_tol")
+                    f"(joint error {err:.3g} rad, tolerance {tol:.3g} rad); raise "
+                    f"max_slew_s or loosen {names}")
             if first and len(P):
                 nsamp = min(len(P) // k + chunk, max_samples)
                 ctrl = self._trajectory_controls(P, Vel, hold_ctrl, nsamp * k)

@@ -18,6 +18,11 @@ reads it back bit for bit. Arrays, with N samples, n sensors and K stops:
     settle_time_s   (K,)      s        time from then until settling was detected
     accel_bias_true (N, n)    m/s^2    total true bias (optional: time-varying errors only)
     gyro_bias_true  (N, n)    rad/s
+    base_dcm_nm     (N, 3, 3)          true base attitude, base frame to ENU (optional: a
+                                       moving base only, as the four base_* arrays)
+    base_omega_n    (N, 3)    rad/s    true base angular rate relative to ENU, in ENU
+    base_position_n (N, 3)    m        displacement of the base's rotation centre, ENU
+    base_velocity_n (N, 3)    m/s      its velocity
 """
 
 from __future__ import annotations
@@ -40,7 +45,8 @@ FORMAT_VERSION = 1
 
 _ARRAYS = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index",
            "slew_time_s", "settle_time_s")
-_OPTIONAL = ("accel_bias_true", "gyro_bias_true")
+_BASE = ("base_dcm_nm", "base_omega_n", "base_position_n", "base_velocity_n")
+_OPTIONAL = ("accel_bias_true", "gyro_bias_true") + _BASE
 _FLOAT = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "slew_time_s",
           "settle_time_s") + _OPTIONAL
 _INT = ("label", "stop_index")
@@ -145,6 +151,10 @@ class ImuLog:
     accel_bias_true: np.ndarray | None = None
     gyro_bias_true: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    base_dcm_nm: np.ndarray | None = None
+    base_omega_n: np.ndarray | None = None
+    base_position_n: np.ndarray | None = None
+    base_velocity_n: np.ndarray | None = None
 
     def __post_init__(self):
         N = len(self.t)
@@ -155,6 +165,18 @@ class ImuLog:
             if np.shape(getattr(self, name)) != shape:
                 raise ConfigurationError(f"ImuLog.{name} must have shape {shape}, "
                                          f"got {np.shape(getattr(self, name))}")
+        for name, shape in (("accel_bias_true", (N, n)), ("gyro_bias_true", (N, n)),
+                            ("base_dcm_nm", (N, 3, 3)), ("base_omega_n", (N, 3)),
+                            ("base_position_n", (N, 3)), ("base_velocity_n", (N, 3))):
+            a = getattr(self, name)
+            if a is not None and np.shape(a) != shape:
+                raise ConfigurationError(f"ImuLog.{name} must have shape {shape}, "
+                                         f"got {np.shape(a)}")
+
+    @property
+    def moving_base(self) -> bool:
+        """True when the log carries a moving base's true motion."""
+        return self.base_dcm_nm is not None
 
     # ------------------------------------------------------------------ views
     @property

@@ -74,12 +74,13 @@ from pathlib import Path
 import numpy as np
 
 from . import paper, toml_writer, units
-from .base_motion import BaseMotion
+from .base_motion import BaseMotion, MovingBase
 from .earth import Earth
-from .exceptions import ScenarioError
+from .exceptions import ConfigurationError, ScenarioError
 from .fileio import write_text_atomic
 from .frames import attitude_to_dcm
 from .geometry import LAYOUTS, SensorLayout, get_layout, tetrahedron
+from .gimbal_config import GimbalConfig
 from .sensor_errors import FAULT_KINDS, FAULT_TYPES, SensorErrors, SensorFault
 from .toml_writer import edge_float
 
@@ -127,7 +128,7 @@ _ERROR_LIMITS = {
     "gyro_quantum_arcsec": (0.0, 3600.0, "at most 1 deg"),
 }
 _TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",
-             "errors", "platform", "stops"}
+             "errors", "platform", "stops", "base_motion", "gimbal"}
 _EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
 _PLATFORM_KEYS = {"timestep_s", "max_slew_s"}
 _STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
@@ -250,6 +251,8 @@ class Scenario:
     base_motion : BaseMotion or None
         What the gimbal's base does (:mod:`rrins_mj.base_motion`); None: it stands still.
         The platform of the run gets it (:func:`rrins_mj.simulate.make_platform`).
+    gimbal : GimbalConfig or None
+        The gimbal's imperfections (:mod:`rrins_mj.gimbal_config`); None: the nominal one.
     """
     earth: Earth = field(default_factory=Earth.paper)
     errors: object = field(default_factory=_default_errors)
@@ -263,6 +266,7 @@ class Scenario:
     max_slew_s: float = 60.0
     name: str = "scenario"
     base_motion: BaseMotion | None = None
+    gimbal: GimbalConfig | None = None
 
     def __post_init__(self):
         stops = tuple(self.stops)
@@ -298,6 +302,9 @@ class Scenario:
         if self.base_motion is not None and not isinstance(self.base_motion, BaseMotion):
             raise ScenarioError("base_motion", f"must be an rrins_mj.BaseMotion or None, got "
                                 f"{type(self.base_motion).__name__}")
+        if self.gimbal is not None and not isinstance(self.gimbal, GimbalConfig):
+            raise ScenarioError("gimbal", f"must be an rrins_mj.GimbalConfig or None, got "
+                                f"{type(self.gimbal).__name__}")
         if self.start is not None:
             if len(self.start) != 3:
                 raise ScenarioError("start", "must be [roll_deg, pitch_deg, heading_deg]")
@@ -383,6 +390,10 @@ class Scenario:
         platform = {"timestep_s": self.timestep_s, "max_slew_s": self.max_slew_s}
         if not compact or platform != _PLATFORM_DEFAULTS:
             d["platform"] = platform
+        if self.moving_base:
+            d["base_motion"] = self.base_motion.to_dict()
+        if self.gimbal is not None and not self.gimbal.nominal:
+            d["gimbal"] = self.gimbal.to_dict()
         d["stops"] = [s.to_dict() for s in self.stops]
         return d
 
@@ -678,6 +689,17 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
     name_value = d.get("name", name or "scenario")
     if not isinstance(name_value, str):
         raise ScenarioError("name", f"must be text, got {type(name_value).__name__}")
+    if "base_motion" in d:
+        try:
+            base = MovingBase.from_dict(d["base_motion"])
+        except ConfigurationError as exc:
+            raise ScenarioError("base_motion", str(exc)) from None
+        kw["base_motion"] = None if base.still else base
+    if "gimbal" in d:
+        try:
+            kw["gimbal"] = GimbalConfig.from_dict(d["gimbal"])
+        except ConfigurationError as exc:
+            raise ScenarioError("gimbal", str(exc)) from None
     return Scenario(earth=earth, errors=errors, stops=tuple(stops),
                     imu_rate_hz=_number(d.get("imu_rate_hz", 100.0), "imu_rate_hz", lo=0,
                                         hi=1e5, lo_open=True),

@@ -29,7 +29,7 @@ def make_platform(scenario: Scenario, **overrides):
 
     kw = dict(earth=scenario.earth, layout=scenario.layout, imu_rate_hz=scenario.imu_rate_hz,
               timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s,
-              base_motion=scenario.base_motion)
+              base_motion=scenario.base_motion, gimbal=scenario.gimbal)
     kw.update(overrides)
     platform = Platform(**kw)
     platform.reset(*scenario.start_attitude_deg)
@@ -167,8 +167,11 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
     scenario = ideal.scenario
     errors = scenario.errors if errors is None else errors
     model = SensorErrorModel(errors, scenario.layout.H, scenario.imu_rate_hz, rng)
+    gimbal = scenario.gimbal
     parts = {k: [] for k in ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn",
-                             "label", "stop_index", "accel_bias_true", "gyro_bias_true")}
+                             "label", "stop_index", "accel_bias_true", "gyro_bias_true",
+                             "base_dcm_nm", "base_omega_n", "base_position_n",
+                             "base_velocity_n")}
     for k, seg in ideal.segments:
         n_samples = len(seg.t)
         out = model.apply(seg.f_b, seg.omega_b, n_samples=n_samples)
@@ -177,12 +180,18 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
         parts["gyro"].append(out.gyro)
         parts["dvel"].append(out.dvel)
         parts["dtheta"].append(out.dtheta)
-        parts["encoder"].append(np.asarray(seg.encoder))
+        enc = np.asarray(seg.encoder)
+        if gimbal is not None and gimbal.encoder_errors:
+            enc = gimbal.measured_encoder(enc, rng)
+        parts["encoder"].append(enc)
         parts["C_bn"].append(np.asarray(seg.C_bn))
         parts["label"].append(np.asarray(seg.label, dtype=np.int8))
         parts["stop_index"].append(np.full(n_samples, k, dtype=np.int16))
         parts["accel_bias_true"].append(out.accel_bias_true)
         parts["gyro_bias_true"].append(out.gyro_bias_true)
+        base = seg.base or {}
+        for name in ("dcm_nm", "omega_n", "position_n", "velocity_n"):
+            parts[f"base_{name}"].append(base.get(name))
 
     def cat(name):
         items = parts[name]
@@ -204,7 +213,9 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
                   label=cat("label"), stop_index=cat("stop_index"),
                   slew_time_s=ideal.slew_time_s.copy(), settle_time_s=ideal.settle_time_s.copy(),
                   accel_bias_true=cat("accel_bias_true"), gyro_bias_true=cat("gyro_bias_true"),
-                  meta=meta)
+                  meta=meta, base_dcm_nm=cat("base_dcm_nm"), base_omega_n=cat("base_omega_n"),
+                  base_position_n=cat("base_position_n"),
+                  base_velocity_n=cat("base_velocity_n"))
 
 
 def simulate(scenario: Scenario, *, rng: np.random.Generator | None = None,
@@ -231,9 +242,23 @@ def simulate(scenario: Scenario, *, rng: np.random.Generator | None = None,
         Every sample of every slew, settle and dwell, with the truth and the labels.
     """
     scenario = as_scenario(scenario)
+    rng = scenario_rng(scenario) if rng is None else rng
+    scenario = realise_motion(scenario, rng)
     ideal = simulate_ideal(scenario, platform=platform, dwell_mode=dwell_mode,
                            progress=progress)
-    return apply_errors(ideal, scenario_rng(scenario) if rng is None else rng)
+    return apply_errors(ideal, rng)
+
+
+def realise_motion(scenario: Scenario, rng: np.random.Generator) -> Scenario:
+    """The scenario with its random base motion (vibration) drawn from ``rng``.
+
+    A run draws its motion first, then its sensor errors, from the same generator; a
+    scenario without random motion is returned unchanged and draws nothing.
+    """
+    base = scenario.base_motion
+    if base is None or not getattr(base, "random", False):
+        return scenario
+    return scenario.replace(base_motion=base.realise(rng))
 
 
 #: Samples per chunk of a streamed dwell (bounded memory: ~100 MB of working arrays).
@@ -278,13 +303,15 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
     if not (isinstance(chunk_samples, (int, np.integer)) and chunk_samples >= 1):
         raise ConfigurationError(f"chunk_samples={chunk_samples!r} must be an integer >= 1")
     mode = "physics" if scenario.moving_base else (dwell_mode or scenario.dwell_mode)
+    rng = scenario_rng(scenario) if rng is None else rng
+    scenario = realise_motion(scenario, rng)
     if platform is None:
         platform = make_platform(scenario)
     else:
         platform.reset(*scenario.start_attitude_deg)
     rate = scenario.imu_rate_hz
-    model = SensorErrorModel(scenario.errors, scenario.layout.H, rate,
-                             scenario_rng(scenario) if rng is None else rng)
+    model = SensorErrorModel(scenario.errors, scenario.layout.H, rate, rng)
+    gimbal = scenario.gimbal
     K, n = len(scenario.stops), scenario.layout.n
     out = {k: np.zeros((K, n)) for k in ("accel", "gyro", "accel_std", "gyro_std",
                                          "accel_bias_true", "gyro_bias_true")}
@@ -318,9 +345,12 @@ def simulate_stop_means(scenario: Scenario, *, rng: np.random.Generator | None =
                                        if o.accel_bias_true is None else o.accel_bias_true)
             acc["gyro_bias_true"].add(np.broadcast_to(const_g, o.gyro.shape)
                                       if o.gyro_bias_true is None else o.gyro_bias_true)
-            acc["C"].add(np.asarray(d.C_bn[:1] if d.stationary else d.C_bn), weight=len(d.t))
-            acc["enc"].add(np.asarray(d.encoder[:1] if d.stationary else d.encoder),
-                           weight=len(d.t))
+            one = len(d.t) if d.stationary else None     # a closed-form dwell: one row
+            acc["C"].add(np.asarray(d.C_bn[:1] if d.stationary else d.C_bn), weight=one)
+            e = np.asarray(d.encoder[:1] if d.stationary else d.encoder)
+            if gimbal is not None and gimbal.encoder_errors:
+                e, one = gimbal.measured_encoder(np.broadcast_to(e, (len(d.t), 3)), rng), None
+            acc["enc"].add(e, weight=one)
             done += len(d.t)
         count[k] = done
         for name in ("accel", "gyro"):

@@ -5,7 +5,10 @@ How a campaign runs
 1. The deterministic part (the MuJoCo slews and the error-free dwells,
    :func:`rrins_mj.simulate.simulate_ideal`) is computed **once**, in the calling process, and
    shipped to every worker once (process-pool initializer, or ``Client.scatter`` on Dask),
-   where it is cached for the whole campaign.
+   where it is cached for the whole campaign. On a base whose motion is random (a
+   vibration), each run draws its own motion from its generator first and steps its own
+   physics in its worker (nothing is shared); a deterministic motion (sway, heave, a shock)
+   is still simulated once.
 2. Run ``i`` draws every random number from ``numpy.random.SeedSequence(scenario.seed,
    spawn_key=(i,))``: exactly the ``i``-th child of ``SeedSequence(scenario.seed).spawn(...)``,
    i.e. :func:`rrins_mj.simulate.scenario_rng` with ``run=i``. A run's numbers therefore do not
@@ -55,7 +58,7 @@ from ..frames import ENU_AXES
 from ..plotting import save_figure, subplots
 from ..resources import package_version
 from ..scenario import as_scenario, canonical_dict
-from ..simulate import apply_errors, simulate_ideal
+from ..simulate import IdealRun, apply_errors, realise_motion, simulate_ideal
 from .metrics import evaluate_run
 
 __all__ = ["CampaignResult", "evaluate_run", "read_runs", "run_campaign",
@@ -186,10 +189,18 @@ def _exit_with_parent(pid: int, period_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _random_motion(scenario) -> bool:
+    """True when each run draws its own base motion (then each run steps its own physics)."""
+    return scenario.base_motion is not None and getattr(scenario.base_motion, "random", False)
+
+
 def _one_run(ideal, index: int, evaluate) -> dict:
 
     t0, c0 = time.perf_counter(), time.process_time()
-    log = apply_errors(ideal, run_rng(ideal.scenario, index))
+    rng = run_rng(ideal.scenario, index)
+    if _random_motion(ideal.scenario):   # the run's own motion, drawn first (as simulate does)
+        ideal = simulate_ideal(realise_motion(ideal.scenario, rng))
+    log = apply_errors(ideal, rng)
     values = evaluate(log, ideal.scenario)
     # JSON has no inf/nan (an unobservable direction has an infinite bound): store null
     values = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -822,7 +833,11 @@ def _campaign(scenario, runs, jobs, out, done, dask, progress, evaluate, ideal, 
     resumed = sum(1 for i in done if i < runs)
 
     t0 = time.perf_counter()
-    if todo and ideal is None:
+    if todo and ideal is None and _random_motion(scenario):
+        # nothing to share: every run draws its motion and steps its own physics
+        ideal = IdealRun(scenario=scenario, segments=(), slew_time_s=np.zeros(0),
+                         settle_time_s=np.zeros(0), dwell_mode="physics")
+    elif todo and ideal is None:
         ideal = simulate_ideal(scenario)
     ideal_s = time.perf_counter() - t0
     blob = _pack_ideal(ideal) if todo else None
