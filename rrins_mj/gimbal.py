@@ -166,6 +166,8 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
 
 #: Mass of the point that carries the IMU's uncompensated imbalance, kg.
 IMBALANCE_MASS_KG = 0.1
+#: Integral gain of the servos per unit of proportional gain when the IMU is unbalanced, 1/s.
+SERVO_KI_PER_KP = 10.0
 
 
 def _apply_imperfections(spec, gimbal: GimbalConfig) -> None:
@@ -175,10 +177,17 @@ def _apply_imperfections(spec, gimbal: GimbalConfig) -> None:
         for name, axis in zip(JOINT_NAMES[1:], axes[1:], strict=True):
             spec.joint(name).axis = axis.tolist()
     if any(gimbal.imbalance_kgm):
+        # an unbalanced IMU needs integral action to reach its stops (the nominal, balanced
+        # gimbal has none): ki = 10 kp, inside every servo's stability bound kv kp > I ki
+        for name in ACTUATOR_NAMES:
+            act = spec.actuator(name)
+            kp, kv = -act.biasprm[1], -act.biasprm[2]
+            act.set_to_pid(kp=kp, kv=kv, ki=SERVO_KI_PER_KP * kp, ctrlspec=3)
         imu = spec.body(IMU_BODY)
         pos = np.asarray(gimbal.imbalance_kgm) / IMBALANCE_MASS_KG
         extra = imu.add_body(name="imu_imbalance", pos=pos.tolist(), gravcomp=0.0)
         extra.mass = IMBALANCE_MASS_KG
+        extra.ipos = [0.0, 0.0, 0.0]          # the mass at the body's origin
         extra.inertia = [1e-9] * 3
         extra.explicitinertial = True
     if gimbal.torque_limit_nm is not None:
