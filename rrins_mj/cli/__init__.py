@@ -22,7 +22,7 @@ from .formatting import ArgumentParser, HelpFormatter
 
 #: The commands, in the order ``--help`` lists them (module names under rrins_mj.cli).
 COMMANDS = ("reproduce", "simulate", "render", "estimate", "detect", "examples", "montecarlo",
-            "regress", "optimize")
+            "study", "regress", "optimize")
 
 
 def build_parser() -> ArgumentParser:
