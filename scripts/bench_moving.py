@@ -11,8 +11,9 @@ Speed
        (target >= 1.6x on 2 workers); 100 runs (--quick: 10).
 Studies (each figure from a seeded Monte Carlo; the run count is printed with it)
     4. Sway: examples/sway.toml (the paper's group 3 pair, roll sway about a centre 2 m below)
-       with the amplitude from 0.001 to 3 deg at periods 5, 10 and 15 s: RMS bias error of
-       every method beside its own 1-sigma and the bound, and the alignment error.
+       with the amplitude from 0.001 to 3 deg at periods 5 s (the 60 s dwells hold 12 whole
+       periods), 8 s (7.5: the worst case) and 13.7 s (4.38): RMS bias error of every method
+       beside its own 1-sigma and the bound, and the alignment error.
     5. Vibration: examples/vibrating-bench.toml's vertical vibration RMS from 0.001 to 1 m/s^2.
     6. Gimbal imperfections: the bias-estimate error per unit of each imperfection (axis tilt,
        encoder offset, encoder noise, IMU imbalance, lever arm), from the slope of the RMS
@@ -137,7 +138,7 @@ def sway_study(runs: int, points: int) -> dict:
     sc = _load("sway")
     amps = np.geomspace(0.001, 3.0, points)
     out = {"runs_per_point": runs, "amplitudes_deg": amps.tolist(), "periods": {}}
-    for period in (5.0, 10.0, 15.0):
+    for period in (5.0, 8.0, 13.7):
         d = sc.to_dict()
         d["base_motion"]["sway"][0]["period_s"] = period
         from rrins_mj.scenario import scenario_from_dict

@@ -177,10 +177,11 @@ def test_the_base_motion_seam():
     assert base.times[-1][0] == pytest.approx(moving.time - 1.0, abs=1e-12)
     # the base does not actually move, so the stepped dwell reads the closed form at the
     # attitude where the (braked) gimbal stopped
+    # (after the brake's first 50 ms)
     f1, w1 = moving.ideal_stationary(seg_m.C_bn[-1])
-    np.testing.assert_allclose(seg_m.f_b, np.broadcast_to(f1, seg_m.f_b.shape), rtol=0,
-                               atol=1e-9)
-    np.testing.assert_allclose(seg_m.omega_b, np.broadcast_to(w1, seg_m.omega_b.shape),
+    np.testing.assert_allclose(seg_m.f_b[5:], np.broadcast_to(f1, seg_m.f_b[5:].shape),
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(seg_m.omega_b[5:], np.broadcast_to(w1, seg_m.omega_b[5:].shape),
                                rtol=0, atol=2e-11)
     # a scenario carries it to the platform, and the dwells are then stepped
     sc = rm.Scenario.paper(3, dwell_s=1.0).replace(base_motion=_RecordingBase())
