@@ -503,9 +503,6 @@ class MovingBase(BaseMotion):
         base = spec.body("base")
         if base is None:
             raise ConfigurationError("the model has no body named 'base' to move")
-        # semi-implicit Euler: the stiff, damped base servos would make implicitfast's
-        # acceleration (which the accelerometers read) differ from the motion by h D qacc
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
         base.gravcomp = 1.0
         base.mass = BASE_MASS_KG
         base.inertia = [BASE_MASS_KG * 0.05] * 3

@@ -82,7 +82,8 @@ def _axis_quat(h: np.ndarray) -> np.ndarray:
 def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
                timestep: float | None = None, site_radius_m: float | None = None,
                base_motion: BaseMotion | None = None,
-               gimbal: GimbalConfig | None = None) -> mujoco.MjSpec:
+               gimbal: GimbalConfig | None = None,
+               integrator: str | None = None) -> mujoco.MjSpec:
     """The model as an :class:`mujoco.MjSpec`, with one sensor site per row of ``layout.H``.
 
     Parameters
@@ -104,6 +105,9 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     gimbal : GimbalConfig or None
         Its imperfections (tilted axes, IMU imbalance, torque limits, site radius); None:
         the nominal gimbal.
+    integrator : {"implicitfast", "euler"} or None
+        MuJoCo's integrator; None: the model's (``implicitfast``) on a still base, ``euler``
+        on a moving one (see :data:`INTEGRATORS`).
 
     Returns
     -------
@@ -155,7 +159,15 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
         spec.add_sensor(name=name, type=mujoco.mjtSensor.mjSENS_JOINTPOS,
                         objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
     _apply_imperfections(spec, gimbal)
-    if base_motion is not None and not base_motion.still:
+    moving = base_motion is not None and not base_motion.still
+    if integrator is None and moving:
+        integrator = "euler"
+    if integrator is not None:
+        if integrator not in INTEGRATORS:
+            raise ConfigurationError(f"integrator={integrator!r} is not one of "
+                                     f"{sorted(INTEGRATORS)}")
+        spec.option.integrator = INTEGRATORS[integrator]
+    if moving:
         base_motion.attach(spec)
         for joint in JOINT_NAMES:   # the stop brakes (engaged once a stop has settled)
             spec.add_equality(name=f"brake_{joint}", type=mujoco.mjtEq.mjEQ_JOINT,
@@ -164,6 +176,15 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
     return spec
 
 
+#: MuJoCo integrators the platform offers. ``implicitfast`` (the model's) integrates the
+#: servos' stiff damping implicitly, so the acceleration the accelerometers read differs from
+#: the simulated motion while the gimbal moves: integrating them through a 90 deg two-axis slew
+#: misses the sites' (zero) velocity change by ~7 mm/s. Semi-implicit ``euler`` keeps them
+#: consistent (~0.1 mm/s) at the same cost. Stops and dwells are exact with either; the
+#: default stays ``implicitfast`` on a still base (its results and goldens) and is ``euler``
+#: on a moving base, where the accelerometers read the motion all the time.
+INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+               "euler": mujoco.mjtIntegrator.mjINT_EULER}
 #: Mass of the point that carries the IMU's uncompensated imbalance, kg.
 IMBALANCE_MASS_KG = 0.1
 #: Integral gain of the servos per unit of proportional gain when the IMU is unbalanced, 1/s.
@@ -200,7 +221,7 @@ def _apply_imperfections(spec, gimbal: GimbalConfig) -> None:
 def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
                 timestep: float | None = None, site_radius_m: float | None = None,
                 base_motion: BaseMotion | None = None, gimbal: GimbalConfig | None = None,
-                return_spec: bool = False):
+                integrator: str | None = None, return_spec: bool = False):
     """Compile the gimbal model for a sensor layout.
 
     Parameters are those of :func:`build_spec`.
@@ -216,7 +237,8 @@ def build_model(layout=None, earth: Earth | None = None, *, scene: bool = True,
         If the model files are missing or do not compile.
     """
     spec = build_spec(layout, earth, scene=scene, timestep=timestep,
-                      site_radius_m=site_radius_m, base_motion=base_motion, gimbal=gimbal)
+                      site_radius_m=site_radius_m, base_motion=base_motion, gimbal=gimbal,
+                      integrator=integrator)
     try:
         model = spec.compile()
     except Exception as exc:
@@ -309,6 +331,11 @@ class Segment:
         return (np.einsum("tij,ij->ti", self.f_b, H), np.einsum("tij,ij->ti", self.omega_b, H))
 
 
+_NOMINAL_AXES = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+_BASE_HINGE_AXES = (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]),
+                    np.array([1.0, 0.0, 0.0]))
+
+
 def _axis_rotation(axis, angle):
     """Rotation matrices about a fixed unit axis by angles (...), shape (..., 3, 3)."""
     K = frames.skew(np.asarray(axis, dtype=float))
@@ -370,6 +397,10 @@ class Platform:
         The gimbal's imperfections (:mod:`rrins_mj.gimbal_config`); None: nominal. Tilted
         axes change the true attitude for given joint angles; the encoder errors are applied
         to the log, not here (the segments hold the true joint angles).
+    integrator : {"implicitfast", "euler"} or None
+        MuJoCo's integrator (:data:`INTEGRATORS`); None: ``implicitfast`` on a still base,
+        ``euler`` on a moving one. Use ``euler`` when the accelerometers must read the
+        motion during slews (navigating through them).
 
     Attributes
     ----------
@@ -388,7 +419,7 @@ class Platform:
                  slew_band_rad: float = 1e-5, max_rate_rad_s: float = math.radians(60.0),
                  max_accel_rad_s2: float = math.radians(120.0), stop_lock: bool = True,
                  render: bool = False, base_motion: BaseMotion | None = None,
-                 gimbal: GimbalConfig | None = None,
+                 gimbal: GimbalConfig | None = None, integrator: str | None = None,
                  moving_settle_tol_rad: float = MOVING_SETTLE_TOL_RAD,
                  moving_settle_rate_tol: float = MOVING_SETTLE_RATE_TOL):
         self.earth = Earth.paper() if earth is None else earth
@@ -440,7 +471,8 @@ class Platform:
         self._renderer = None
 
         self.model = build_model(self.layout, self.earth, timestep=self.timestep,
-                                 base_motion=self.base_motion, gimbal=self.gimbal)
+                                 base_motion=self.base_motion, gimbal=self.gimbal,
+                                 integrator=integrator)
         self.data = mujoco.MjData(self.model)
         self._index_model()
         self._roller = _mj_rollout.Rollout(nthread=0)
@@ -695,6 +727,16 @@ class Platform:
         ``sensordata[k]`` is computed at the start of step k (state ``k - 1``), ``state[k]``
         at its end. Returns f_b, omega_b (N, n, 3), encoder (N, 3), C_bn (N, 3, 3) and the
         per-step joint angles the sensors saw (T, 3).
+
+        The gyros read the rotation that the simulated state makes in each step: MuJoCo
+        moves every joint linearly within a step (``q_k+1 = q_k + h v_k+1``), and the body
+        rate of that path is taken at the step's midpoint, ``sum_j (R_j+1..R_J)^T a_j dq_j / h``
+        over the joints of the chain (base hinges, then gimbal joints; ``a_j`` their axes).
+        Its integral over a step equals the step's rotation to third order in h. MuJoCo's own
+        gyro sensor gives the instantaneous rate at the step's start, whose integral misses
+        the rotation of a 90 deg two-axis slew by ~100 arcsec (a first-order commutator of
+        the joints' increments, summed over the slew). The accelerometers read the
+        acceleration that takes ``v_k`` to ``v_k+1``: ``sensordata[k]`` as it is.
         """
         k = self.substeps
         T = sensordata.shape[0]
@@ -703,12 +745,12 @@ class Platform:
         q_seen = np.empty_like(q_after)
         q_seen[0] = q_start
         q_seen[1:] = q_after[:-1]
-        sd = sensordata[: N * k].reshape(N, k, -1).mean(axis=1)
-        gyro_s = sd[:, self._gyro_idx]    # (N, n, 3)
-        accel_s = sd[:, self._accel_idx]  # (N, n, 3)
+        accel_s = sensordata[: N * k, self._accel_idx].reshape(
+            N, k, *self._accel_idx.shape).mean(axis=1)                            # (N, n, 3)
         R = self._R_bs
         f_b = np.einsum("nij,tnj->tni", R, accel_s)
         w_ie = self.earth.omega_ie_n
+        b_seen = b_after = None
         if self._moving:   # the Earth rate in the base frame the base had at each step
             b_after = state[:, self._st_base_q]
             b_seen = np.empty_like(b_after)
@@ -719,7 +761,11 @@ class Platform:
             self._base_q_start = b_after[-1].copy()
         earth_b = self._rotate_nb(q_seen[: N * k], w_ie)
         earth_b = earth_b.reshape(N, k, 3).mean(axis=1)                  # (N, 3)
-        omega_b = np.einsum("nij,tnj->tni", R, gyro_s) + earth_b[:, None, :]
+        rate_b = self._path_rate(q_seen[: N * k], q_after[: N * k],
+                                 None if b_seen is None else b_seen[: N * k],
+                                 None if b_after is None else b_after[: N * k])
+        rate_b = rate_b.reshape(N, k, 3).mean(axis=1)                    # (N, 3)
+        omega_b = np.broadcast_to((rate_b + earth_b)[:, None, :], (N, self.layout.n, 3)).copy()
         enc = q_after[k - 1:: k][:N]
         C_bn = self._cbn_from_q(enc)
         if self._moving:
@@ -727,6 +773,23 @@ class Platform:
             self._last_base = base
             C_bn = base["dcm_nm"] @ C_bn
         return f_b, omega_b, enc, C_bn, q_seen
+
+    def _path_rate(self, q0, q1, b0=None, b1=None):
+        """Body rate (T, 3) of the joint-linear path from q0 to q1 (each (T, 3)) at its
+        midpoint, through the base hinges (b0, b1: base joint positions (T, 6)) first."""
+        h = self.timestep
+        axes = list(self._axes) if self._axes is not None else list(_NOMINAL_AXES)
+        mids = [0.5 * (q0[:, j] + q1[:, j]) for j in range(3)]
+        rates = [(q1[:, j] - q0[:, j]) / h for j in range(3)]
+        if b0 is not None:        # base hinges about z, y, x (columns 3, 4, 5)
+            axes = list(_BASE_HINGE_AXES) + axes
+            mids = [0.5 * (b0[:, c] + b1[:, c]) for c in (3, 4, 5)] + mids
+            rates = [(b1[:, c] - b0[:, c]) / h for c in (3, 4, 5)] + rates
+        S = np.zeros((q0.shape[0], 3))
+        for a, qm, qd in zip(axes, mids, rates, strict=True):
+            # S_j = R_j^T S_j-1 + a_j qd_j: the rate in the frame after joint j
+            S = np.einsum("tji,tj->ti", _axis_rotation(a, qm), S) + np.outer(qd, a)
+        return S
 
     def _base_dcm(self, bq):
         """``C_nm`` of base joint positions (T, 6) (slides x, y, z, hinges z, y, x)."""

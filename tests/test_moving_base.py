@@ -8,10 +8,12 @@ the analytic readings is accounted for by quantities the test measures itself:
 - the base's tracking error: its attitude (from the logged base state) and the gimbal joints'
   deflection under the brake (from the encoders) tilt the specific force by ``g`` times that
   angle and change the lever arm;
-- semi-implicit Euler, which stores the velocity half a step behind the position: the gyros
-  read the angular rate at ``t - h/2`` (h = 1 ms), i.e. off by ``|alpha| h / 2`` (1.1e-5 rad/s
-  under 2 deg of sway at 8 s); the test compares the gyros with the analytic rate half a step
-  earlier and the accelerometers with the analytic specific force at the step times.
+- the step's time: the gyros read the rotation each physics step makes (the body rate of
+  the step's joint path at its midpoint), so they are compared with the analytic rate at the
+  step midpoints ``t + h/2`` (h = 1 ms; the rate at the step starts differs by
+  ``|alpha| h / 2``, 1.1e-5 rad/s under 2 deg of sway at 8 s, which the test checks it would
+  detect), and the accelerometers with the analytic specific force at the step starts (the
+  acceleration that takes each step's velocity to the next).
 
 The bound asserted is a small multiple of what these measured terms explain; a missing lever
 arm term (alpha x r: 0.04 m/s^2 here) or a wrong frame would exceed it by orders of magnitude.
@@ -147,7 +149,7 @@ def test_mujoco_sensors_equal_the_analytic_motion(swaying):
     r_m = _sites_from_centre(p, q)
     g = p.earth.gravity
     _, f_ref = point_readings(SWAY.kinematics(ts), r_m, C_mb, gravity=g)
-    w_ref, _ = point_readings(SWAY.kinematics(ts - h / 2), r_m, C_mb, gravity=g,
+    w_ref, _ = point_readings(SWAY.kinematics(ts + h / 2), r_m, C_mb, gravity=g,
                               omega_ie_n=p.earth.omega_ie_n)
     f_ref = f_ref.reshape(N, k, -1, 3).mean(axis=1)
     w_ref = w_ref.reshape(N, k, 3).mean(axis=1)
@@ -165,7 +167,7 @@ def test_mujoco_sensors_equal_the_analytic_motion(swaying):
     assert base_att < 1e-6 and joint_dev < 2e-6            # the tracking itself is tight
     assert err_f <= tol_f, (err_f, tol_f)
     assert err_w <= tol_w, (err_w, tol_w)
-    # without the half step the gyro is off by about |alpha| h / 2: the check can fail
+    # at the step starts the gyro is off by about |alpha| h / 2: the check can fail
     w_now, _ = point_readings(SWAY.kinematics(ts), r_m, C_mb, gravity=g,
                               omega_ie_n=p.earth.omega_ie_n)
     off = np.abs(d.omega_b - w_now.reshape(N, k, 3).mean(axis=1)[:, None, :])[skip:].max()
@@ -328,3 +330,56 @@ def test_angular_kinematics_matches_mujoco_composition():
     v6 = np.zeros(6)
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, v6, 0)
     np.testing.assert_allclose(v6[:3], w[0], atol=1e-15)
+
+
+# ------------------------------------------------------------------------------ slews
+def _slew_rotation_error_arcsec(seg, C_start, omega_ie_n):
+    """Integrate a slew's gyro samples (two-sample coning correction) from C_start and
+    compare with the true attitude at the end, arcsec."""
+    from scipy.spatial.transform import Rotation
+
+    dt = seg.t[1] - seg.t[0]
+    w = seg.omega_b[:, 0, :] - np.einsum("nji,j->ni", seg.C_bn, omega_ie_n)
+    inc = w * dt
+    rot = Rotation.from_matrix(C_start)
+    prev = np.zeros(3)
+    for a in inc:
+        rot = rot * Rotation.from_rotvec(a + np.cross(prev, a) / 12.0)
+        prev = a
+    return np.linalg.norm(rm.frames.attitude_error(rot.as_matrix(), seg.C_bn[-1])) / ARCSEC
+
+
+def test_gyros_integrate_to_the_simulated_rotation():
+    """Through a 90 deg two-axis slew the gyro samples integrate to the true attitude (MuJoCo's
+    instantaneous gyro sensor would miss it by ~100 arcsec)."""
+    p = Platform()
+    p.slew_to(0.0, 0.0, 0.0)
+    C0 = p.dcm_bn()
+    seg = p.slew_to(60.0, 40.0, 90.0)
+    assert _slew_rotation_error_arcsec(seg, C0, p.earth.omega_ie_n) < 0.5
+
+
+@pytest.mark.parametrize("integrator, bound_mps", [("euler", 5e-4), ("implicitfast", None)])
+def test_accelerometers_read_the_motion_under_euler(integrator, bound_mps):
+    """Per physics step, MuJoCo's accelerometers integrate to the sites' velocity change
+    (zero over a slew from rest to rest): within 0.5 mm/s under semi-implicit Euler; under
+    implicitfast the servos' implicit damping leaves several mm/s."""
+    p = Platform(integrator=integrator)
+    p.slew_to(0.0, 0.0, 0.0)
+    m, d = p.model, p.data
+    q1 = p._joint_target(60.0, 40.0, 90.0)
+    P, V, _ = p._trajectory(p.encoder(), q1)
+    sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"imu_site_{i}") for i in range(4)]
+    g = np.array([0.0, 0.0, -p.earth.gravity])
+    dv = np.zeros((4, 3))
+    for k in range(len(P) + 3000):
+        d.ctrl[p._ctrl_pos] = P[k] if k < len(P) else q1
+        d.ctrl[p._ctrl_vel] = V[k] if k < len(P) else 0.0
+        mujoco.mj_step(m, d)      # the sensors and site frames of the step's start state
+        for i, s in enumerate(sites):
+            dv[i] += (d.site_xmat[s].reshape(3, 3) @ d.sensordata[p._accel_idx[i]] + g) * \
+                m.opt.timestep
+    if bound_mps is None:
+        assert np.abs(dv).max() > 3e-3
+    else:
+        assert np.abs(dv).max() < bound_mps
