@@ -22,6 +22,10 @@ import scipy.linalg
 
 from .exceptions import ConfigurationError
 
+#: Distance of each sensor's site (where its accelerometer sits) from the IMU's reference
+#: point, along its sensing axis, m: the simulated gimbal's IMU and the analytic logs.
+SITE_RADIUS_M = 0.05
+
 
 @dataclass(frozen=True, eq=False)
 class SensorLayout:
@@ -163,12 +167,39 @@ def dodecahedron() -> SensorLayout:
     return SensorLayout(rows / np.linalg.norm(rows, axis=1, keepdims=True), name="dodecahedron")
 
 
-LAYOUTS = {"tetrahedron": tetrahedron, "cone": cone, "dodecahedron": dodecahedron}
+def triad() -> SensorLayout:
+    """An orthogonal triad: sensors 1, 2, 3 along body x, y, z (``H = I``, no redundancy)."""
+    return SensorLayout(np.eye(3), name="triad")
+
+
+LAYOUTS = {"tetrahedron": tetrahedron, "cone": cone, "dodecahedron": dodecahedron,
+           "triad": triad}
+
+
+def site_positions(layout: SensorLayout, radius_m: float = SITE_RADIUS_M) -> np.ndarray:
+    """Sensor sites at ``radius_m`` along each sensing axis from the reference point.
+
+    Parameters
+    ----------
+    layout : SensorLayout
+    radius_m : float
+        Distance of every site from the IMU's reference point, m (>= 0).
+
+    Returns
+    -------
+    sites_b : ndarray, shape (n, 3)
+        ``radius_m * h_i``, body frame, m (the lever arm of accelerometer i).
+    """
+    r = float(radius_m)
+    if not (math.isfinite(r) and 0.0 <= r <= 100.0):
+        raise ConfigurationError(f"site radius {radius_m!r} m is not allowed: give a distance "
+                                 "in [0, 100] m")
+    return r * layout.H
 
 
 def get_layout(spec) -> SensorLayout:
-    """A layout from a name (``"tetrahedron"``, ``"cone"``, ``"dodecahedron"``), an axis
-    array (n, 3), a SensorLayout, or None (tetrahedron)."""
+    """A layout from a name (``"tetrahedron"``, ``"cone"``, ``"dodecahedron"``, ``"triad"``),
+    an axis array (n, 3), a SensorLayout, or None (tetrahedron)."""
     if spec is None:
         return tetrahedron()
     if isinstance(spec, SensorLayout):
