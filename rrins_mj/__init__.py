@@ -52,11 +52,12 @@ from .exceptions import (
     UnobservableScheduleWarning,
 )
 from .frames import attitude_error, attitude_to_dcm, dcm_to_attitude
-from .geometry import SensorLayout, cone, dodecahedron, get_layout, tetrahedron
+from .geometry import SensorLayout, cone, dodecahedron, get_layout, tetrahedron, triad
 
 __version__ = _resources.package_version()
 
 # eager: the function shares its name with its module, which a lazy import would shadow
+from .kinematic_log import kinematic_log  # noqa: E402
 from .simulate import simulate  # noqa: E402
 
 # name -> module that defines it; loaded on first attribute access (PEP 562)
@@ -86,6 +87,16 @@ _LAZY = {
     "isolate_by_invariants": "estimation",
     "InvariantIsolation": "estimation",
     "exclude_sensor": "estimation",
+    "align_log": "estimation",
+    "inertial_align": "estimation",
+    "kalman_align": "estimation",
+    "MovingAlignment": "estimation",
+    "read_imu_csv": "imu_io",
+    "write_imu_csv": "imu_io",
+    "read_imu_hdf5": "imu_io",
+    "write_imu_hdf5": "imu_io",
+    "read_layout_csv": "imu_io",
+    "load_log": "imu_io",
     "parity_residuals": "estimation",
     "StopScheduleEnv": "envs",
     "optimize_schedule": "studies.optimize",
@@ -99,7 +110,8 @@ __all__ = [
     "ScenarioError",
     "SensorLayout", "SettlingError", "UnobservableScheduleError",
     "UnobservableScheduleWarning", "attitude_error", "attitude_to_dcm", "cone",
-    "dcm_to_attitude", "dodecahedron", "get_layout", "simulate", "tetrahedron", *_LAZY,
+    "dcm_to_attitude", "dodecahedron", "get_layout", "kinematic_log", "simulate", "tetrahedron",
+    "triad", *_LAZY,
 ]
 
 

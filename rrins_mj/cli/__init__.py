@@ -21,7 +21,8 @@ from .common import fail, one_line
 from .formatting import ArgumentParser, HelpFormatter
 
 #: The commands, in the order ``--help`` lists them (module names under rrins_mj.cli).
-COMMANDS = ("reproduce", "simulate", "render", "estimate", "detect", "examples", "montecarlo",
+COMMANDS = ("reproduce", "simulate", "render", "estimate", "detect", "align", "examples",
+            "montecarlo",
             "regress", "optimize")
 
 

@@ -12,6 +12,8 @@ import numpy as np
 
 from ..earth import Earth
 from ..exceptions import ConfigurationError
+from ..geometry import SensorLayout, site_positions
+from ..imu_io import load_log, resolve_layout
 
 #: How the JSON unit names print in tables.
 UNIT_LABELS = {"ug": "µg", "deg/h": "°/h"}
@@ -108,3 +110,37 @@ def earth_for_log(args, log):
             "with --lat DEG [--height M] (WGS-84) or --earth paper")
     return earth
 
+
+
+def add_log_options(parser) -> None:
+    """``--layout``, ``--kind``, ``--site-radius``: how to read a recorded (CSV, HDF5) log."""
+    g = parser.add_argument_group(
+        "recorded logs (CSV, HDF5)", "A .csv or .h5 log holds t_s, gyro_1..n, accel_1..n "
+        "(python -m pydoc rrins_mj.imu_io); it needs its layout and what its columns hold. A "
+        ".npz log of `rrins-mj simulate` carries both.")
+    g.add_argument("--layout", default=None, metavar="L",
+                   help="tetrahedron, dodecahedron, cone, triad (sensors 1, 2, 3 along body "
+                        "x, y, z) or a CSV of the n x 3 axis matrix (optionally 3 more "
+                        "columns: each accelerometer's site, m)")
+    g.add_argument("--kind", choices=("increments", "rates"), default=None,
+                   help="increments: rad and m/s over the interval ending at t_s; rates: "
+                        "rad/s and m/s²")
+    g.add_argument("--site-radius", type=float, default=None, metavar="M",
+                   help="each accelerometer sits M metres along its sensing axis from the "
+                        "IMU's reference point (lever arms; default: the log's or layout "
+                        "file's sites, else none)")
+
+
+def log_from_args(args):
+    """The log ``args.log`` read with the options of :func:`add_log_options`."""
+    sites = None
+    radius = getattr(args, "site_radius", None)
+    layout = getattr(args, "layout", None)
+    if radius is not None:
+        if layout is not None:
+            lay, _ = resolve_layout(layout)
+            sites = site_positions(lay, radius)
+    log = load_log(args.log, layout=layout, kind=getattr(args, "kind", None), sites_b=sites)
+    if radius is not None and sites is None:
+        log.meta["sites_m"] = site_positions(SensorLayout(log.axes), radius).tolist()
+    return log

@@ -16,10 +16,16 @@ from ..estimation.fdi import (
 )
 from ..exceptions import ConfigurationError
 from ..fileio import output_file, write_text_atomic
-from ..log import ImuLog
 from ..textfmt import sig
 from ..units import DPH
-from .common import UNIT_LABELS, add_earth_options, earth_for_log, json_text
+from .common import (
+    UNIT_LABELS,
+    add_earth_options,
+    add_log_options,
+    earth_for_log,
+    json_text,
+    log_from_args,
+)
 from .formatting import HelpFormatter
 
 
@@ -36,7 +42,8 @@ def register(sub) -> None:
                                    "4 sensors,\none parity equation), the Earth invariants "
                                    "are tested on the stops from the alarm on, with\nbiases "
                                    "estimated (joint method) on the stops before it.")
-    d.add_argument("log", help="log.npz written by `rrins-mj simulate`")
+    d.add_argument("log", help="log.npz written by `rrins-mj simulate`, or a recorded .csv/.h5 "
+                              "log (with --layout, --kind)")
     d.add_argument("--false-alarm", type=float, default=DEFAULT_FALSE_ALARM, metavar="P",
                    help="design false-alarm probability per tested window")
     d.add_argument("--window-s", type=float, default=DEFAULT_WINDOW_S, metavar="W",
@@ -45,6 +52,7 @@ def register(sub) -> None:
                    help="fault-free dwell data at the start used as the parity reference, s")
     d.add_argument("--json", metavar="FILE", default=None, help="write the results as JSON")
     add_earth_options(d)
+    add_log_options(d)
     d.set_defaults(func=run)
 
 
@@ -58,7 +66,7 @@ def run(args) -> int:
     if not (0 < args.false_alarm < 1):
         raise ConfigurationError(f"--false-alarm {args.false_alarm!r} must be a probability "
                                  "in (0, 1)")
-    log = ImuLog.load(args.log)
+    log = log_from_args(args)
     sm = log.stop_means()
     earth = earth_for_log(args, log)
     noise, noise_src = log.white_noise()

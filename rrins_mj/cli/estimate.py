@@ -13,7 +13,6 @@ from ..earth import Earth
 from ..estimation import estimate_biases, registry
 from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from ..fileio import output_file, write_text_atomic
-from ..log import ImuLog
 from ..stopmeans import StopMeans
 from ..studies.metrics import estimate_rows, true_biases
 from ..textfmt import sig
@@ -21,9 +20,11 @@ from ..units import DPH
 from .common import (
     UNIT_LABELS,
     add_earth_options,
+    add_log_options,
     earth_for_log,
     earth_from_args,
     json_text,
+    log_from_args,
     one_line,
     print_wrapped,
 )
@@ -42,8 +43,9 @@ def register(sub) -> None:
                                    "JSON.\n\nExit status: 0 every estimate consistent, 1 an "
                                    "estimate is not to be trusted (its verdict says why), 2 a "
                                    "user error (bad log, bad option, unobservable schedule).")
-    e.add_argument("log", help="log.npz written by `rrins-mj simulate`, or the stop_means.json "
-                              "of `rrins-mj simulate --means-only`")
+    e.add_argument("log", help="log.npz written by `rrins-mj simulate`, the stop_means.json "
+                              "of `rrins-mj simulate --means-only`, or a recorded .csv/.h5 "
+                              "log (with --layout, --kind; a stop column marks its stops)")
     e.add_argument("--method", default="joint",
                    choices=[*registry.names(), "all"],
                    help="estimator: " + "; ".join(f"{m}: {registry.get(m).summary}"
@@ -55,6 +57,7 @@ def register(sub) -> None:
                         "biases near the Earth rate, solutions beyond it are not taken as "
                         "ambiguities")
     add_earth_options(e)
+    add_log_options(e)
     e.set_defaults(func=run)
 
 
@@ -141,7 +144,7 @@ def _stop_means_of(args):
             raise ConfigurationError(f"{path} states no Earth model; give the site with --lat "
                                      "DEG [--height M] (WGS-84) or --earth paper")
         return sm, earth, float(sm.meta.get("g_unit_mps2", earth.gravity))
-    log = ImuLog.load(path)
+    log = log_from_args(args)
     sm = log.stop_means()
     earth = earth_for_log(args, log)
     g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)

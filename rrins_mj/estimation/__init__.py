@@ -23,9 +23,14 @@ from .fdi import (
     parity_residuals,
     parity_threshold,
 )
+from .inertial import inertial_align
+from .kalman import kalman_align
+from .moving_align import ALIGN_METHODS, align_log
 from .observability import bias_crlb, check_observability, pair_observability
+from .strapdown import MovingAlignment
 
 __all__ = [
+    "ALIGN_METHODS", "MovingAlignment", "align_log", "inertial_align", "kalman_align",
     "FDI_METHODS", "METHODS", "Alignment", "BiasEstimate", "FaultReport", "InvariantIsolation",
     "KindReport", "align", "alignment_sensitivity", "best_isolating_stop", "bias_crlb",
     "check_observability", "compensation_improvement", "detect_faults", "detection_probability",

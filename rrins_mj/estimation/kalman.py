@@ -54,6 +54,7 @@ from ..earth import Earth
 from ..exceptions import ConfigurationError
 from ..frames import orthonormalize, rot_x, rot_y, rot_z, skew
 from ..units import DPH
+from .alignment import alignment_sensitivity
 from .inertial import _check_earth, inertial_fit
 from .strapdown import (
     MovingAlignment,
@@ -369,25 +370,30 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         Rm[o:o + k, o:o + k] = Rb
         o += k
     # ---------------------------------------------------------------- prior
-    floor_phi = np.array([1e-4, 1e-4, 1e-3])                       # rad: 20", 20", 3.4'
-    P0 = np.zeros(nx)
-    P0[0:3] = np.maximum(np.diag(cov0) * 9.0, floor_phi**2)
-    P0[3:6] = sv**2
-    P0[6:9] = sr**2
-    P0[ia] = ba**2
-    P0[ig] = bg**2
+    # the coarse attitude's error is the disturbance part (its fit's covariance, 3x, floored)
+    # plus the biases' part J b (docs/method.md §6.1), correlated with the bias states
+    floor_phi = np.array([2e-5, 2e-5, 2e-4])                       # rad: 4", 4", 41"
+    Pb0 = np.r_[ba**2, bg**2]
+    P0m = np.zeros((nx, nx))
+    P0m[0:3, 0:3] = np.diag(np.maximum(np.diag(cov0) * 9.0, floor_phi**2))
+    if initial is None:
+        J = alignment_sensitivity(C_start, earth=earth, axes=lay)  # (3, 2n)
+        P0m[0:3, 0:3] += (J * Pb0) @ J.T
+        P0m[0:3, 9:9 + nb] = J * Pb0
+        P0m[9:9 + nb, 0:3] = (J * Pb0).T
+    P0m[3:6, 3:6] = np.diag(sv**2)
+    P0m[6:9, 6:9] = np.diag(sr**2)
+    P0m[9:9 + nb, 9:9 + nb] = np.diag(Pb0)
     if use_enc:
-        P0[9 + nb:] = P0[0:3]
-    D = np.sqrt(P0)
+        P0m[9 + nb:, :] = P0m[0:3, :]
+        P0m[:, 9 + nb:] = P0m[:, 0:3]
+    D = np.sqrt(np.diag(P0m))
     # scaled filter: x' = x / D (every state of order 1)
     Phi_s = Phi / D[None, :, None] * D[None, None, :]
     Q_s = Qd / D[None, :, None] / D[None, None, :]
     H_s = Hm * D[None, :]
     x = np.zeros(nx)
-    Pm = np.eye(nx)
-    if use_enc:   # phi and psi start equal (the base attitude is taken at block 0)
-        Pm[0:3, 9 + nb:] = np.eye(3)
-        Pm[9 + nb:, 0:3] = np.eye(3)
+    Pm = P0m / D[:, None] / D[None, :]   # psi starts equal to phi (the base at block 0)
     X_hist = np.empty((B, nx))
     P_hist = np.empty((B, nx, nx))
     nis = 0.0
@@ -416,7 +422,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     cov_hist = P_hist[:, 0:3, 0:3]
     std_hist = attitude_std(C_hist, cov_hist)
     Pb = P_hist[-1][9:9 + nb, 9:9 + nb]
-    prior_b = np.r_[ba, bg]
+    prior_b = np.sqrt(Pb0)
     Pn = Pb / prior_b[:, None] / prior_b[None, :]
     ev, evec = np.linalg.eigh(0.5 * (Pn + Pn.T))
     unobs = []

@@ -1,0 +1,209 @@
+"""``rrins-mj align``: the attitude of a log, still or on a moving base, with its 1-sigma."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from ..estimation.kalman import MEASUREMENTS, default_bias_std
+from ..estimation.moving_align import ALIGN_METHODS, align_log, mean_attitude
+from ..exceptions import ConfigurationError
+from ..fileio import output_file, write_text_atomic
+from ..frames import attitude_error, dcm_to_attitude
+from ..units import ARCSEC, DPH
+from .common import (
+    add_earth_options,
+    add_log_options,
+    earth_for_log,
+    json_text,
+    log_from_args,
+    print_wrapped,
+)
+from .formatting import HelpFormatter
+
+#: Mean normalised innovation squared above which the filter's answer is not trusted.
+NIS_LIMIT = 3.0
+
+_LABELS = {"static": "static analytic alignment of the log's means",
+           "inertial": "inertial-frame coarse alignment",
+           "kf": "Kalman filter"}
+
+
+def register(sub) -> None:
+    """Add the command to an argparse sub-parser set."""
+    a = sub.add_parser(
+        "align", formatter_class=HelpFormatter,
+        help="align a log (still or on a moving base): roll, pitch, heading with 1-sigma",
+        description="The attitude of the IMU from a log, with its 1-sigma and the time it "
+                    "refers to.\n\n"
+                    "static: the analytic alignment of the whole log's means (a still IMU "
+                    "only); inertial: the inertial-frame coarse alignment (tracks the base's "
+                    "motion with the gyros, fits the apparent gravity's turn with the Earth); "
+                    "kf: a Kalman filter on attitude, velocity, displacement and every "
+                    "sensor's bias, started from the inertial one, with zero-displacement (or "
+                    "zero-velocity) updates, each accelerometer's lever arm compensated, and "
+                    "the gimbal encoders when the log turns through stops.\n\n"
+                    "The site is required: a recorded log does not carry it (--lat/--height "
+                    "or --earth). The 1-sigma includes sensor biases of the 1-sigma given by "
+                    "--accel-bias-ug/--gyro-bias-dph (default: the RMS of the paper's "
+                    "biases); heading cannot be better than the east gyro bias over "
+                    "omega_ie cos L, nor tilt than the horizontal accelerometer bias over g.\n\n"
+                    "Exit status: 0 done; 1 the Kalman filter's innovations do not fit its "
+                    "model (the answer is printed but is not to be trusted); 2 a user error.")
+    a.add_argument("log", help="log.npz of `rrins-mj simulate`, or a recorded .csv/.h5 log "
+                               "(with --layout and --kind)")
+    a.add_argument("--method", choices=ALIGN_METHODS, default="kf", help="alignment method")
+    a.add_argument("--measurement", choices=MEASUREMENTS, default="displacement",
+                   help="kf: zero displacement (the IMU stays where it was, within the base's "
+                        "motion) or zero velocity")
+    a.add_argument("--update-hz", type=float, default=1.0, metavar="HZ",
+                   help="kf: rate of the filter's updates")
+    a.add_argument("--accel-bias-ug", type=float, default=None, metavar="UG",
+                   help="1-sigma of each accelerometer bias, µg (the filter's prior and the "
+                        "bias part of every method's 1-sigma; default 274 µg)")
+    a.add_argument("--gyro-bias-dph", type=float, default=None, metavar="DPH",
+                   help="1-sigma of each gyro bias, °/h (default 0.0274 °/h)")
+    a.add_argument("--json", metavar="FILE", default=None,
+                   help="write roll_deg, pitch_deg, heading_deg, std_deg, time_s, method and "
+                        "the details as JSON")
+    a.add_argument("--plot", metavar="FILE", default=None,
+                   help="draw the attitude and its 1-sigma over time (PNG)")
+    add_earth_options(a)
+    add_log_options(a)
+    a.set_defaults(func=run)
+
+
+def _bias_std(args, earth):
+    da, dg = default_bias_std(earth.gravity)
+    sa = da if args.accel_bias_ug is None else args.accel_bias_ug * 1e-6 * earth.gravity
+    sg = dg if args.gyro_bias_dph is None else args.gyro_bias_dph * DPH
+    for name, v in (("--accel-bias-ug", sa), ("--gyro-bias-dph", sg)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigurationError(f"{name} must be a positive number")
+    src = "given" if args.accel_bias_ug is not None or args.gyro_bias_dph is not None \
+        else "default: the RMS of the paper's biases"
+    return (sa, sg), src
+
+
+def _deg(x):
+    return math.degrees(x)
+
+
+def run(args) -> int:
+    for opt in ("json", "plot"):
+        if getattr(args, opt) is not None:
+            output_file(getattr(args, opt), option=f"--{opt}")
+    if not (math.isfinite(args.update_hz) and args.update_hz > 0):
+        raise ConfigurationError(f"--update-hz {args.update_hz!r} must be a positive rate, Hz")
+    log = log_from_args(args)
+    earth = earth_for_log(args, log)
+    bias_std, bias_src = _bias_std(args, earth)
+    res = align_log(log, earth=earth, method=args.method, bias_std=bias_std,
+                    measurement=args.measurement, update_hz=args.update_hz)
+    span = log.t[-1] - log.t[0] + (log.t[1] - log.t[0])
+    lay = log.meta.get("layout", "custom")
+    print(f"{args.log}: {log.n_samples} samples over {span:.6g} s at {log.rate_hz:.6g} Hz, "
+          f"{lay} layout ({log.n_sensors} sensors)")
+    print(f"  site: latitude {earth.latitude_deg:.6g}°, g = {earth.gravity:.7g} m/s², "
+          f"Earth rate {earth.rate / DPH:.6g} °/h ({earth.name})")
+    where = {"static": "the middle of the log (a still IMU is assumed)",
+             "inertial": "the last sample", "kf": "the last sample"}[args.method]
+    print(f"method {args.method}: {_LABELS[args.method]}")
+    print(f"  attitude at t = {res.time_s:.6f} s ({where})")
+    r, p, h = res.attitude
+    std = np.degrees(res.std)
+    for name, v, s in (("roll", r, std[0]), ("pitch", p, std[1]), ("heading", h, std[2])):
+        print(f"    {name:<8} {_deg(v):12.6f}°  ± {s:.3g}° (1σ)")
+    print_wrapped(f"1σ: {res.covariance_note}; sensor-bias 1σ "
+                  f"{bias_std[0] / (1e-6 * earth.gravity):.4g} µg, {bias_std[1] / DPH:.4g} °/h "
+                  f"({bias_src})", "  ")
+    trusted = True
+    ex = res.extras
+    if args.method == "kf":
+        nis = ex["nis"]
+        trusted = nis <= NIS_LIMIT
+        verdict = "the model fits" if trusted else (
+            f"above {NIS_LIMIT:g}: the data do not fit the filter's model (more motion or "
+            "noise than assumed, or a fault); the answer is not to be trusted")
+        print_wrapped(f"filter: {ex['updates']} updates at {ex['update_hz']:.4g} Hz; mean "
+                      f"normalised innovation² {nis:.3g} per measurement (1 expected): "
+                      f"{verdict}", "  ")
+        g_u = 1e-6 * earth.gravity
+        rows = (("accel µg ", ex["accel_bias_mps2"], ex["accel_bias_std_mps2"], g_u),
+                ("gyro  °/h", ex["gyro_bias_radps"], ex["gyro_bias_std_radps"], DPH))
+        print("  biases (estimate ± 1σ; a 1σ near the prior means the log does not show it):")
+        for name, b, sd, unit in rows:
+            b, sd = np.asarray(b) / unit, np.asarray(sd) / unit
+            print(f"    {name} " + "  ".join(f"{x:+.4g}±{y:.2g}"
+                                           for x, y in zip(b, sd, strict=True)))
+        if ex["unobservable"]:
+            print_wrapped("not observable in this log (std > 90 % of the prior): "
+                          + "; ".join(ex["unobservable"]), "  ")
+    truth = None
+    if np.all(np.isfinite(log.C_bn)):
+        if args.method == "static":
+            C_true = mean_attitude(log.C_bn)
+            ref = "the mean true attitude over the log"
+        else:
+            C_true = log.C_bn[int(np.argmin(np.abs(log.t - res.time_s)))]
+            ref = "the true attitude then"
+        phi = attitude_error(res.dcm, C_true)
+        rt, pt, ht = dcm_to_attitude(C_true)
+        dh = (math.degrees(h - float(ht)) + 180.0) % 360.0 - 180.0
+        truth = {"phi_arcsec": (phi / ARCSEC).tolist(), "reference": ref,
+                 "roll_error_deg": _deg(r - float(rt)), "pitch_error_deg": _deg(p - float(pt)),
+                 "heading_error_deg": dh}
+        print_wrapped(f"truth (simulated log; against {ref}): error phi E, N, U = "
+                      + ", ".join(f"{v:+.4g}" for v in phi / ARCSEC) + " arcsec; heading "
+                      f"{dh:+.4g}°", "  ")
+    if args.json:
+        out = res.to_dict()
+        out.update({"log": str(args.log), "earth": earth.to_dict(), "trusted": trusted,
+                    "bias_std_si": list(bias_std), "bias_std_source": bias_src})
+        for k in ("bias_history_mps2_radps", "bias_std_history", "dcm_start"):
+            out.pop(k, None)
+        if truth is not None:
+            out["truth"] = truth
+        write_text_atomic(args.json, json_text(out))
+        print(f"wrote {args.json}")
+    if args.plot:
+        _plot(res, log, args.plot)
+        print(f"wrote {args.plot}")
+    if not trusted:
+        print("rrins-mj: the alignment is not to be trusted (see the filter line above): exit "
+              "status 1", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _plot(res, log, path):
+    from ..plotting import save_figure, subplots
+
+    fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True, layout="constrained")
+    r, p, h = (np.degrees(a) for a in dcm_to_attitude(res.history_dcm))
+    h = np.degrees(np.unwrap(np.radians(h)))
+    s = np.degrees(res.history_std)
+    truth = np.all(np.isfinite(log.C_bn))
+    if truth:
+        tr, tp, th = (np.degrees(a) for a in dcm_to_attitude(log.C_bn))
+        th = np.degrees(np.unwrap(np.radians(th)))
+        th += 360.0 * np.round((np.median(h) - np.median(th)) / 360.0)
+    for ax, name, v, sd, k in zip(axes[:3], ("roll", "pitch", "heading"), (r, p, h),
+                                  s.T, range(3), strict=True):
+        ax.plot(res.history_t, v, color="C0", label=f"{res.method} estimate")
+        ax.fill_between(res.history_t, v - sd, v + sd, color="C0", alpha=0.25, label="±1σ")
+        if truth:
+            ax.plot(log.t, (tr, tp, th)[k], color="k", lw=0.6, alpha=0.6, label="truth")
+        ax.set_ylabel(f"{name}, °")
+        ax.grid(alpha=0.3)
+    for k, name in enumerate(("roll", "pitch", "heading")):
+        axes[3].semilogy(res.history_t, s[:, k], color=f"C{k + 1}", label=name)
+    axes[3].set_ylabel("1σ, °")
+    axes[3].grid(alpha=0.3, which="both")
+    axes[3].legend(loc="best", fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time, s")
+    axes[0].set_title(f"{res.method} alignment: attitude and 1σ over time")
+    save_figure(fig, path)
