@@ -214,7 +214,7 @@ def _build_log(source, t, gyro_cols, accel_cols, kind, layout, sites, extra_cols
         dtheta, dvel = gyro_cols * dt[:, None], accel_cols * dt[:, None]
     f = np.linalg.norm(accel.mean(axis=0) @ layout.pinv.T)
     if not 4.0 < f < 25.0:
-        other = f / med if kind == "increments" else f * med
+        other = f * med if kind == "increments" else f / med
         hint = (f"; read as '{'rates' if kind == 'increments' else 'increments'}' it would "
                 f"be {other:.3g} m/s^2: is --kind right?") if 4.0 < other < 25.0 else \
             " (accelerometers in g, or the wrong layout?)"

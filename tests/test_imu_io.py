@@ -1,0 +1,215 @@
+"""Recorded logs: CSV (and HDF5) readers and writers, layouts, the commands that take a log."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import rrins_mj as rm
+from rrins_mj.base_motion import MovingBase, Oscillation, Sway
+from rrins_mj.cli import main
+from rrins_mj.estimation.moving_align import align_log
+from rrins_mj.exceptions import ConfigurationError
+from rrins_mj.imu_io import load_log, read_imu_csv, read_layout_csv, write_imu_csv
+from rrins_mj.log import DWELL, ImuLog
+
+EARTH = rm.Earth.paper()
+
+
+@pytest.fixture(scope="module")
+def sway_log():
+    motion = MovingBase([Sway("x", 4.0, 8.0), Sway("y", 2.0, 13.0), Oscillation("z", 0.1, 6.0)],
+                        centre_m=(0, 0, -1))
+    return rm.kinematic_log(motion, duration_s=120.0, earth=EARTH, attitude_deg=(1, 2, 30),
+                            lever_m=(0.1, 0.2, 1.0), errors=rm.SensorErrors.paper(), rng=5)
+
+
+@pytest.mark.parametrize("kind", ["increments", "rates"])
+def test_csv_round_trip_gives_the_same_alignment(sway_log, tmp_path, kind):
+    path = write_imu_csv(sway_log, tmp_path / "log.csv", kind=kind)
+    back = read_imu_csv(path, layout="tetrahedron", kind=kind, sites_b=sway_log.meta["sites_m"])
+    assert np.array_equal(back.t, sway_log.t)
+    if kind == "increments":
+        assert np.array_equal(back.dtheta, sway_log.dtheta)
+        assert np.array_equal(back.dvel, sway_log.dvel)
+    else:
+        assert np.array_equal(back.gyro, sway_log.gyro)
+    assert np.all(np.isnan(back.C_bn))                     # no truth in a recorded log
+    assert np.array_equal(back.encoder, sway_log.encoder)
+    noise = (np.full(4, 5e-6 * 9.8), np.full(4, 5e-3 * rm.sensor_errors.DEG_PER_HOUR))
+    for method in ("static", "inertial", "kf"):
+        a = align_log(sway_log, earth=EARTH, method=method, noise=noise)
+        b = align_log(back, earth=EARTH, method=method, noise=noise)
+        # the same answer: bit for bit from increments, to rounding from rates (x dt)
+        tol = 0.0 if kind == "increments" else 1e-9
+        assert np.abs(a.dcm - b.dcm).max() <= tol, method
+        assert a.time_s == b.time_s
+
+
+def test_cli_align_reads_a_csv_and_writes_the_json_keys(sway_log, tmp_path, capsys):
+    csv = write_imu_csv(sway_log, tmp_path / "log.csv")
+    out = tmp_path / "a.json"
+    plot = tmp_path / "a.png"
+    rc = main(["align", str(csv), "--layout", "tetrahedron", "--kind", "increments",
+               "--earth", "paper", "--site-radius", "0.05", "--json", str(out),
+               "--plot", str(plot)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    d = json.loads(out.read_text())
+    for key in ("roll_deg", "pitch_deg", "heading_deg", "std_deg", "time_s", "method"):
+        assert key in d
+    assert len(d["std_deg"]) == 3 and d["method"] == "kf"
+    assert d["time_s"] == pytest.approx(120.0)
+    assert "heading" in text and "± " in text and "t = 120" in text
+    assert plot.stat().st_size > 10_000
+    # the same log as .npz (with its truth) gives the same attitude to the noise estimate's
+    # effect, and prints its error against the truth
+    npz = sway_log.save(tmp_path / "log.npz")
+    rc = main(["align", str(npz), "--json", str(tmp_path / "b.json")])
+    assert rc == 0
+    e = json.loads((tmp_path / "b.json").read_text())
+    assert abs(e["heading_deg"] - d["heading_deg"]) < 0.01
+    assert "truth" in e and "truth (simulated log" in capsys.readouterr().out
+
+
+def _write(tmp_path, text, name="x.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+HEAD = "t_s,gyro_1,gyro_2,gyro_3,accel_1,accel_2,accel_3\n"
+ROW = "{t},1e-6,2e-6,3e-6,0.0,0.0,0.098\n"      # increments at 100 Hz: f = 9.8 m/s^2 up
+
+
+def _rows(times):
+    return "".join(ROW.format(t=t) for t in times)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("", "empty"),
+    (HEAD, "no samples"),
+    ("0.01,1,2,3,4,5,6\n", "is data, not a header"),
+    ("time,gyro_1,gyro_2,gyro_3,accel_1,accel_2,accel_3\n" + _rows([0.01, 0.02]), "t_s"),
+    ("t_s,gyro_1,gyro_2,accel_1,accel_2\n0.01,0,0,0,0\n", "3 sensors"),
+    ("t_s,gyro_1,gyro_3,gyro_2,accel_1,accel_2,accel_3\n" + _rows([0.01, 0.02]), "order"),
+    (HEAD.strip() + ",temperature\n" + "0.01,0,0,0,0,0,0.098,20\n", "unknown"),
+    (HEAD + _rows([0.01, 0.02]) + "0.03,1e-6,2e-6,0.0,0.0,0.098\n", "line 4 has 6 columns"),
+    (HEAD + _rows([0.01]) + "0.02,abc,2e-6,3e-6,0,0,0.098\n", "'abc' is not a number"),
+    (HEAD + _rows([0.01, 0.03, 0.02]), "does not increase"),
+    (HEAD + _rows([0.01, 0.02]) + "0.03,nan,2e-6,3e-6,0,0,0.098\n", "line 4: gyro_1"),
+    (HEAD + _rows([0.01, 0.02, 0.03, 0.2]), "gap"),
+])
+def test_bad_csv_files_give_one_clear_error(tmp_path, text, match):
+    p = _write(tmp_path, text)
+    with pytest.raises(ConfigurationError, match=match) as ei:
+        read_imu_csv(p, layout="triad", kind="increments")
+    assert "\n" not in str(ei.value) and str(p) in str(ei.value)
+
+
+def test_wrong_kind_is_detected(tmp_path):
+    p = _write(tmp_path, HEAD + _rows(np.arange(1, 50) * 0.01))
+    with pytest.raises(ConfigurationError, match="is --kind right"):
+        read_imu_csv(p, layout="triad", kind="rates")
+    log = read_imu_csv(p, layout="triad", kind="increments")
+    assert log.rate_hz == pytest.approx(100.0)
+    assert np.allclose(log.accel[:, 2], 9.8)
+    with pytest.raises(ConfigurationError, match="kind"):
+        read_imu_csv(p, layout="triad", kind="counts")
+    with pytest.raises(ConfigurationError, match="no such file"):
+        read_imu_csv(tmp_path / "missing.csv", layout="triad", kind="rates")
+
+
+def test_layout_csv_with_sites_and_errors(tmp_path):
+    p = _write(tmp_path, "x,y,z,sx,sy,sz\n1,0,0,0.05,0,0\n0,1,0,0,0.05,0\n0,0,2,0,0,0.05\n",
+               "imu.csv")
+    lay, sites = read_layout_csv(p)
+    assert np.allclose(lay.H, np.eye(3)) and np.allclose(sites, 0.05 * np.eye(3))
+    assert lay.name == "imu"
+    for bad, match in (("1,0\n0,1\n", "3 columns"), ("1,0,0\n2,0,0\n0,0,3\n", "span"),
+                       ("a,b,c\n", "no rows")):
+        with pytest.raises(ConfigurationError, match=match):
+            read_layout_csv(_write(tmp_path, bad, "bad.csv"))
+    with pytest.raises(ConfigurationError, match="unknown layout"):
+        load_log(_write(tmp_path, HEAD, "l.csv"), layout="octahedron", kind="rates")
+
+
+def test_commands_refuse_a_csv_without_layout_kind_or_site(sway_log, tmp_path, capsys):
+    csv = write_imu_csv(sway_log, tmp_path / "log.csv")
+    for argv, match in ((["align", str(csv), "--kind", "increments", "--earth", "paper"],
+                         "needs its sensor layout"),
+                        (["align", str(csv), "--layout", "tetrahedron", "--earth", "paper"],
+                         "--kind"),
+                        (["align", str(csv), "--layout", "tetrahedron", "--kind", "increments"],
+                         "--lat")):
+        with pytest.raises(SystemExit) as ei:
+            main(argv)
+        assert ei.value.code == 2
+        err = capsys.readouterr().err
+        assert match in err and err.count("\n") == 1, err
+
+
+def _two_stop_log():
+    """Two still stops at different attitudes, glued into one recorded-like log."""
+    a = rm.kinematic_log(None, duration_s=30.0, earth=EARTH, attitude_deg=(0, 0, 0),
+                         errors=rm.SensorErrors.paper(), rng=1)
+    b = rm.kinematic_log(None, duration_s=30.0, earth=EARTH, attitude_deg=(90, 0, 90),
+                         errors=rm.SensorErrors.paper(), rng=2)
+    cat = {k: np.concatenate([getattr(a, k), getattr(b, k)])
+           for k in ("gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label")}
+    N = a.n_samples
+    return ImuLog(t=np.arange(1, 2 * N + 1) / 100.0, stop_index=np.r_[np.zeros(N), np.ones(N)]
+                  .astype(np.int16), slew_time_s=np.zeros(2), settle_time_s=np.zeros(2),
+                  meta={"axes": a.meta["axes"], "imu_rate_hz": 100.0}, **cat)
+
+
+def test_estimate_and_detect_read_a_csv(tmp_path, capsys):
+    log = _two_stop_log()
+    csv = write_imu_csv(log, tmp_path / "two.csv")
+    assert "stop,label" in csv.read_text().splitlines()[0]
+    back = read_imu_csv(csv, layout="tetrahedron", kind="increments")
+    assert back.n_stops == 2 and np.all(back.label == DWELL)
+    out = tmp_path / "e.json"
+    rc = main(["estimate", str(csv), "--layout", "tetrahedron", "--kind", "increments",
+               "--earth", "paper", "--json", str(out)])
+    assert rc in (0, 1)
+    d = json.loads(out.read_text())
+    est = d["methods"]["joint"]["estimate"]
+    err = np.array(est["accel_mps2"]) - rm.SensorErrors.paper().accel_bias
+    assert np.all(np.abs(err) < 4 * np.array(est["std_accel_mps2"])), err
+    rc = main(["detect", str(csv), "--layout", "tetrahedron", "--kind", "increments",
+               "--earth", "paper"])
+    assert rc == 0
+    assert "accel" in capsys.readouterr().out
+
+
+def test_hdf5_round_trip(sway_log, tmp_path):
+    pytest.importorskip("h5py")
+    from rrins_mj.imu_io import read_imu_hdf5, write_imu_hdf5
+
+    p = write_imu_hdf5(sway_log, tmp_path / "log.h5")
+    back = read_imu_hdf5(p, layout="tetrahedron", sites_b=sway_log.meta["sites_m"])
+    assert np.array_equal(back.dtheta, sway_log.dtheta)
+    a = align_log(sway_log, earth=EARTH, method="inertial")
+    b = align_log(back, earth=EARTH, method="inertial")
+    assert np.array_equal(a.dcm, b.dcm)
+    assert load_log(p, layout="tetrahedron").n_samples == sway_log.n_samples
+
+
+def test_hdf5_without_h5py_says_how_to_get_it(sway_log, tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_h5py(name, *a, **k):
+        if name == "h5py":
+            raise ImportError("no h5py")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_h5py)
+    from rrins_mj.imu_io import write_imu_hdf5
+
+    with pytest.raises(ConfigurationError, match=r"rrins-mj\[hdf5\]"):
+        write_imu_hdf5(sway_log, tmp_path / "x.h5")
+    assert math.isfinite(1.0)

@@ -1,0 +1,175 @@
+"""Alignment on a moving base: analytic logs, strapdown, inertial-frame and Kalman alignment."""
+
+import math
+
+import numpy as np
+import pytest
+
+import rrins_mj as rm
+from rrins_mj.base_motion import MovingBase, Oscillation, Sway, Vibration
+from rrins_mj.estimation import strapdown as sd
+from rrins_mj.estimation.alignment import align, predicted_alignment_error
+from rrins_mj.estimation.moving_align import align_log, mean_attitude
+from rrins_mj.exceptions import ConfigurationError
+from rrins_mj.frames import attitude_error
+
+ARCSEC = math.pi / 180 / 3600
+EARTH = rm.Earth.paper()
+
+
+def _sway(amp=5.0):
+    """A moored-ship motion: sway of several degrees about three axes, heave, vibration."""
+    return MovingBase([Sway("x", amp, 7.0), Sway("y", 0.6 * amp, 11.0, 40.0),
+                       Sway("z", 0.2 * amp, 13.0), Oscillation("z", 0.2, 9.0),
+                       Vibration("x", rms=0.05, band_hz=(5.0, 40.0))], centre_m=(0, 0, -1))
+
+
+def _log(motion, seed=1, errors=None, duration_s=300.0, **kw):
+    kw.setdefault("attitude_deg", (1.0, 2.0, 30.0))
+    kw.setdefault("lever_m", (0.1, 0.2, 1.0))
+    return rm.kinematic_log(motion, duration_s=duration_s, earth=EARTH,
+                            errors=rm.SensorErrors.paper() if errors is None else errors,
+                            rng=seed, **kw)
+
+
+def _limit(log, C_true):
+    e = rm.SensorErrors.from_dict(log.meta["errors"])
+    return predicted_alignment_error(C_true, e.accel_bias, e.gyro_bias, earth=EARTH,
+                                     axes=log.axes)
+
+
+@pytest.fixture(scope="module")
+def sway_log():
+    return _log(_sway(5.0), seed=1)
+
+
+def test_kinematic_log_is_reproducible_and_exact():
+    a = _log(_sway(3.0), seed=7, duration_s=20.0)
+    b = _log(_sway(3.0), seed=7, duration_s=20.0)
+    c = _log(_sway(3.0), seed=8, duration_s=20.0)
+    assert a.equals(b)
+    assert not np.array_equal(a.gyro, c.gyro)
+    # ideal sensors: the strapdown attitude reproduces the truth to 1e-9 rad
+    ideal = _log(_sway(5.0), errors=rm.SensorErrors.ideal(4), duration_s=100.0)
+    bi = sd.body_increments(ideal.t, ideal.dtheta, ideal.dvel, axes=ideal.axes,
+                            sites_b=np.array(ideal.meta["sites_m"]))
+    Cb = sd.integrate_attitude(bi.dtheta_b)
+    R = sd.earth_turn(EARTH, ideal.t)                  # C_n^i0 since t = 0
+    C0 = R[0] @ ideal.C_bn[0] @ Cb[1].T                # C_bn at t = 0 from the first sample
+    C = np.swapaxes(R, 1, 2) @ C0 @ Cb[1:]
+    assert np.abs(attitude_error(C, ideal.C_bn)).max() < 1e-9
+
+
+def test_prefix_product_equals_sequential_product():
+    rng = np.random.default_rng(3)
+    d = rng.normal(0, 0.02, (37, 3))
+    C = sd.integrate_attitude(d)
+    ref = np.eye(3)
+    prev = np.zeros(3)
+    for k in range(37):
+        ref = ref @ sd.rotvec_to_dcm(d[k] + np.cross(prev, d[k]) / 12.0)
+        prev = d[k]
+        assert np.allclose(C[k + 1], ref, atol=1e-13)
+
+
+def test_inertial_alignment_on_an_ideal_moving_base():
+    log = _log(_sway(5.0), errors=rm.SensorErrors.ideal(4))
+    res = align_log(log, earth=EARTH, method="inertial")
+    err = res.error(log.C_bn[-1]) / ARCSEC
+    # only the base's motion and no sensor error: tilt < 1", heading < 30"
+    assert np.all(np.abs(err[:2]) < 1.0) and abs(err[2]) < 30.0, err
+    # its predicted error (the disturbance part) says so to within a factor of 3
+    assert abs(err[2]) < 3 * math.sqrt(res.covariance[2, 2] + 1e-30) / ARCSEC + 5.0
+
+
+def test_kalman_reaches_the_accuracy_limit_on_sway_of_several_degrees(sway_log):
+    """Kalman heading and tilt errors within 1.5x the accuracy limit (plus noise)."""
+    log = sway_log
+    res = align_log(log, earth=EARTH, method="kf")
+    C_end = log.C_bn[-1]
+    err = res.error(C_end)
+    lim = _limit(log, C_end)
+    tilt, tilt_lim = np.hypot(*err[:2]), np.hypot(*lim[:2])
+    noise = 1.0 * ARCSEC       # the white-noise part of the limit over 300 s is below 0.1"
+    static = align_log(log, earth=EARTH, method="static")
+    s_err = static.error(mean_attitude(log.C_bn))
+    msg = (f"kf tilt {tilt / ARCSEC:.1f}\" (limit {tilt_lim / ARCSEC:.1f}\"), heading "
+           f"{err[2] / ARCSEC:.1f}\" (limit {lim[2] / ARCSEC:.1f}\"); static tilt "
+           f"{np.hypot(*s_err[:2]) / ARCSEC:.1f}\", heading {s_err[2] / ARCSEC:.1f}\"")
+    assert tilt <= 1.5 * tilt_lim + noise, msg
+    assert abs(err[2]) <= 1.5 * abs(lim[2]) + noise, msg
+    # the filter's 1-sigma covers its error (the biases' prior is the paper's RMS)
+    assert np.all(np.abs(err) < 3 * res.phi_std), msg
+    assert 0.5 < res.extras["nis"] < 2.0
+    # the vertical accelerometer (sensor 1 along -z) is observable: within 3 sigma of truth
+    b = res.extras["accel_bias_mps2"][0]
+    assert abs(b - rm.SensorErrors.paper().accel_bias[0]) < 3 * res.extras[
+        "accel_bias_std_mps2"][0]
+
+
+def test_zero_velocity_updates_also_reach_the_limit(sway_log):
+    res = align_log(sway_log, earth=EARTH, method="kf", measurement="velocity")
+    err = res.error(sway_log.C_bn[-1])
+    lim = _limit(sway_log, sway_log.C_bn[-1])
+    assert np.hypot(*err[:2]) <= 1.5 * np.hypot(*lim[:2]) + ARCSEC
+    assert abs(err[2]) <= 1.5 * abs(lim[2]) + ARCSEC
+
+
+def test_static_method_matches_the_analytic_alignment_on_a_still_base():
+    log = _log(None, duration_s=60.0)
+    res = align_log(log, earth=EARTH, method="static")
+    ref = align(log.accel.mean(axis=0), log.gyro.mean(axis=0), earth=EARTH, axes=log.axes)
+    assert np.allclose(res.dcm, ref.dcm, atol=1e-14)
+    assert res.time_s == pytest.approx(30.0)
+
+
+def test_lever_arms_are_compensated():
+    """Accelerometers 5 cm from the reference point on a fast sway: compensated, the fused
+    increments are those of the reference point itself."""
+    motion = MovingBase([Sway("x", 5.0, 2.0), Sway("y", 4.0, 3.0, 30.0), Sway("z", 3.0, 2.5)],
+                        centre_m=(0, 0, -1))
+    ideal = rm.SensorErrors.ideal(4)
+    at_sites = _log(motion, errors=ideal, duration_s=30.0)
+    at_ref = _log(motion, errors=ideal, duration_s=30.0, site_radius_m=0.0)
+    sites = np.array(at_sites.meta["sites_m"])
+    ref = sd.body_increments(at_ref.t, at_ref.dtheta, at_ref.dvel, axes=at_ref.axes)
+    comp = sd.body_increments(at_sites.t, at_sites.dtheta, at_sites.dvel, axes=at_sites.axes,
+                              sites_b=sites)
+    raw = sd.body_increments(at_sites.t, at_sites.dtheta, at_sites.dvel, axes=at_sites.axes)
+    e_comp = np.abs(comp.dvel_b - ref.dvel_b).max()
+    e_raw = np.abs(raw.dvel_b - ref.dvel_b).max()
+    assert e_comp < 0.02 * e_raw, (e_comp, e_raw)
+    # and the accelerometer parity is (nearly) zero again
+    V = rm.tetrahedron().V
+    assert np.abs(comp.accel_comp @ V.T).max() < 0.02 * np.abs(at_sites.dvel @ V.T).max()
+
+
+def test_triad_layout_aligns_without_parity():
+    lay = rm.triad()
+    assert np.array_equal(lay.H, np.eye(3)) and lay.V.shape == (0, 3)
+    err = rm.SensorErrors(accel_bias=np.full(3, 1e-4 * 9.8), gyro_bias=np.full(3, 0.01 * rm.
+                          sensor_errors.DEG_PER_HOUR), accel_noise=5e-5, gyro_noise=2e-8)
+    log = _log(_sway(3.0), errors=err, layout=lay, duration_s=200.0)
+    res = align_log(log, earth=EARTH, method="kf")
+    e = res.error(log.C_bn[-1])
+    lim = _limit(log, log.C_bn[-1])
+    assert np.hypot(*e[:2]) <= 1.5 * np.hypot(*lim[:2]) + ARCSEC
+    assert abs(e[2]) <= 1.5 * abs(lim[2]) + 2 * ARCSEC
+    assert len(res.extras["measurements"]) == 3        # no parity rows with 3 sensors
+
+
+def test_alignment_results_are_reproducible(sway_log):
+    a = align_log(sway_log, earth=EARTH, method="kf")
+    b = align_log(sway_log, earth=EARTH, method="kf")
+    assert np.array_equal(a.dcm, b.dcm) and np.array_equal(a.covariance, b.covariance)
+
+
+def test_bad_inputs_are_refused():
+    log = _log(None, duration_s=5.0)
+    with pytest.raises(ConfigurationError, match="at least 10 s"):
+        align_log(log, earth=EARTH, method="kf")
+    with pytest.raises(ConfigurationError, match="method"):
+        align_log(log, earth=EARTH, method="magic")
+    with pytest.raises(ConfigurationError, match="pole"):
+        align_log(_log(None, duration_s=20.0), earth=rm.Earth.from_degrees(90.0),
+                  method="inertial")
