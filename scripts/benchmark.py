@@ -24,7 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 AREAS = ["physics", "errors", "simulate", "estimation", "efficiency", "alignment", "env",
-         "optimize", "campaign", "reproduce", "fdi", "range", "findings"]
+         "optimize", "campaign", "reproduce", "fdi", "range", "findings", "moving_align"]
 
 
 def _load(area):

@@ -12,6 +12,7 @@ from ..estimation.moving_align import ALIGN_METHODS, align_log, mean_attitude
 from ..exceptions import ConfigurationError
 from ..fileio import output_file, write_text_atomic
 from ..frames import attitude_error, dcm_to_attitude
+from ..plotting import save_figure, subplots
 from ..units import ARCSEC, DPH
 from .common import (
     add_earth_options,
@@ -179,8 +180,6 @@ def run(args) -> int:
 
 
 def _plot(res, log, path):
-    from ..plotting import save_figure, subplots
-
     fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True, layout="constrained")
     r, p, h = (np.degrees(a) for a in dcm_to_attitude(res.history_dcm))
     h = np.degrees(np.unwrap(np.radians(h)))

@@ -119,7 +119,7 @@ def inertial_fit(bi, earth: Earth):
     np.cumsum(0.5 * (V[1:] + V[:-1]) * bi.dt[:, None], axis=0, out=S[1:])
     # the same for the apparent gravity in i0: W = int_0^tau (int_0^s C(u) du) f_n ds, exact
     # on the sample grid by the trapezoid of the closed-form inner integral (as S is formed)
-    Ui = earth_turn_integral(earth, tau) @ earth.f_n                   # (N + 1, 3)
+    Ui = earth_turn_integral(earth, tau, earth.f_n)                   # (N + 1, 3)
     W = np.zeros((N + 1, 3))
     np.cumsum(0.5 * (Ui[1:] + Ui[:-1]) * bi.dt[:, None], axis=0, out=W[1:])
     Q = _detrend_basis(tau)

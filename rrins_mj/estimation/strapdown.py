@@ -31,7 +31,7 @@ import numpy as np
 
 from ..earth import Earth
 from ..exceptions import ConfigurationError
-from ..frames import dcm_to_attitude, skew
+from ..frames import attitude_error, dcm_to_attitude, skew
 from ..geometry import SensorLayout, get_layout
 
 __all__ = [
@@ -171,25 +171,30 @@ def earth_turn(earth: Earth, tau) -> np.ndarray:
     return rotvec_to_dcm(np.multiply.outer(np.asarray(tau, float), w))
 
 
-def earth_turn_integral(earth: Earth, tau) -> np.ndarray:
-    """``int_0^tau C_n(s)^i0 ds`` in closed form, shape (M, 3, 3), s.
+def earth_turn_integral(earth: Earth, tau, v_n=None) -> np.ndarray:
+    """``int_0^tau C_n(s)^i0 ds`` in closed form, shape (M, 3, 3), s; with ``v_n`` (3,) the
+    integral applied to it, shape (M, 3).
 
     With ``u`` the unit Earth axis in n and ``W`` the rate: ``tau I + (1 - cos W tau) / W [u x]
     + (tau - sin(W tau) / W) [u x]^2`` (``tau I`` when ``W = 0``).
     """
     tau = np.asarray(tau, float)
     W = earth.rate
-    I3 = np.eye(3)
     if W == 0:
-        return tau[:, None, None] * I3
+        return tau[:, None, None] * np.eye(3) if v_n is None else np.multiply.outer(tau, v_n)
     u = earth.omega_ie_n / W
-    K = skew(u)
     a = W * tau
     # series for small W tau keeps full precision (1 - cos and tau - sin / W cancel)
     small = np.abs(a) < 1e-3
     c1 = np.where(small, tau * (a / 2.0 - a**3 / 24.0), (1.0 - np.cos(a)) / W)
     c2 = np.where(small, tau * (a**2 / 6.0 - a**4 / 120.0), tau - np.sin(a) / W)
-    return tau[:, None, None] * I3 + c1[:, None, None] * K + c2[:, None, None] * (K @ K)
+    if v_n is not None:
+        v = np.asarray(v_n, float)
+        uv = np.cross(u, v)
+        return (np.multiply.outer(tau, v) + np.multiply.outer(c1, uv)
+                + np.multiply.outer(c2, np.cross(u, uv)))
+    K = skew(u)
+    return tau[:, None, None] * np.eye(3) + c1[:, None, None] * K + c2[:, None, None] * (K @ K)
 
 
 # ------------------------------------------------------------------------------ sensors
@@ -408,8 +413,6 @@ class MovingAlignment:
 
     def error(self, dcm_true) -> np.ndarray:
         """phi (E, N, U) of this attitude against the true ``C_bn`` at ``time_s``, rad."""
-        from ..frames import attitude_error
-
         return attitude_error(self.dcm, dcm_true)
 
     def to_dict(self) -> dict:
