@@ -38,7 +38,7 @@ from . import frames
 from .base_motion import BASE_JOINTS, BaseMotion, angular_kinematics
 from .earth import Earth
 from .exceptions import ConfigurationError, ModelError, SettlingError
-from .geometry import SensorLayout, get_layout
+from .geometry import SensorLayout, get_layout, site_positions
 from .gimbal_config import SITE_RADIUS_M, GimbalConfig  # noqa: F401 (re-exported)
 from .gl import offscreen_renderer
 from .resources import MODEL_DIR_ENV, model_dir  # noqa: F401 (re-exported)
@@ -146,8 +146,9 @@ def build_spec(layout=None, earth: Earth | None = None, *, scene: bool = True,
         spec.delete(sensor)
 
     H = layout.H
+    positions = site_positions(layout, site_radius_m)
     for i, h in enumerate(H):
-        site = imu.add_site(name=f"imu_site_{i}", pos=site_radius_m * h, quat=_axis_quat(h))
+        site = imu.add_site(name=f"imu_site_{i}", pos=positions[i], quat=_axis_quat(h))
         for key, value in style.items():
             setattr(site, key, value)
     for kind, stype in (("gyro", mujoco.mjtSensor.mjSENS_GYRO),

@@ -25,12 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ConfigurationError
+from .geometry import SITE_RADIUS_M
 from .units import ARCSEC
 
 __all__ = ["SITE_RADIUS_M", "GimbalConfig"]
 
-#: Distance of each sensor site from the IMU centre along its axis, m (nominal).
-SITE_RADIUS_M = 0.05
 
 
 def _vec(value, n, what, *, lo=-math.inf, hi=math.inf):

@@ -16,6 +16,8 @@ from tqdm.auto import tqdm
 
 from .exceptions import ConfigurationError, ModelError
 from .frames import orthonormalize
+from .geometry import site_positions
+from .gimbal_config import GimbalConfig
 from .log import DWELL, ImuLog
 from .resources import package_version
 from .scenario import Scenario, as_scenario
@@ -203,6 +205,8 @@ def apply_errors(ideal: IdealRun, rng: np.random.Generator, *, errors=None) -> I
         "package": "rrins-mj", "version": package_version(),
         "scenario": scenario.to_dict(), "imu_rate_hz": scenario.imu_rate_hz,
         "axes": scenario.layout.H.tolist(), "layout": scenario.layout.name,
+        "sites_m": site_positions(scenario.layout, (scenario.gimbal or GimbalConfig())
+                                  .site_radius_m).tolist(),
         "earth": scenario.earth.to_dict(), "errors": errors.to_dict(),
         "dwell_mode": ideal.dwell_mode,
         "units": {"t": "s", "gyro": "rad/s", "accel": "m/s^2", "dtheta": "rad", "dvel": "m/s",

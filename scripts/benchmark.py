@@ -24,7 +24,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 AREAS = ["physics", "errors", "simulate", "estimation", "efficiency", "alignment", "env",
-         "optimize", "campaign", "reproduce", "fdi", "range", "findings", "moving"]
+         "optimize", "campaign", "reproduce", "fdi", "range", "findings", "moving",
+         "moving_align"]
 
 
 def _load(area):
