@@ -51,6 +51,8 @@ TOML schema (units at the edge, in the key names; every field optional except ``
     [platform]
     timestep_s = 0.001              # MuJoCo timestep, s (the IMU period must be a multiple)
     max_slew_s = 60.0               # give up (SettlingError) if a slew has not settled by then
+    integrator = "implicitfast"     # or "euler": the accelerometers read the motion during
+                                    # slews too (default "euler" on a moving base)
 
     [[stops]]                       # one table per stop, in order
     roll_deg = 0.0
@@ -130,7 +132,8 @@ _ERROR_LIMITS = {
 _TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",
              "errors", "platform", "stops", "base_motion", "gimbal"}
 _EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
-_PLATFORM_KEYS = {"timestep_s", "max_slew_s"}
+_PLATFORM_KEYS = {"timestep_s", "max_slew_s", "integrator"}
+INTEGRATOR_NAMES = ("implicitfast", "euler")
 _STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
 # (kind, type) -> (TOML size key, SI factor: number or "ug"); stuck takes no size
 _FAULT_SIZE_KEYS = {
@@ -246,6 +249,9 @@ class Scenario:
         MuJoCo timestep, s.
     max_slew_s : float
         Time after which a slew that has not settled raises SettlingError, s.
+    integrator : {"implicitfast", "euler"} or None
+        MuJoCo's integrator (:data:`rrins_mj.gimbal.INTEGRATORS`); None: ``implicitfast`` on
+        a still base, ``euler`` on a moving one.
     name : str
         Label.
     base_motion : BaseMotion or None
@@ -265,6 +271,7 @@ class Scenario:
     timestep_s: float = 0.001
     max_slew_s: float = 60.0
     name: str = "scenario"
+    integrator: str | None = None
     base_motion: BaseMotion | None = None
     gimbal: GimbalConfig | None = None
 
@@ -286,6 +293,9 @@ class Scenario:
             raise ScenarioError("imu_rate_hz", f"the IMU period 1/{rate:g} s must be a whole "
                                 f"multiple of the MuJoCo timestep {ts:g} s")
         object.__setattr__(self, "timestep_s", ts)
+        if self.integrator is not None and self.integrator not in INTEGRATOR_NAMES:
+            raise ScenarioError("platform.integrator", f"{self.integrator!r} is not one of "
+                                f"{list(INTEGRATOR_NAMES)}")
         object.__setattr__(self, "max_slew_s", _number(self.max_slew_s, "max_slew_s", lo=0.0,
                                                        hi=3600.0, lo_open=True))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
@@ -388,6 +398,8 @@ class Scenario:
                           "rate_dph": edge_float(e.rate / units.DPH)}
         d["errors"] = _errors_to_dict(self.errors, g_unit, compact=compact)
         platform = {"timestep_s": self.timestep_s, "max_slew_s": self.max_slew_s}
+        if self.integrator is not None:
+            platform["integrator"] = self.integrator
         if not compact or platform != _PLATFORM_DEFAULTS:
             d["platform"] = platform
         if self.moving_base:
@@ -669,6 +681,11 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
     if "timestep_s" in platform:
         kw["timestep_s"] = _number(platform["timestep_s"], "platform.timestep_s", lo=1e-5,
                                    hi=0.01)
+    if "integrator" in platform:
+        if platform["integrator"] not in INTEGRATOR_NAMES:
+            raise ScenarioError("platform.integrator", f"{platform['integrator']!r} is not one "
+                                f"of {list(INTEGRATOR_NAMES)}")
+        kw["integrator"] = platform["integrator"]
     if "max_slew_s" in platform:
         kw["max_slew_s"] = _number(platform["max_slew_s"], "platform.max_slew_s", lo=0,
                                    hi=3600, lo_open=True)

@@ -31,7 +31,8 @@ def make_platform(scenario: Scenario, **overrides):
 
     kw = dict(earth=scenario.earth, layout=scenario.layout, imu_rate_hz=scenario.imu_rate_hz,
               timestep=scenario.timestep_s, max_slew_s=scenario.max_slew_s,
-              base_motion=scenario.base_motion, gimbal=scenario.gimbal)
+              base_motion=scenario.base_motion, gimbal=scenario.gimbal,
+              integrator=scenario.integrator)
     kw.update(overrides)
     platform = Platform(**kw)
     platform.reset(*scenario.start_attitude_deg)
