@@ -192,6 +192,36 @@ def gimbal_sensitivity(runs: int) -> dict:
     return out
 
 
+def plot_sway(sway: dict, path) -> Path:
+    """The sway study's accelerometer-bias RMS error against amplitude, one panel per period."""
+    from rrins_mj.plotting import save_figure, subplots
+    from rrins_mj.studies.reproduce_report import method_color
+
+    periods = list(sway["periods"])
+    fig, axes = subplots(1, len(periods), figsize=(4.2 * len(periods), 3.8), sharey=True,
+                         layout="constrained")
+    for ax, per in zip(np.atleast_1d(axes), periods, strict=True):
+        rows = sway["periods"][per]["bias"]
+        for m in ("paper", "joint", "encoder"):
+            rr = [r for r in rows if r["method"] == m]
+            x = [r["value"] for r in rr]
+            c = method_color(m)
+            ax.loglog(x, [r["accel_rms_ug"] for r in rr], "o-", color=c, label=f"{m} RMS")
+            if m != "paper":
+                ax.loglog(x, [r["accel_sigma_ug"] for r in rr], ":", color=c,
+                          label=f"{m} own 1-sigma")
+        crlb = [r["accel_crlb_ug"] for r in rows if r["method"] == "joint"]
+        ax.axhline(crlb[0], color="k", lw=0.8, ls="--", label="bound (still base)")
+        ax.set_title(f"sway period {per}, 60 s dwells")
+        ax.set_xlabel("roll sway amplitude (deg)")
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("accelerometer bias RMS error (ug)")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.suptitle("Paper group 3 on a swaying base "
+                 f"({sway['runs_per_point']} seeded runs per point)")
+    return save_figure(fig, path)
+
+
 def bench_moving(quick: bool = False, only: str | None = None) -> dict:
     out = {}
     if only in (None, "speed"):
@@ -213,8 +243,17 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="small sizes: a smoke run")
     p.add_argument("--only", choices=("speed", "sway", "vibration", "gimbal"), default=None)
     p.add_argument("--json", default=None, help="write the figures as JSON")
+    p.add_argument("--plot", default=None,
+                   help="draw the sway study (PNG) when it ran or is in --from-json")
+    p.add_argument("--from-json", default=None,
+                   help="read the figures from an earlier --json instead of measuring")
     args = p.parse_args(argv)
-    res = bench_moving(args.quick, args.only)
+    if args.from_json:
+        res = json.loads(Path(args.from_json).read_text())
+    else:
+        res = bench_moving(args.quick, args.only)
+    if args.plot and "sway" in res:
+        plot_sway(res["sway"], args.plot)
     text = json.dumps(res, indent=1, default=float)
     if args.json:
         Path(args.json).write_text(text)

@@ -57,6 +57,21 @@ def test_tolerances_by_unit():
     assert tolerance_for("physics.stop1.samples") == (0.0, 0.0)
     rtol, atol = tolerance_for("joint.gyro_err_dph.1")
     assert rtol == 1e-9 and 0 < atol <= 1e-9
+    assert unit_of("exact.chi2") == unit_of("exact.chi2_p") == "chi2"
+    assert tolerance_for("exact.chi2") == (1e-9, 1e-6)
+
+
+def test_chi2_floor_and_stored_tolerances_never_tighten():
+    # a fit's chi-square moves by ~1e-9 with the platform's rounding: within; 1e-5 is not
+    golden = {"quantities": {
+        "a.chi2": {"value": 0.648, "unit": "1", "rtol": 1e-9, "atol": 1e-12},
+        "b.chi2": {"value": 0.648, "unit": "1", "rtol": 1e-9, "atol": 1e-12},
+        "c.accel_err_ug.1": {"value": 1.0, "unit": "ug", "rtol": 0.0, "atol": 0.0},
+        "d.accel_err_ug.1": {"value": 1.0, "unit": "ug", "rtol": 1e-9, "atol": 1e-3}}}
+    new = {"a.chi2": 0.648 + 1e-9, "b.chi2": 0.648 + 1e-5, "c.accel_err_ug.1": 1.0 + 5e-7,
+           "d.accel_err_ug.1": 1.0 + 5e-4}
+    st = {c.quantity: c.status for c in compare("x", new, golden)}
+    assert st == {"a.chi2": OK, "b.chi2": OUT, "c.accel_err_ug.1": OK, "d.accel_err_ug.1": OK}
 
 
 def test_compare_statuses():

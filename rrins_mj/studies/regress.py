@@ -12,8 +12,11 @@ same bits. The tolerances therefore only allow for rounding differences between 
 ``|value - golden| <= atol + rtol * |golden|`` with ``rtol = 1e-9`` and an absolute floor per
 unit (:data:`DEFAULT_ATOL`) far below anything physical (1e-6 micro-g, 1e-9 deg/h, 1e-6
 arcsec). A bias *error* is the difference of two nearly equal numbers, so its relative change
-under rounding is large; the absolute floor covers it. Flags and sample counts must match
-exactly. A golden file may state a looser tolerance for one quantity; ``--update`` keeps it.
+under rounding is large; the absolute floor covers it. A chi-square statistic (``chi2``,
+``chi2_p``) is a sum of squared residuals of an iterative fit, which moves by ~1e-9 with the
+platform's rounding; its floor is 1e-6, far below anything a chi-square test resolves. Flags
+and sample counts must match exactly. A golden file may state a looser tolerance for one
+quantity (never a tighter one); ``--update`` keeps it.
 
 Quantities per scenario (names as in :mod:`rrins_mj.studies.metrics`, plus the physics):
 
@@ -59,7 +62,7 @@ GOLDEN_SUFFIX = ".golden.json"
 DEFAULT_RTOL = 1e-9
 #: Absolute tolerance floor per unit (see the module docstring).
 DEFAULT_ATOL = {"ug": 1e-6, "dph": 1e-9, "arcsec": 1e-6, "s": 1e-9, "mps2": 1e-12,
-                "flag": 0.0, "count": 0.0}
+                "chi2": 1e-6, "flag": 0.0, "count": 0.0}
 _UNIT_SUFFIX = (("_ug", "ug"), ("_dph", "dph"), ("_arcsec", "arcsec"), ("_mps2", "mps2"),
                 ("_s", "s"))
 
@@ -73,6 +76,8 @@ def unit_of(name: str) -> str:
         return "flag"
     if parts[-1] == "samples":
         return "count"
+    if parts[-1] in ("chi2", "chi2_p"):
+        return "chi2"
     for part in reversed(parts):
         for suffix, unit in _UNIT_SUFFIX:
             if part.endswith(suffix):
@@ -200,7 +205,9 @@ def compare(name: str, quantities: dict[str, float], golden: dict) -> list[Check
         unit = g.get("unit", unit_of(q)) if g else unit_of(q)
         rtol, atol = tolerance_for(q)
         if g is not None:
-            rtol, atol = float(g.get("rtol", rtol)), float(g.get("atol", atol))
+            # a golden file may loosen a tolerance, never tighten the default
+            rtol = max(float(g.get("rtol", rtol)), rtol)
+            atol = max(float(g.get("atol", atol)), atol)
         if g is None:
             checks.append(Check(name, q, unit, None, v, rtol, atol, NEW))
             continue
