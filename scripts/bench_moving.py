@@ -15,9 +15,10 @@ Studies (each figure from a seeded Monte Carlo; the run count is printed with it
        periods), 8 s (7.5: the worst case) and 13.7 s (4.38): RMS bias error of every method
        beside its own 1-sigma and the bound, and the alignment error.
     5. Vibration: examples/vibrating-bench.toml's vertical vibration RMS from 0.001 to 1 m/s^2.
-    6. Gimbal imperfections: the bias-estimate error per unit of each imperfection (axis tilt,
-       encoder offset, encoder noise, IMU imbalance, lever arm), from the slope of the RMS
-       error over a small sweep of each, joint and encoder methods.
+    6. Gimbal imperfections (examples/six-stop.toml, still base): the bias-estimate error per
+       unit of each imperfection (middle and inner axis tilt, encoder offset, encoder noise,
+       IMU imbalance, lever arm), from the slope of the RMS error over a small sweep of each,
+       joint and encoder methods.
 
 Run ``python scripts/bench_moving.py [--quick] [--only speed|sway|vibration|gimbal]``
 (``python scripts/benchmark.py moving`` runs everything).
@@ -164,17 +165,18 @@ def vibration_study(runs: int, points: int) -> dict:
 
 def gimbal_sensitivity(runs: int) -> dict:
     """Slope of the RMS bias error against each imperfection (joint and encoder methods)."""
-    from rrins_mj.scenario import Scenario
-
-    base = Scenario.paper(3, dwell_s=60.0, seed=5)
+    # six stops: level headings and tilted stops, so every gimbal axis turns between stops
+    # (the paper's group 3 pair never turns the middle axis, which hides its tilt)
+    base = _load("six-stop")
     cases = {
         "middle axis tilt (arcsec)": ("gimbal.middle_tilt_arcsec", [0.0, 30.0, 60.0]),
+        "inner axis tilt (arcsec)": ("gimbal.inner_tilt_arcsec", [0.0, 30.0, 60.0]),
         "encoder offset (arcsec)": ("gimbal.encoder_offset_arcsec", [0.0, 10.0, 20.0]),
         "encoder noise (arcsec)": ("gimbal.encoder_noise_arcsec", [0.0, 5.0, 10.0]),
         "IMU imbalance (g mm)": ("gimbal.imbalance_kgm", [0.0, 5e-5, 1e-4]),
         "site radius (cm)": ("gimbal.site_radius_m", [0.0, 0.05, 0.1]),
     }
-    out = {"runs_per_point": runs, "scenario": "paper group 3, 2 x 60 s, still base",
+    out = {"runs_per_point": runs, "scenario": "examples/six-stop.toml (6 x 30 s), still base",
            "rows": []}
     for label, (path, vals) in cases.items():
         res = _sweep(base, path, vals, runs, methods=("joint", "encoder"))
