@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from .exceptions import ConfigurationError
 
@@ -112,6 +111,8 @@ def _parity(H: np.ndarray) -> np.ndarray:
     n = H.shape[0]
     if n == 3:
         return np.zeros((0, 3))
+    import scipy.linalg  # a SciPy submodule: loaded when a layout is first built
+
     V = scipy.linalg.null_space(H.T).T  # (n-3, n), orthonormal rows
     # deterministic sign: make the largest-magnitude entry of each row positive
     for r in range(V.shape[0]):
