@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -62,6 +63,15 @@ def test_imports_inside_functions_guard_heavy_or_optional_ones(graph):
         assert targets <= tool.HEAVY_MODULES, (mod, targets - tool.HEAVY_MODULES)
     for mod, ext in g.inner_external.items():
         assert ext <= tool.HEAVY_EXTERNAL, (mod, ext - tool.HEAVY_EXTERNAL)
+
+
+def test_import_loads_no_heavy_package():
+    # `import rrins_mj` stays light: SciPy, MuJoCo, matplotlib and h5py load on first use
+    code = ("import sys, rrins_mj; print(','.join(m for m in ('scipy', 'mujoco', 'matplotlib', "
+            "'h5py', 'PIL') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    assert out.stdout.strip() == ""
 
 
 def test_layers(graph):
