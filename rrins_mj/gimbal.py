@@ -737,7 +737,8 @@ class Platform:
         gyro sensor gives the instantaneous rate at the step's start, whose integral misses
         the rotation of a 90 deg two-axis slew by ~100 arcsec (a first-order commutator of
         the joints' increments, summed over the slew). The accelerometers read the
-        acceleration that takes ``v_k`` to ``v_k+1``: ``sensordata[k]`` as it is.
+        acceleration that takes ``v_k`` to ``v_k+1`` (``sensordata[k]``), turned from the
+        step's start frame to its midpoint frame, the instant the gyros refer to.
         """
         k = self.substeps
         T = sensordata.shape[0]
@@ -746,10 +747,9 @@ class Platform:
         q_seen = np.empty_like(q_after)
         q_seen[0] = q_start
         q_seen[1:] = q_after[:-1]
-        accel_s = sensordata[: N * k, self._accel_idx].reshape(
-            N, k, *self._accel_idx.shape).mean(axis=1)                            # (N, n, 3)
+        accel_s = sensordata[: N * k, self._accel_idx]                          # (T, n, 3)
         R = self._R_bs
-        f_b = np.einsum("nij,tnj->tni", R, accel_s)
+        f_step = np.einsum("nij,tnj->tni", R, accel_s)
         w_ie = self.earth.omega_ie_n
         b_seen = b_after = None
         if self._moving:   # the Earth rate in the base frame the base had at each step
@@ -765,6 +765,14 @@ class Platform:
         rate_b = self._path_rate(q_seen[: N * k], q_after[: N * k],
                                  None if b_seen is None else b_seen[: N * k],
                                  None if b_after is None else b_after[: N * k])
+        # the accelerometers' reading is the state's at the step's start, in the frame the
+        # body had then; the gyros read the step's rotation at its midpoint. Taken to the
+        # midpoint frame (the half-step turn, h w / 2) the two refer to the same instant:
+        # without it the specific force, rotated by h w / 2 against the gyros' attitude,
+        # integrates to a velocity error of g h / 2 times the angle turned (~7 mm/s per 90
+        # deg slew at h = 1 ms).
+        f_step -= 0.5 * self.timestep * np.cross(rate_b[:, None, :], f_step)
+        f_b = f_step.reshape(N, k, *f_step.shape[1:]).mean(axis=1)          # (N, n, 3)
         rate_b = rate_b.reshape(N, k, 3).mean(axis=1)                    # (N, 3)
         omega_b = np.broadcast_to((rate_b + earth_b)[:, None, :], (N, self.layout.n, 3)).copy()
         enc = q_after[k - 1:: k][:N]

@@ -61,15 +61,19 @@ from .strapdown import (
     attitude_std,
     body_increments,
     earth_turn,
+    integrate_attitude,
     rotate_increments,
     rotvec_to_dcm,
 )
 
-__all__ = ["DEFAULT_BIAS_STD", "MEASUREMENTS", "default_bias_std", "estimate_white_noise",
-           "kalman_align"]
+__all__ = ["DEFAULT_BIAS_STD", "MEASUREMENTS", "SLEW_STD", "default_bias_std",
+           "estimate_white_noise", "kalman_align"]
 
 #: The zero-motion measurements of the filter.
 MEASUREMENTS = ("displacement", "velocity")
+#: Default ``slew_std`` of :func:`kalman_align`: 1 cm/s and 1 cm (the velocity and displacement
+#: start afresh after a slew) and 30 ppm of the angle turned (gyro scale and misalignment).
+SLEW_STD = (0.01, 0.01, 3e-5)
 #: Floors of the measured disturbance: m, m/s, rad.
 _FLOOR = {"displacement": 1e-3, "velocity": 1e-4, "attitude": 1e-6}
 
@@ -139,7 +143,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
                  measurement: str = "displacement", update_hz: float = 1.0,
                  disturbance=None, noise=None, bias_std=None, bias_walk=(0.0, 0.0),
                  encoder=None, encoder_std: float = 1.0 * math.pi / 180 / 3600,
-                 initial=None) -> MovingAlignment:
+                 initial=None, slew_std=None, passes: int = 3) -> MovingAlignment:
     """Kalman-filter alignment of a log that may move (module docstring).
 
     Parameters
@@ -178,7 +182,18 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         measured from the data, is added.
     initial : MovingAlignment-like or (3, 3) ndarray, optional
         ``C_bn`` at the start of the first sample to start from. None: the inertial-frame
-        coarse alignment of the same log.
+        coarse alignment of the same log (with encoders that turn: of its first still
+        stretch of at least 10 s, whose bias sensitivity is the static one of §6.1).
+    slew_std : (sigma_v, sigma_r, sigma_theta) or None
+        With encoders: what a block in which the gimbal turns adds to the velocity (m/s) and
+        displacement (m) errors, and to the attitude error per radian turned (rad/rad: gyro
+        scale factor and misalignment). Those blocks are propagated, not measured. None:
+        :data:`SLEW_STD` (the velocity and displacement start afresh at each stop).
+    passes : int
+        With encoders, at most this many passes (>= 1): each restarts the nominal solution
+        from the previous pass's start attitude and biases (re-linearised about them, the
+        prior kept about the first start) and re-measures the disturbance, until the start
+        moves by less than 0.01 arcsec.
 
     Returns
     -------
@@ -187,11 +202,22 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         covariance, the histories at the block ends, and in ``extras``: the bias estimates
         (``accel_bias_mps2``, ``gyro_bias_radps``) and their 1-sigma, ``nis`` (mean
         normalised innovation squared per measurement, 1 when the model fits), the
-        disturbance and noise used and where they came from, ``unobservable``.
+        disturbance and noise used and where they came from, ``unobservable``,
+        ``nis_dof`` and ``nis_bounds`` (the two-sided 99.9 % range of ``nis`` when the model
+        fits); with encoders ``moving_blocks`` (blocks propagated only) and ``passes``.
     """
     _check_earth(earth)
     if measurement not in MEASUREMENTS:
         raise ConfigurationError(f"measurement = {measurement!r}; allowed: {MEASUREMENTS}")
+    if isinstance(passes, bool) or not isinstance(passes, int) or passes < 1:
+        raise ConfigurationError(f"passes = {passes!r}: give an integer >= 1")
+    try:
+        sv_slew, sr_slew, sth_slew = (float(x) for x in (SLEW_STD if slew_std is None
+                                                          else slew_std))
+    except (TypeError, ValueError):
+        raise ConfigurationError("slew_std must be three numbers (m/s, m, rad/rad)") from None
+    if not all(math.isfinite(x) and x >= 0 for x in (sv_slew, sr_slew, sth_slew)):
+        raise ConfigurationError("slew_std must hold three finite values >= 0 (m/s, m, rad/rad)")
     bi = body_increments(t, dtheta, dvel, axes=axes, sites_b=sites_b)
     lay = bi.layout
     n = lay.n
@@ -208,33 +234,10 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
                                  f"{update_hz:g} Hz): the filter needs at least 10 s and 5 "
                                  "updates")
     s0 = N - B * m
-    # ---------------------------------------------------------------- nominal solution
-    fit = inertial_fit(bi, earth)
-    Cb, tau = fit["C_b_ib0"], fit["tau"]
-    if initial is None:
-        C_start = fit["M"]
-        cov0 = fit["cov_delta"]
-        init_note = "inertial-frame coarse alignment"
-    else:
-        C_start = np.asarray(getattr(initial, "dcm_start", initial), float)
-        if C_start.shape != (3, 3):
-            raise ConfigurationError("initial must be a (3, 3) C_bn at the start of the log")
-        C_start = orthonormalize(C_start)
-        cov0 = np.zeros((3, 3))
-        init_note = "given"
-    R_e = earth_turn(earth, tau)                                  # C_n^i0 at the boundaries
-    C_nom = np.swapaxes(R_e, -1, -2) @ (C_start @ Cb)     # (N + 1, 3, 3), orthonormal
-    dv_n = rotate_increments(C_nom, bi.dtheta_b, bi.dvel_b)       # (N, 3)
-    g_n = earth.g_n
-    dt = bi.dt
-    # velocity and displacement from boundary s0 on
-    V = np.zeros((N + 1, 3))
-    np.cumsum(dv_n[s0:] + g_n * dt[s0:, None], axis=0, out=V[s0 + 1:])
-    Rr = np.zeros((N + 1, 3))
-    np.cumsum(0.5 * (V[s0 + 1:] + V[s0:-1]) * dt[s0:, None], axis=0, out=Rr[s0 + 1:])
     ends = s0 + m * np.arange(1, B + 1)                           # boundary index of each block
     t_end = np.r_[bi.t[0] - bi.dt[0], bi.t][ends]
-    # ---------------------------------------------------------------- noise and disturbance
+    tau_e = t_end - t_end[0]
+    # ---------------------------------------------------------------- noise and prior
     if noise is None:
         sf, sw, noise_src = estimate_white_noise(bi)
     else:
@@ -258,33 +261,250 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     if not (np.all(ba > 0) and np.all(bg > 0) and np.all(np.isfinite(ba))
             and np.all(np.isfinite(bg))):
         raise ConfigurationError("bias_std must hold finite stds > 0 (m/s^2, rad/s)")
-    zsel = Rr if measurement == "displacement" else V
-    tau_e = t_end - t_end[0]
-    if disturbance is None:
-        sd = _poly_residual_std(tau_e, zsel[ends], 4 if measurement == "displacement" else 3)
-        sd = np.maximum(sd, _FLOOR[measurement])
-        dist_src = "measured (coarse solution about its polynomial trend)"
-    else:
-        sd = np.broadcast_to(np.asarray(disturbance, float), (3,)).copy()
-        if not (np.all(np.isfinite(sd)) and np.all(sd > 0)):
+    if disturbance is not None:
+        sd_given = np.broadcast_to(np.asarray(disturbance, float), (3,)).copy()
+        if not (np.all(np.isfinite(sd_given)) and np.all(sd_given > 0)):
             raise ConfigurationError("disturbance must be > 0 (m or m/s per ENU axis)")
-        dist_src = "given"
-    if measurement == "displacement":
-        sv = np.maximum(_poly_residual_std(tau_e, V[ends], 3), _FLOOR["velocity"])
-        sr = sd
-    else:
-        sv, sr = sd, np.full(3, 1.0)
     use_enc = encoder is not None
+    moving = np.zeros(B, bool)
     if use_enc:
         q = np.asarray(encoder, float)
         if q.shape != (N, 3) or not np.all(np.isfinite(q)):
             raise ConfigurationError(f"encoder must be ({N}, 3) finite angles in rad")
         q_end = q[ends - 1]
+        # a block in which the gimbal turns (its encoders move by more than 20 encoder
+        # sigmas, at least 20 arcsec) is propagated, not measured; so is the next one
+        thr = max(20.0 * float(encoder_std), 1e-4)
+        q_edges = np.concatenate([q[max(s0 - 1, 0)][None], q_end])
+        step = np.abs(np.diff(q_edges, axis=0)).max(axis=1)
+        within = np.abs(np.diff(q[s0:].reshape(B, m, 3), axis=1)).sum(axis=1).max(axis=1) \
+            if m > 1 else np.zeros(B)
+        moving = (step > thr) | (within > thr)
+        moving[1:] |= moving[:-1]
+        moving[0] = False                                          # the start block is measured
+    # ---------------------------------------------------------------- coarse start
+    Pb0 = np.r_[ba**2, bg**2]
+    J = None
+    if initial is None:
+        sub = _first_still(bi, moving, ends, m, s0) if use_enc else None
+        if sub is None:
+            fit = inertial_fit(bi, earth)
+            C_start, cov0 = fit["M"], fit["cov_delta"]
+            init_note = "inertial-frame coarse alignment"
+        else:
+            k0, k1 = sub
+            fit = inertial_fit(body_increments(bi.t[k0:k1], bi.gyro[k0:k1], dvel[k0:k1],
+                                               axes=lay, sites_b=bi.sites_b), earth)
+            # back from the stretch's start to the log's start along the gyros
+            Cb_all = integrate_attitude(bi.dtheta_b)
+            tau_k0 = float(bi.t[k0] - bi.dt[k0] - (bi.t[0] - bi.dt[0]))
+            C_start = orthonormalize(earth_turn(earth, tau_k0) @ fit["M"] @ Cb_all[k0].T)
+            cov0 = fit["cov_delta"]
+            init_note = (f"inertial-frame coarse alignment of the first still "
+                         f"{bi.t[k1 - 1] - bi.t[k0] + bi.dt[k0]:.0f} s")
+        J = alignment_sensitivity(C_start, earth=earth, axes=lay)  # (3, 2n)
+    else:
+        C_start = np.asarray(getattr(initial, "dcm_start", initial), float)
+        if C_start.shape != (3, 3):
+            raise ConfigurationError("initial must be a (3, 3) C_bn at the start of the log")
+        C_start = orthonormalize(C_start)
+        cov0 = np.zeros((3, 3))
+        init_note = "given"
+    C_first = C_start
+    nb = 2 * n
+    nx = 9 + nb + (3 if use_enc else 0)
+    ia, ig = slice(9, 9 + n), slice(9 + n, 9 + nb)
+    b_hat = np.zeros(nb)
+    x0 = np.zeros(nx)
+    n_pass = passes if use_enc else 1
+    for k_pass in range(n_pass):
+        out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends,
+                           tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
+                           None if disturbance is None else sd_given,
+                           q_end if use_enc else None, encoder_std, moving,
+                           (sv_slew, sr_slew, sth_slew))
+        if k_pass == n_pass - 1:
+            break
+        # re-linearise: the start and the biases of this pass, the prior about the first start
+        X = out["X"]
+        b_new = b_hat + X[-1, 9:9 + nb]
+        C_end = orthonormalize(rotvec_to_dcm(X[-1, 0:3]) @ out["C_nom"][ends[-1]])
+        Cb2 = integrate_attitude(_corrected(bi, dtheta, dvel, b_new, lay).dtheta_b)
+        C_new = orthonormalize(earth_turn(earth, float(out["tau"][ends[-1]])) @ C_end
+                               @ Cb2[ends[-1]].T)
+        moved = float(np.linalg.norm(_vee_small(C_new @ C_start.T)))
+        C_start, b_hat = C_new, b_new
+        x0 = np.zeros(nx)
+        x0[0:3] = -_vee_small(C_first @ C_start.T)                 # the first start, seen now
+        x0[9:9 + nb] = -b_hat
+        if use_enc:
+            x0[9 + nb:] = x0[0:3]
+        if moved < 0.01 * math.pi / 180 / 3600:
+            out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0,
+                               ends, tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
+                               None if disturbance is None else sd_given,
+                               q_end if use_enc else None, encoder_std, moving,
+                               (sv_slew, sr_slew, sth_slew))
+            k_pass += 1
+            break
+    X_hist, P_hist, C_nom = out["X"], out["P"], out["C_nom"]
+    X_hist = X_hist.copy()
+    X_hist[:, 9:9 + nb] += b_hat                                   # total biases
+    sd, dist_src = out["sd"], out["dist_src"]
+    if disturbance is not None:
+        dist_src = "given"
+    # ---------------------------------------------------------------- results
+    phi = X_hist[:, 0:3]
+    C_hist = orthonormalize(rotvec_to_dcm(phi) @ C_nom[ends])      # C_true = exp([phi x]) C_nom
+    cov_hist = P_hist[:, 0:3, 0:3]
+    std_hist = attitude_std(C_hist, cov_hist)
+    Pb = P_hist[-1][9:9 + nb, 9:9 + nb]
+    prior_b = np.sqrt(Pb0)
+    Pn = Pb / prior_b[:, None] / prior_b[None, :]
+    ev, evec = np.linalg.eigh(0.5 * (Pn + Pn.T))
+    unobs = []
+    labels = [f"accel{i + 1}" for i in range(n)] + [f"gyro{i + 1}" for i in range(n)]
+    for lam, vec in zip(ev, evec.T, strict=True):
+        if lam > 0.81:
+            big = np.argsort(-np.abs(vec))[:4]
+            unobs.append(" ".join(f"{vec[j]:+.2f} {labels[j]}" for j in big
+                                  if abs(vec[j]) > 0.05))
+    sb = np.sqrt(np.clip(np.diag(Pb), 0, None))
+    extras = {
+        "accel_bias_mps2": X_hist[-1, ia], "gyro_bias_radps": X_hist[-1, ig],
+        "accel_bias_std_mps2": sb[:n], "gyro_bias_std_radps": sb[n:],
+        "bias_covariance_si": Pb,
+        "bias_history_mps2_radps": X_hist[:, 9:9 + nb],
+        "bias_std_history": np.sqrt(np.clip(np.diagonal(P_hist[:, 9:9 + nb, 9:9 + nb],
+                                                        axis1=1, axis2=2), 0, None)),
+        "nis": out["nis"], "nis_dof": out["nis_dof"], "nis_bounds": out["nis_bounds"],
+        "updates": B, "update_hz": rate / m,
+        "measurement": measurement, "measurements": out["names"],
+        "disturbance_si": sd.tolist(), "disturbance_source": dist_src,
+        "noise_si": [sf.tolist(), sw.tolist()], "noise_source": noise_src,
+        "bias_prior_si": [ba.tolist(), bg.tolist()], "bias_prior_source": bias_src,
+        "initial": init_note, "unobservable": unobs,
+        "dcm_start": C_start,
+    }
+    if use_enc:
+        extras["base_attitude_std_rad"] = out["s_att"].tolist()
+        extras["moving_blocks"] = int(moving.sum())
+        extras["passes"] = k_pass + 1
+    note = (f"filter covariance: white noise ({noise_src}), the base's {measurement} "
+            f"({dist_src}), bias prior ({bias_src})")
+    return MovingAlignment("kf", float(t_end[-1]), C_hist[-1], cov_hist[-1], t_end, C_hist,
+                           std_hist, covariance_note=note, extras=extras)
+
+
+def _first_still(bi, moving, ends, m, s0):
+    """Sample range [k0, k1) of the first run of still blocks spanning >= 10 s, or None."""
+    B = moving.size
+    b = 0
+    while b < B:
+        if moving[b]:
+            b += 1
+            continue
+        e = b
+        while e < B and not moving[e]:
+            e += 1
+        k0 = s0 + m * b
+        k1 = s0 + m * e
+        if k1 - k0 >= 2 and bi.t[k1 - 1] - bi.t[k0] >= 10.0:
+            if b == 0 and e == B:
+                return None                                        # never turns
+            return k0, k1
+        b = e
+    return None
+
+
+def _corrected(bi, dtheta, dvel, b_hat, lay):
+    """Fused increments with the bias estimate ``b_hat`` ([accel; gyro], (2n,)) taken out."""
+    n = lay.n
+    if not np.any(b_hat):
+        return bi
+    dt = bi.dt[:, None]
+    return body_increments(bi.t, np.asarray(dtheta, float) - b_hat[n:] * dt,
+                           np.asarray(dvel, float) - b_hat[:n] * dt, axes=lay,
+                           sites_b=bi.sites_b)
+
+
+def _segment_residual_std(tau, X, degree, still):
+    """Pooled RMS of X (M, 3) about a polynomial in tau fitted to each run of still rows."""
+    acc, dof = np.zeros(X.shape[1]), 0
+    b = 0
+    M = still.size
+    while b < M:
+        if not still[b]:
+            b += 1
+            continue
+        e = b
+        while e < M and still[e]:
+            e += 1
+        k = e - b
+        if k > degree + 2:
+            s = tau[b:e] - tau[b]
+            A = np.vander(s / max(s[-1], 1e-300), degree + 1)
+            coef, *_ = np.linalg.lstsq(A, X[b:e], rcond=None)
+            acc += np.sum((X[b:e] - A @ coef) ** 2, axis=0)
+            dof += k - degree - 1
+        b = e
+    if dof == 0:
+        return _poly_residual_std(tau, X, degree)
+    return np.sqrt(acc / dof)
+
+
+def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends, tau_e,
+                 measurement, sf, sw, Pb0, cov0, J, bias_walk, sd_given, q_end, encoder_std,
+                 moving, slew):
+    """One pass of the filter about the nominal solution from ``C_start`` with the biases
+    ``b_hat`` taken out; state starts at ``x0`` (the prior's mean in these coordinates)."""
+    n = lay.n
+    bi = _corrected(bi0, dtheta, dvel, b_hat, lay)
+    N = bi.dt.size
+    Cb = integrate_attitude(bi.dtheta_b)
+    tau = np.r_[0.0, bi.t - (bi.t[0] - bi.dt[0])]
+    R_e = earth_turn(earth, tau)                                  # C_n^i0 at the boundaries
+    C_nom = np.swapaxes(R_e, -1, -2) @ (C_start @ Cb)             # (N + 1, 3, 3), orthonormal
+    dv_n = rotate_increments(C_nom, bi.dtheta_b, bi.dvel_b)       # (N, 3)
+    g_n = earth.g_n
+    dt = bi.dt
+    V = np.zeros((N + 1, 3))
+    np.cumsum(dv_n[s0:] + g_n * dt[s0:, None], axis=0, out=V[s0 + 1:])
+    Rr = np.zeros((N + 1, 3))
+    np.cumsum(0.5 * (V[s0 + 1:] + V[s0:-1]) * dt[s0:, None], axis=0, out=Rr[s0 + 1:])
+    use_enc = q_end is not None
+    still = ~moving
+    turns = bool(moving.any())
+    zsel = Rr if measurement == "displacement" else V
+    if turns:
+        def resid(X, deg):
+            return _segment_residual_std(tau_e, X, deg, still)
+        floor = {"displacement": 1e-5, "velocity": 1e-6, "attitude": 1e-9}
+        src = "measured (nominal solution about a polynomial trend per stop)"
+    else:
+        def resid(X, deg):
+            return _poly_residual_std(tau_e, X, deg)
+        floor = _FLOOR
+        src = "measured (coarse solution about its polynomial trend)"
+    if sd_given is None:
+        sd = np.maximum(resid(zsel[ends], 4 if measurement == "displacement" else 3),
+                        floor[measurement])
+    else:
+        sd = sd_given
+    if measurement == "displacement":
+        sv = np.maximum(resid(V[ends], 3), floor["velocity"])
+        sr = sd
+    else:
+        sv, sr = sd, np.full(3, 1.0)
+    s_att = None
+    if use_enc:
         E = rot_z(q_end[:, 0]) @ rot_x(q_end[:, 1]) @ rot_y(q_end[:, 2])
         base = C_nom[ends] @ np.swapaxes(E, -1, -2)
         z_att = _vee_small(base @ base[0].T)                     # phi - psi (psi vs block 0)
-        s_base = np.maximum(_poly_residual_std(tau_e, z_att, 2), _FLOOR["attitude"])
-        s_att = np.sqrt(s_base**2 + encoder_std**2)
+        s_base = np.maximum(resid(z_att, 2), floor["attitude"])
+        # while the gimbal holds a stop its encoder error stays: it is part of psi, which
+        # takes a new encoder error at each slew; only the base's own turning is noise
+        s_att = s_base if turns else np.sqrt(s_base**2 + encoder_std**2)
     # ---------------------------------------------------------------- block matrices
     nb = 2 * n
     nx = 9 + nb + (3 if use_enc else 0)
@@ -330,6 +550,17 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     qa, qg = bias_walk
     Qd[:, ia, ia] += np.eye(n) * (float(qa) ** 2) * Delta[:, None, None]
     Qd[:, ig, ig] += np.eye(n) * (float(qg) ** 2) * Delta[:, None, None]
+    if turns:    # a turning block: velocity and displacement afresh, attitude per rad turned
+        sv_s, sr_s, sth_s = slew
+        angle = np.linalg.norm(bi.dtheta_b[sl].reshape(B, m, 3), axis=2).sum(axis=1)
+        Qd[moving, 3:6, 3:6] += np.eye(3) * sv_s**2
+        Qd[moving, 6:9, 6:9] += np.eye(3) * sr_s**2
+        Qd[moving, 0:3, 0:3] += np.eye(3) * (sth_s * angle[moving])[:, None, None] ** 2
+        if use_enc:   # a new encoder error per stop, spread over the slew's blocks
+            run_id = np.cumsum(np.r_[moving[0], moving[1:] & ~moving[:-1]])
+            run_len = np.bincount(run_id[moving], minlength=run_id.max() + 1)[run_id[moving]]
+            Qd[moving, 9 + nb:, 9 + nb:] += (np.eye(3) * float(encoder_std) ** 2
+                                             / run_len[:, None, None])
     # ---------------------------------------------------------------- measurements
     rows, zs, Rs = [], [], []
     Hm = np.zeros((3, nx))
@@ -373,11 +604,9 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     # the coarse attitude's error is the disturbance part (its fit's covariance, 3x, floored)
     # plus the biases' part J b (docs/method.md §6.1), correlated with the bias states
     floor_phi = np.array([2e-5, 2e-5, 2e-4])                       # rad: 4", 4", 41"
-    Pb0 = np.r_[ba**2, bg**2]
     P0m = np.zeros((nx, nx))
     P0m[0:3, 0:3] = np.diag(np.maximum(np.diag(cov0) * 9.0, floor_phi**2))
-    if initial is None:
-        J = alignment_sensitivity(C_start, earth=earth, axes=lay)  # (3, 2n)
+    if J is not None:
         P0m[0:3, 0:3] += (J * Pb0) @ J.T
         P0m[0:3, 9:9 + nb] = J * Pb0
         P0m[9:9 + nb, 0:3] = (J * Pb0).T
@@ -392,7 +621,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     Phi_s = Phi / D[None, :, None] * D[None, None, :]
     Q_s = Qd / D[None, :, None] / D[None, None, :]
     H_s = Hm * D[None, :]
-    x = np.zeros(nx)
+    x = x0 / D
     Pm = P0m / D[:, None] / D[None, :]   # psi starts equal to phi (the base at block 0)
     X_hist = np.empty((B, nx))
     P_hist = np.empty((B, nx, nx))
@@ -403,53 +632,29 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         F = Phi_s[b]
         x = F @ x
         Pm = F @ Pm @ F.T + Q_s[b]
-        y = Z[b] - H_s @ x
-        PHt = Pm @ Ht
-        S = H_s @ PHt + Rm
-        Si = np.linalg.inv(S)
-        K = PHt @ Si
-        x = x + K @ y
-        IKH = Inx - K @ H_s
-        Pm = IKH @ Pm @ IKH.T + K @ Rm @ K.T
-        nis += float(y @ Si @ y)
+        if not moving[b]:
+            y = Z[b] - H_s @ x
+            PHt = Pm @ Ht
+            S = H_s @ PHt + Rm
+            Si = np.linalg.inv(S)
+            K = PHt @ Si
+            x = x + K @ y
+            IKH = Inx - K @ H_s
+            Pm = IKH @ Pm @ IKH.T + K @ Rm @ K.T
+            nis += float(y @ Si @ y)
         X_hist[b] = x
         P_hist[b] = Pm
     X_hist *= D
     P_hist *= D[:, None] * D[None, :]
-    # ---------------------------------------------------------------- results
-    phi = X_hist[:, 0:3]
-    C_hist = orthonormalize(rotvec_to_dcm(phi) @ C_nom[ends])      # C_true = exp([phi x]) C_nom
-    cov_hist = P_hist[:, 0:3, 0:3]
-    std_hist = attitude_std(C_hist, cov_hist)
-    Pb = P_hist[-1][9:9 + nb, 9:9 + nb]
-    prior_b = np.sqrt(Pb0)
-    Pn = Pb / prior_b[:, None] / prior_b[None, :]
-    ev, evec = np.linalg.eigh(0.5 * (Pn + Pn.T))
-    unobs = []
-    labels = [f"accel{i + 1}" for i in range(n)] + [f"gyro{i + 1}" for i in range(n)]
-    for lam, vec in zip(ev, evec.T, strict=True):
-        if lam > 0.81:
-            big = np.argsort(-np.abs(vec))[:4]
-            unobs.append(" ".join(f"{vec[j]:+.2f} {labels[j]}" for j in big
-                                  if abs(vec[j]) > 0.05))
-    sb = np.sqrt(np.clip(np.diag(Pb), 0, None))
-    extras = {
-        "accel_bias_mps2": X_hist[-1, ia], "gyro_bias_radps": X_hist[-1, ig],
-        "accel_bias_std_mps2": sb[:n], "gyro_bias_std_radps": sb[n:],
-        "bias_history_mps2_radps": X_hist[:, 9:9 + nb],
-        "bias_std_history": np.sqrt(np.clip(np.diagonal(P_hist[:, 9:9 + nb, 9:9 + nb],
-                                                        axis1=1, axis2=2), 0, None)),
-        "nis": nis / (B * nz), "updates": B, "update_hz": rate / m,
-        "measurement": measurement, "measurements": names,
-        "disturbance_si": sd.tolist(), "disturbance_source": dist_src,
-        "noise_si": [sf.tolist(), sw.tolist()], "noise_source": noise_src,
-        "bias_prior_si": [ba.tolist(), bg.tolist()], "bias_prior_source": bias_src,
-        "initial": init_note, "unobservable": unobs,
-        "dcm_start": C_start,
-    }
-    if use_enc:
-        extras["base_attitude_std_rad"] = s_att.tolist()
-    note = (f"filter covariance: white noise ({noise_src}), the base's {measurement} "
-            f"({dist_src}), bias prior ({bias_src})")
-    return MovingAlignment("kf", float(t_end[-1]), C_hist[-1], cov_hist[-1], t_end, C_hist,
-                           std_hist, covariance_note=note, extras=extras)
+    dof = int(still.sum()) * nz
+    lo, hi = _chi2_bounds(dof)
+    return {"X": X_hist, "P": P_hist, "C_nom": C_nom, "tau": tau, "sd": sd,
+            "dist_src": src, "s_att": s_att, "names": names, "nis": nis / dof,
+            "nis_dof": dof, "nis_bounds": (lo, hi)}
+
+
+def _chi2_bounds(dof, p=1e-3):
+    """Two-sided ``1 - p`` bounds of the mean of ``dof`` squared standard normals."""
+    import scipy.stats
+
+    return tuple(float(scipy.stats.chi2.ppf(q, dof) / dof) for q in (0.5 * p, 1.0 - 0.5 * p))
