@@ -465,9 +465,12 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
     tau = np.r_[0.0, bi.t - (bi.t[0] - bi.dt[0])]
     R_e = earth_turn(earth, tau)                                  # C_n^i0 at the boundaries
     C_nom = np.swapaxes(R_e, -1, -2) @ (C_start @ Cb)             # (N + 1, 3, 3), orthonormal
-    dv_n = rotate_increments(C_nom, bi.dtheta_b, bi.dvel_b)       # (N, 3)
-    g_n = earth.g_n
     dt = bi.dt
+    # the rotation and sculling corrections take the body's turn relative to n, which turns
+    # with the Earth: with the inertial increments they would add omega_ie x f dt / 2 (0.4 µg)
+    dth_nb = bi.dtheta_b - np.einsum("kji,j->ki", C_nom[:-1], earth.omega_ie_n) * dt[:, None]
+    dv_n = rotate_increments(C_nom, dth_nb, bi.dvel_b)            # (N, 3)
+    g_n = earth.g_n
     V = np.zeros((N + 1, 3))
     np.cumsum(dv_n[s0:] + g_n * dt[s0:, None], axis=0, out=V[s0 + 1:])
     Rr = np.zeros((N + 1, 3))
@@ -479,18 +482,18 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
     if turns:
         def resid(X, deg):
             return _segment_residual_std(tau_e, X, deg, still)
-        floor = {"displacement": 1e-5, "velocity": 1e-6, "attitude": 1e-9}
+        floor = {"displacement": 1e-7, "velocity": 1e-8, "attitude": 1e-9}
         src = "measured (nominal solution about a polynomial trend per stop)"
     else:
         def resid(X, deg):
             return _poly_residual_std(tau_e, X, deg)
         floor = _FLOOR
         src = "measured (coarse solution about its polynomial trend)"
-    if sd_given is None:
+    if sd_given is not None:
+        sd = sd_given
+    else:
         sd = np.maximum(resid(zsel[ends], 4 if measurement == "displacement" else 3),
                         floor[measurement])
-    else:
-        sd = sd_given
     if measurement == "displacement":
         sv = np.maximum(resid(V[ends], 3), floor["velocity"])
         sr = sd
