@@ -617,8 +617,18 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
     P0m[6:9, 6:9] = np.diag(sr**2)
     P0m[9:9 + nb, 9:9 + nb] = np.diag(Pb0)
     if use_enc:
-        P0m[9 + nb:, :] = P0m[0:3, :]
-        P0m[:, 9 + nb:] = P0m[:, 0:3]
+        # the filter carries psi - phi (the attitude against the base: small, measured
+        # directly) instead of psi (as large as phi and equal to it at the start), which
+        # keeps the covariance well conditioned against encoder-grade measurements
+        T = np.eye(nx)
+        T[9 + nb:, 0:3] = -np.eye(3)
+        Ti = np.eye(nx)
+        Ti[9 + nb:, 0:3] = np.eye(3)
+        Phi = T @ Phi @ Ti
+        Qd = T @ Qd @ T.T
+        Hm = Hm @ Ti
+        P0m[9 + nb:, 9 + nb:] = np.eye(3) * float(encoder_std) ** 2
+        x0 = T @ x0
     D = np.sqrt(np.diag(P0m))
     # scaled filter: x' = x / D (every state of order 1)
     Phi_s = Phi / D[None, :, None] * D[None, None, :]
@@ -644,11 +654,15 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
             x = x + K @ y
             IKH = Inx - K @ H_s
             Pm = IKH @ Pm @ IKH.T + K @ Rm @ K.T
+            Pm = 0.5 * (Pm + Pm.T)
             nis += float(y @ Si @ y)
         X_hist[b] = x
         P_hist[b] = Pm
     X_hist *= D
     P_hist *= D[:, None] * D[None, :]
+    if use_enc:                                                   # back to psi
+        X_hist = X_hist @ Ti.T
+        P_hist = Ti @ P_hist @ Ti.T
     dof = int(still.sum()) * nz
     lo, hi = _chi2_bounds(dof)
     return {"X": X_hist, "P": P_hist, "C_nom": C_nom, "tau": tau, "sd": sd,
