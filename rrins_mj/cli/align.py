@@ -24,7 +24,8 @@ from .common import (
 )
 from .formatting import HelpFormatter
 
-#: Mean normalised innovation squared above which the filter's answer is not trusted.
+#: Mean normalised innovation squared above which the filter's answer is not trusted (a
+#: log without a gimbal schedule; with one, the 99.9 % chi-square bound of the filter).
 NIS_LIMIT = 3.0
 
 _LABELS = {"static": "static analytic alignment of the log's means",
@@ -124,13 +125,26 @@ def run(args) -> int:
     ex = res.extras
     if args.method == "kf":
         nis = ex["nis"]
-        trusted = nis <= NIS_LIMIT
-        verdict = "the model fits" if trusted else (
-            f"above {NIS_LIMIT:g}: the data do not fit the filter's model (more motion or "
-            "noise than assumed, or a fault); the answer is not to be trusted")
+        lo, hi = ex["nis_bounds"]
+        # on a gimbal schedule the model is complete: the chi-square range applies; on a
+        # moving base the disturbance is coloured and only a gross misfit is flagged
+        gimbal = "moving_blocks" in ex
+        limit = hi if gimbal else NIS_LIMIT
+        trusted = nis <= limit
+        what = (f"the 99.9 % chi-square range for {ex['nis_dof']} innovations is "
+                f"{lo:.3g}-{hi:.3g}" if gimbal else f"limit {NIS_LIMIT:g}")
+        if not trusted:
+            verdict = ("above it: the data do not fit the filter's model (more motion or "
+                       "noise than assumed, a wrong site, or a fault); the answer is not to "
+                       "be trusted")
+        elif gimbal and nis < lo:
+            verdict = ("below it: the filter assumes more noise than the log shows, so its "
+                       "1σ errs on the safe side")
+        else:
+            verdict = "the model fits"
         print_wrapped(f"filter: {ex['updates']} updates at {ex['update_hz']:.4g} Hz; mean "
-                      f"normalised innovation² {nis:.3g} per measurement (1 expected): "
-                      f"{verdict}", "  ")
+                      f"normalised innovation² {nis:.3g} per measurement (1 expected; "
+                      f"{what}): {verdict}", "  ")
         g_u = 1e-6 * earth.gravity
         rows = (("accel µg ", ex["accel_bias_mps2"], ex["accel_bias_std_mps2"], g_u),
                 ("gyro  °/h", ex["gyro_bias_radps"], ex["gyro_bias_std_radps"], DPH))
