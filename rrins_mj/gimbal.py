@@ -737,8 +737,9 @@ class Platform:
         gyro sensor gives the instantaneous rate at the step's start, whose integral misses
         the rotation of a 90 deg two-axis slew by ~100 arcsec (a first-order commutator of
         the joints' increments, summed over the slew). The accelerometers read the
-        acceleration that takes ``v_k`` to ``v_k+1`` (``sensordata[k]``), turned from the
-        step's start frame to its midpoint frame, the instant the gyros refer to.
+        acceleration that takes ``v_k`` to ``v_k+1`` (``sensordata[k]``, the acceleration at
+        the step's start), averaged with the next step's: the step's midpoint, the instant
+        the gyros refer to.
         """
         k = self.substeps
         T = sensordata.shape[0]
@@ -747,9 +748,8 @@ class Platform:
         q_seen = np.empty_like(q_after)
         q_seen[0] = q_start
         q_seen[1:] = q_after[:-1]
-        accel_s = sensordata[: N * k, self._accel_idx]                          # (T, n, 3)
         R = self._R_bs
-        f_step = np.einsum("nij,tnj->tni", R, accel_s)
+        f_step = np.einsum("nij,tnj->tni", R, sensordata[:, self._accel_idx])  # (T, n, 3)
         w_ie = self.earth.omega_ie_n
         b_seen = b_after = None
         if self._moving:   # the Earth rate in the base frame the base had at each step
@@ -765,14 +765,18 @@ class Platform:
         rate_b = self._path_rate(q_seen[: N * k], q_after[: N * k],
                                  None if b_seen is None else b_seen[: N * k],
                                  None if b_after is None else b_after[: N * k])
-        # the accelerometers' reading is the state's at the step's start, in the frame the
-        # body had then; the gyros read the step's rotation at its midpoint. Taken to the
-        # midpoint frame (the half-step turn, h w / 2) the two refer to the same instant:
-        # without it the specific force, rotated by h w / 2 against the gyros' attitude,
-        # integrates to a velocity error of g h / 2 times the angle turned (~7 mm/s per 90
-        # deg slew at h = 1 ms).
-        f_step -= 0.5 * self.timestep * np.cross(rate_b[:, None, :], f_step)
-        f_b = f_step.reshape(N, k, *f_step.shape[1:]).mean(axis=1)          # (N, n, 3)
+        # MuJoCo's acceleration of step k takes v_k to v_k+1, velocities that are the means
+        # of the position steps on either side: it is the acceleration at the step's start,
+        # in the frame the body had then, while the gyros read the step's rotation at its
+        # midpoint. The mean of two successive readings is the step's (its midpoint, second
+        # order; the last step of a chunk extrapolated): read at the start, a slew's turn of
+        # the specific force (g times the angle) left h / 2 of it, ~7 mm/s per 90 deg slew at
+        # h = 1 ms, in the integrated velocity.
+        f_next = np.empty_like(f_step)
+        f_next[:-1] = f_step[1:]
+        f_next[-1] = 2.0 * f_step[-1] - f_step[-2] if T > 1 else f_step[-1]
+        f_mid = 0.5 * (f_step + f_next)[: N * k]
+        f_b = f_mid.reshape(N, k, *f_mid.shape[1:]).mean(axis=1)            # (N, n, 3)
         rate_b = rate_b.reshape(N, k, 3).mean(axis=1)                    # (N, 3)
         omega_b = np.broadcast_to((rate_b + earth_b)[:, None, :], (N, self.layout.n, 3)).copy()
         enc = q_after[k - 1:: k][:N]

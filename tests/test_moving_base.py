@@ -148,7 +148,7 @@ def test_mujoco_sensors_equal_the_analytic_motion(swaying):
     C_mb = p._cbn_from_q(q)
     r_m = _sites_from_centre(p, q)
     g = p.earth.gravity
-    _, f_ref = point_readings(SWAY.kinematics(ts), r_m, C_mb, gravity=g)
+    _, f_ref = point_readings(SWAY.kinematics(ts + h / 2), r_m, C_mb, gravity=g)
     w_ref, _ = point_readings(SWAY.kinematics(ts + h / 2), r_m, C_mb, gravity=g,
                               omega_ie_n=p.earth.omega_ie_n)
     f_ref = f_ref.reshape(N, k, -1, 3).mean(axis=1)

@@ -1,0 +1,118 @@
+"""The Kalman alignment on a MuJoCo gimbal schedule: consistent with its own covariance, near
+the bound, and flagged when the log does not fit its model."""
+
+import math
+
+import numpy as np
+import pytest
+
+import rrins_mj as rm
+from rrins_mj.estimation import strapdown as sd
+from rrins_mj.estimation.information import bias_crlb
+from rrins_mj.frames import attitude_error
+
+ARCSEC = math.pi / 180 / 3600
+
+SCHEDULE = """
+name = "short gimbal"
+seed = 5
+imu_rate_hz = 100.0
+layout = "tetrahedron"
+[earth]
+model = "wgs84"
+latitude_deg = 40.0
+height_m = 50.0
+[errors]
+preset = "{preset}"
+[[stops]]
+roll_deg = 0.0
+pitch_deg = 0.0
+heading_deg = 0.0
+dwell_s = 15.0
+[[stops]]
+roll_deg = 0.0
+pitch_deg = 0.0
+heading_deg = 120.0
+dwell_s = 15.0
+[[stops]]
+roll_deg = 90.0
+pitch_deg = 0.0
+heading_deg = 90.0
+dwell_s = 15.0
+[[stops]]
+roll_deg = 0.0
+pitch_deg = 60.0
+heading_deg = 0.0
+dwell_s = 15.0
+"""
+
+
+def _log(tmp_path, seed, preset="paper"):
+    path = tmp_path / f"{preset}.toml"
+    path.write_text(SCHEDULE.format(preset=preset))
+    return rm.simulate(rm.load_scenario(path), rng=np.random.default_rng(seed))
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("gimbal_kf")
+    return [_log(tmp, seed) for seed in (1, 2)]
+
+
+def test_slew_velocity_closes(tmp_path):
+    """Ideal sensors through the MuJoCo slews: the strapdown velocity from the true start
+    attitude returns to rest within 0.5 mm/s (the accelerometers and the gyros refer to the
+    same instant of each physics step; read at the step's start, the specific force left
+    5-7 mm/s after the 90 deg roll slew)."""
+    log = _log(tmp_path, 0, preset="ideal")
+    earth = log.earth
+    bi = sd.body_increments(log.t, log.dtheta, log.dvel, axes=log.axes,
+                            sites_b=np.array(log.meta["sites_m"]))
+    Cb = sd.integrate_attitude(bi.dtheta_b)
+    tau = np.r_[0.0, log.t - log.t[0] + bi.dt[0]]
+    C = np.swapaxes(sd.earth_turn(earth, tau), -1, -2) @ (log.C_bn[0] @ Cb)
+    dth_nb = bi.dtheta_b - np.einsum("kji,j->ki", C[:-1], earth.omega_ie_n) * bi.dt[:, None]
+    V = np.cumsum(sd.rotate_increments(C, dth_nb, bi.dvel_b) + earth.g_n * bi.dt[:, None],
+                  axis=0)
+    assert np.abs(V).max() < 5e-4
+
+
+def test_kf_consistent_on_gimbal_schedule(logs):
+    """Two seeded runs: heading, tilt and every bias within 3.5 of the filter's own 1-sigma,
+    the fit check passed, and the bias 1-sigma within 1.5x the stop-mean bound."""
+    for log in logs:
+        res = rm.align_log(log, earth=log.earth, method="kf")
+        x = res.extras
+        e = log.meta["errors"]
+        assert x["moving_blocks"] > 0 and x["initial"].startswith("inertial-frame coarse "
+                                                                  "alignment of the first")
+        lo, hi = x["nis_bounds"]
+        assert x["nis"] < hi
+        phi = np.asarray(attitude_error(res.dcm, log.C_bn[-1]))
+        assert np.all(np.abs(phi) / np.sqrt(np.diag(res.covariance)) < 3.5)
+        assert abs(phi[2]) < 10 * ARCSEC
+        za = (x["accel_bias_mps2"] - e["accel_bias"]) / x["accel_bias_std_mps2"]
+        zg = (x["gyro_bias_radps"] - e["gyro_bias"]) / x["gyro_bias_std_radps"]
+        assert np.abs(za).max() < 3.5 and np.abs(zg).max() < 3.5
+        sm = log.stop_means()
+        cnt = sm.count[:, None]
+        noise = (np.asarray(e["accel_noise"]) / np.sqrt(cnt),
+                 np.asarray(e["gyro_noise"]) / np.sqrt(cnt))
+        bound = np.sqrt(np.diag(bias_crlb(sm.dcm_true, earth=log.earth, axes=log.axes,
+                                          noise=noise, encoder=ARCSEC)))
+        own = np.r_[x["accel_bias_std_mps2"], x["gyro_bias_std_radps"]]
+        assert np.all(own < 1.5 * bound)
+
+
+def test_kf_flags_a_log_that_does_not_fit(logs):
+    """The same log aligned for the wrong site (the paper's Earth, not WGS-84): the mean
+    normalised innovation squared leaves its chi-square range."""
+    res = rm.align_log(logs[0], earth=rm.Earth.paper(), method="kf")
+    assert res.extras["nis"] > res.extras["nis_bounds"][1]
+
+
+def test_kf_gimbal_reproducible(logs):
+    a = rm.align_log(logs[0], earth=logs[0].earth, method="kf")
+    b = rm.align_log(logs[0], earth=logs[0].earth, method="kf")
+    assert np.array_equal(a.dcm, b.dcm)
+    assert np.array_equal(a.extras["gyro_bias_radps"], b.extras["gyro_bias_radps"])
