@@ -33,6 +33,13 @@ Speed: the propagation of a block is formed for all blocks at once from per-samp
 second-order terms included), so the sequential part is one small matrix recursion per
 block, not per sample (300 steps for 300 s at the default 1 Hz).
 
+On a gimbal schedule (encoders that change) the filter starts from the coarse alignment of
+the first still stretch, propagates the blocks in which the gimbal turns without measuring
+them (velocity and displacement start afresh, the attitude takes ``slew_std`` per radian
+turned), keeps each stop's encoder error in ``psi`` (so that a still gimbal holds
+``phi - psi`` to the base's own turning: the gyro means then meet the Earth rate), and
+re-linearises over up to ``passes`` passes (docs/method.md §9.3).
+
 What is unobservable: on a base that does not turn (sway only tilts it by degrees) the
 horizontal components of ``C_bn H^+ b_a`` are indistinguishable from tilt and the east
 component of ``C_bn H^+ b_g`` from heading; the up component of the gyro bias shows only
@@ -272,13 +279,15 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         if q.shape != (N, 3) or not np.all(np.isfinite(q)):
             raise ConfigurationError(f"encoder must be ({N}, 3) finite angles in rad")
         q_end = q[ends - 1]
+        # the encoders measured over each block: their mean (a still gimbal holds its angles,
+        # and a block in which it turns is not measured), white reading noise averaged down
+        q_mean = q[s0:].reshape(B, m, 3).mean(axis=1)
         # a block in which the gimbal turns (its encoders move by more than 20 encoder
         # sigmas, at least 20 arcsec) is propagated, not measured; so is the next one
         thr = max(20.0 * float(encoder_std), 1e-4)
         q_edges = np.concatenate([q[max(s0 - 1, 0)][None], q_end])
         step = np.abs(np.diff(q_edges, axis=0)).max(axis=1)
-        within = np.abs(np.diff(q[s0:].reshape(B, m, 3), axis=1)).sum(axis=1).max(axis=1) \
-            if m > 1 else np.zeros(B)
+        within = np.ptp(q[s0:].reshape(B, m, 3), axis=1).max(axis=1)
         moving = (step > thr) | (within > thr)
         moving[1:] |= moving[:-1]
         moving[0] = False                                          # the start block is measured
@@ -321,7 +330,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends,
                            tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
                            None if disturbance is None else sd_given,
-                           q_end if use_enc else None, encoder_std, moving,
+                           q_mean if use_enc else None, encoder_std, moving,
                            (sv_slew, sr_slew, sth_slew))
         if k_pass == n_pass - 1:
             break
@@ -343,7 +352,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
             out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0,
                                ends, tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
                                None if disturbance is None else sd_given,
-                               q_end if use_enc else None, encoder_std, moving,
+                               q_mean if use_enc else None, encoder_std, moving,
                                (sv_slew, sr_slew, sth_slew))
             k_pass += 1
             break
