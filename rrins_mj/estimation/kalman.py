@@ -279,9 +279,6 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         if q.shape != (N, 3) or not np.all(np.isfinite(q)):
             raise ConfigurationError(f"encoder must be ({N}, 3) finite angles in rad")
         q_end = q[ends - 1]
-        # the encoders measured over each block: their mean (a still gimbal holds its angles,
-        # and a block in which it turns is not measured), white reading noise averaged down
-        q_mean = q[s0:].reshape(B, m, 3).mean(axis=1)
         # a block in which the gimbal turns (its encoders move by more than 20 encoder
         # sigmas, at least 20 arcsec) is propagated, not measured; so is the next one
         thr = max(20.0 * float(encoder_std), 1e-4)
@@ -330,7 +327,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends,
                            tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
                            None if disturbance is None else sd_given,
-                           q_mean if use_enc else None, encoder_std, moving,
+                           q if use_enc else None, encoder_std, moving,
                            (sv_slew, sr_slew, sth_slew))
         if k_pass == n_pass - 1:
             break
@@ -352,7 +349,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
             out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0,
                                ends, tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
                                None if disturbance is None else sd_given,
-                               q_mean if use_enc else None, encoder_std, moving,
+                               q if use_enc else None, encoder_std, moving,
                                (sv_slew, sr_slew, sth_slew))
             k_pass += 1
             break
@@ -463,10 +460,11 @@ def _segment_residual_std(tau, X, degree, still):
 
 
 def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends, tau_e,
-                 measurement, sf, sw, Pb0, cov0, J, bias_walk, sd_given, q_end, encoder_std,
+                 measurement, sf, sw, Pb0, cov0, J, bias_walk, sd_given, q_enc, encoder_std,
                  moving, slew):
     """One pass of the filter about the nominal solution from ``C_start`` with the biases
-    ``b_hat`` taken out; state starts at ``x0`` (the prior's mean in these coordinates)."""
+    ``b_hat`` taken out; state starts at ``x0`` (the prior's mean in these coordinates);
+    ``q_enc``: the encoder angles of every sample (N, 3), or None."""
     n = lay.n
     bi = _corrected(bi0, dtheta, dvel, b_hat, lay)
     N = bi.dt.size
@@ -484,7 +482,7 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
     np.cumsum(dv_n[s0:] + g_n * dt[s0:, None], axis=0, out=V[s0 + 1:])
     Rr = np.zeros((N + 1, 3))
     np.cumsum(0.5 * (V[s0 + 1:] + V[s0:-1]) * dt[s0:, None], axis=0, out=Rr[s0 + 1:])
-    use_enc = q_end is not None
+    use_enc = q_enc is not None
     still = ~moving
     turns = bool(moving.any())
     zsel = Rr if measurement == "displacement" else V
@@ -510,9 +508,14 @@ def _filter_pass(bi0, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, en
         sv, sr = sd, np.full(3, 1.0)
     s_att = None
     if use_enc:
-        E = rot_z(q_end[:, 0]) @ rot_x(q_end[:, 1]) @ rot_y(q_end[:, 2])
-        base = C_nom[ends] @ np.swapaxes(E, -1, -2)
-        z_att = _vee_small(base @ base[0].T)                     # phi - psi (psi vs block 0)
+        # the base attitude of every sample (nominal and encoders at the same instant),
+        # averaged over each block: white reading noise averages down, and the drift of phi
+        # within a block is the same at every block of a stop (psi takes it)
+        qs = q_enc[s0:]
+        E = rot_z(qs[:, 0]) @ rot_x(qs[:, 1]) @ rot_y(qs[:, 2])
+        base = C_nom[s0 + 1:] @ np.swapaxes(E, -1, -2)           # (B m, 3, 3)
+        z_s = _vee_small(base @ base[0].T).reshape(B, m, 3).mean(axis=1)
+        z_att = z_s - z_s[0]                                     # phi - psi (psi vs block 0)
         s_base = np.maximum(resid(z_att, 2), floor["attitude"])
         # while the gimbal holds a stop its encoder error stays: it is part of psi, which
         # takes a new encoder error at each slew; only the base's own turning is noise
