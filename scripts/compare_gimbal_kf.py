@@ -4,8 +4,10 @@
 Seeded runs of ``examples/six-stop.toml`` through the MuJoCo gimbal (six stops of 30 s, the
 paper's biases and white noise, 100 Hz, tetrahedron), on a still base and on a swaying one
 (``--sway-deg``, default 0.01 deg about x with an 8 s period, 0.6 of it about y with 11.2 s,
-about a centre 2 m below the gimbal). Run i draws the two sway phases (uniform) and then its
-noise from ``SeedSequence(seed).spawn(runs)[i]``; the biases are the paper's in every run.
+about a centre 2 m below the gimbal), and still with white encoder noise
+(``--encoder-noise-arcsec``, default 1 arcsec per sample and axis). Run i draws the two sway
+phases (uniform) and then its noise from ``SeedSequence(seed).spawn(runs)[i]``; the biases
+are the paper's in every run.
 
 Per run and method: the bias errors against the log's true biases and the attitude error at
 the last stop (kf: the last sample; the stop-mean methods: the bias-compensated analytic
@@ -16,7 +18,7 @@ used), ``paper`` and ``joint`` (``rm.estimate_biases`` on the dwell means), and 
 sensitivity of §6.1; a bound, not an estimator: no errors).
 
 Usage: ``PYTHONPATH=. python3 scripts/compare_gimbal_kf.py [--runs 4] [--seed 11]
-[--sway-deg 0.01] [--json compare_gimbal_kf.json]``
+[--sway-deg 0.01] [--encoder-noise-arcsec 1] [--json compare_gimbal_kf.json]``
 """
 
 from __future__ import annotations
@@ -37,9 +39,14 @@ DPH = math.pi / 180 / 3600
 METHODS = ("kf", "paper", "joint", "bound")
 
 
-def scenario_text(sway_deg: float, phases_deg=(0.0, 0.0)) -> str:
-    """six-stop.toml, with a sway of the base when ``sway_deg`` > 0."""
+def scenario_text(sway_deg: float, phases_deg=(0.0, 0.0), encoder_noise_arcsec=0.0) -> str:
+    """six-stop.toml, with a sway of the base when ``sway_deg`` > 0 and white encoder noise
+    (per sample and axis) when ``encoder_noise_arcsec`` > 0."""
     text = (ROOT / "examples" / "six-stop.toml").read_text()
+    if encoder_noise_arcsec > 0:
+        i = text.index("\n[[stops]]") + 1
+        text = (text[:i] + f"[gimbal]\nencoder_noise_arcsec = {float(encoder_noise_arcsec)!r}"
+                "\n\n" + text[i:])
     if sway_deg <= 0:
         return text
     motion = ("[base_motion]\ncentre_m = [0.0, 0.0, -2.0]\n"
@@ -147,6 +154,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--sway-deg", type=float, default=0.01,
                     help="sway amplitude of the disturbed case, deg (0: still base only)")
+    ap.add_argument("--encoder-noise-arcsec", type=float, default=1.0,
+                    help="white encoder noise of the third case, arcsec per sample (0: none)")
     ap.add_argument("--json", default="compare_gimbal_kf.json")
     args = ap.parse_args(argv)
     if args.runs < 1:
@@ -155,19 +164,23 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(ROOT))
     import rrins_mj as rm
 
-    cases = {"still": 0.0}
+    cases = {"still": (0.0, 0.0)}
     if args.sway_deg > 0:
-        cases[f"sway {args.sway_deg:g} deg"] = args.sway_deg
+        cases[f"sway {args.sway_deg:g} deg"] = (args.sway_deg, 0.0)
+    if args.encoder_noise_arcsec > 0:
+        cases[f"encoder noise {args.encoder_noise_arcsec:g} arcsec"] = (
+            0.0, args.encoder_noise_arcsec)
     seeds = np.random.SeedSequence(args.seed).spawn(args.runs)
     result = {"runs": args.runs, "seed": args.seed, "cases": {}}
     t0 = time.time()
     with tempfile.TemporaryDirectory() as tmp:
-        for name, sway in cases.items():
+        for name, (sway, enc) in cases.items():
             path = Path(tmp) / "scenario.toml"
             runs = []
             for i, ss in enumerate(seeds):
                 rng = np.random.default_rng(ss)
-                path.write_text(scenario_text(sway, [float(p) for p in rng.uniform(0.0, 360.0, 2)]))
+                phases = [float(p) for p in rng.uniform(0.0, 360.0, 2)]
+                path.write_text(scenario_text(sway, phases, enc))
                 log = rm.simulate(rm.load_scenario(path), rng=rng)
                 runs.append(one_run(rm, log, log.earth))
                 print(f"{name}: run {i + 1}/{args.runs} ({time.time() - t0:.0f} s)",
