@@ -288,6 +288,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         moving = (step > thr) | (within > thr)
         moving[1:] |= moving[:-1]
         moving[0] = False                                          # the start block is measured
+        q = _smooth_still(q, moving, m, s0)
     # ---------------------------------------------------------------- coarse start
     Pb0 = np.r_[ba**2, bg**2]
     J = None
@@ -421,6 +422,37 @@ def _first_still(bi, moving, ends, m, s0):
             return k0, k1
         b = e
     return None
+
+
+def _smooth_still(q, moving, m, s0):
+    """Encoder angles (N, 3), each run of still blocks held at its settled value.
+
+    A gimbal that holds a stop holds its angles: from the last sample of the run back to
+    where the readings first leave their settled mean (that of the run's second half) by
+    more than 6 times their scatter about it (robust: 1.4826 x the median absolute
+    deviation), the readings are replaced by that mean, so white reading noise averages
+    down over the stop; the settling before it is kept as read."""
+    out = np.array(q, float)
+    B = moving.size
+    b = 0
+    while b < B:
+        if moving[b]:
+            b += 1
+            continue
+        e = b
+        while e < B and not moving[e]:
+            e += 1
+        k0, k1 = s0 + m * b, s0 + m * e
+        if k1 - k0 > 3:
+            seg = out[k0:k1]
+            mu = seg[(k1 - k0) // 2:].mean(axis=0)
+            dev = np.abs(seg - mu)
+            scale = 1.4826 * np.median(dev[(k1 - k0) // 2:], axis=0)
+            off = np.flatnonzero(np.any(dev > np.maximum(6.0 * scale, 1e-12), axis=1))
+            first = off[-1] + 1 if off.size else 0
+            seg[first:] = mu
+        b = e
+    return out
 
 
 def _corrected(bi, dtheta, dvel, b_hat, lay):
