@@ -24,6 +24,7 @@ latitude_deg = 40.0
 height_m = 50.0
 [errors]
 preset = "{preset}"
+{gimbal}
 [[stops]]
 roll_deg = 0.0
 pitch_deg = 0.0
@@ -47,9 +48,11 @@ dwell_s = 15.0
 """
 
 
-def _log(tmp_path, seed, preset="paper"):
-    path = tmp_path / f"{preset}.toml"
-    path.write_text(SCHEDULE.format(preset=preset))
+def _log(tmp_path, seed, preset="paper", encoder_noise_arcsec=0.0):
+    path = tmp_path / f"{preset}-{encoder_noise_arcsec}.toml"
+    gimbal = (f"[gimbal]\nencoder_noise_arcsec = {encoder_noise_arcsec!r}"
+              if encoder_noise_arcsec else "")
+    path.write_text(SCHEDULE.format(preset=preset, gimbal=gimbal))
     return rm.simulate(rm.load_scenario(path), rng=np.random.default_rng(seed))
 
 
@@ -75,6 +78,36 @@ def test_slew_velocity_closes(tmp_path):
     V = np.cumsum(sd.rotate_increments(C, dth_nb, bi.dvel_b) + earth.g_n * bi.dt[:, None],
                   axis=0)
     assert np.abs(V).max() < 5e-4
+
+
+def _check_consistent(log):
+    res = rm.align_log(log, earth=log.earth, method="kf")
+    x = res.extras
+    e = log.meta["errors"]
+    assert x["nis"] < x["nis_bounds"][1]
+    phi = np.asarray(attitude_error(res.dcm, log.C_bn[-1]))
+    assert np.all(np.abs(phi) / np.sqrt(np.diag(res.covariance)) < 3.5)
+    za = (x["accel_bias_mps2"] - e["accel_bias"]) / x["accel_bias_std_mps2"]
+    zg = (x["gyro_bias_radps"] - e["gyro_bias"]) / x["gyro_bias_std_radps"]
+    assert np.abs(za).max() < 3.5 and np.abs(zg).max() < 3.5
+    return res
+
+
+def test_kf_consistent_with_noisy_encoders(tmp_path):
+    """1 arcsec of white noise on every encoder reading: still consistent, and the heading
+    within 5 arcsec (the stop's readings average the noise down)."""
+    log = _log(tmp_path, 3, encoder_noise_arcsec=1.0)
+    res = _check_consistent(log)
+    assert np.sqrt(res.covariance[2, 2]) < 5 * ARCSEC
+
+
+def test_kf_bad_settings_are_refused(logs):
+    log = logs[0]
+    for kw in ({"passes": 0}, {"passes": 1.5}, {"slew_std": (0.01, -1.0, 0.0)},
+               {"slew_std": "x"}):
+        with pytest.raises(rm.RrinsError):
+            rm.kalman_align(log.t, log.dtheta, log.dvel, earth=log.earth, axes=log.axes,
+                            encoder=log.encoder, **kw)
 
 
 def test_kf_consistent_on_gimbal_schedule(logs):

@@ -427,11 +427,11 @@ def _first_still(bi, moving, ends, m, s0):
 def _smooth_still(q, moving, m, s0):
     """Encoder angles (N, 3), each run of still blocks held at its settled value.
 
-    A gimbal that holds a stop holds its angles: from the last sample of the run back to
-    where the readings first leave their settled mean (that of the run's second half) by
-    more than 6 times their scatter about it (robust: 1.4826 x the median absolute
-    deviation), the readings are replaced by that mean, so white reading noise averages
-    down over the stop; the settling before it is kept as read."""
+    A gimbal that holds a stop holds its angles: from the end of the run back to the last
+    block whose mean reading is off their settled mean (that of the run's second half) by
+    more than 6 times the scatter of a block mean (robust: 1.4826 x the median absolute
+    deviation of the readings, over sqrt(m)), the readings are replaced by that mean, so
+    white reading noise averages down over the stop; the settling before it is kept."""
     out = np.array(q, float)
     B = moving.size
     b = 0
@@ -445,11 +445,13 @@ def _smooth_still(q, moving, m, s0):
         k0, k1 = s0 + m * b, s0 + m * e
         if k1 - k0 > 3:
             seg = out[k0:k1]
-            mu = seg[(k1 - k0) // 2:].mean(axis=0)
-            dev = np.abs(seg - mu)
-            scale = 1.4826 * np.median(dev[(k1 - k0) // 2:], axis=0)
-            off = np.flatnonzero(np.any(dev > np.maximum(6.0 * scale, 1e-12), axis=1))
-            first = off[-1] + 1 if off.size else 0
+            half = (k1 - k0) // 2
+            mu = seg[half:].mean(axis=0)
+            scale = 1.4826 * np.median(np.abs(seg[half:] - mu), axis=0)
+            dev_b = np.abs(seg.reshape(e - b, m, 3).mean(axis=1) - mu)     # per block
+            off = np.flatnonzero(np.any(dev_b > np.maximum(6.0 * scale / math.sqrt(m),
+                                                            1e-12), axis=1))
+            first = (off[-1] + 1) * m if off.size else 0
             seg[first:] = mu
         b = e
     return out
