@@ -149,3 +149,30 @@ def test_kf_gimbal_reproducible(logs):
     b = rm.align_log(logs[0], earth=logs[0].earth, method="kf")
     assert np.array_equal(a.dcm, b.dcm)
     assert np.array_equal(a.extras["gyro_bias_radps"], b.extras["gyro_bias_radps"])
+
+
+def test_static_and_inertial_on_a_gimbal_schedule_are_refused_or_flagged(logs, tmp_path,
+                                                                         capsys):
+    """The static alignment assumes one attitude held, the inertial-frame one an attitude
+    tracked by the gyros alone with a 1-sigma that does not hold through gimbal slews: on a
+    log that turns through stops the first is refused, the second flagged."""
+    from rrins_mj.cli import main
+
+    with pytest.raises(rm.ConfigurationError, match="kf method"):
+        rm.align_log(logs[0], earth=logs[0].earth, method="static")
+    with pytest.warns(rm.InconsistentEstimateWarning, match="method='kf'"):
+        res = rm.align_log(logs[0], earth=logs[0].earth, method="inertial")
+    assert res.extras["trusted"] is False
+    path = tmp_path / "log.npz"
+    logs[0].save(path)
+
+    def run(*argv):
+        try:
+            return main(["align", str(path), *argv])
+        except SystemExit as exc:
+            return exc.code
+
+    assert run("--method", "inertial") == 1
+    assert "use --method kf" in capsys.readouterr().out
+    assert run("--method", "static") == 2
+    assert "kf method" in capsys.readouterr().err

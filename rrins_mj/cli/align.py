@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 
 import numpy as np
 
 from ..estimation.kalman import MEASUREMENTS, default_bias_std
 from ..estimation.moving_align import ALIGN_METHODS, align_log, mean_attitude
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, InconsistentEstimateWarning
 from ..fileio import output_file, write_text_atomic
 from ..frames import attitude_error, dcm_to_attitude
 from ..plotting import save_figure, subplots
@@ -102,8 +103,10 @@ def run(args) -> int:
     log = log_from_args(args)
     earth = earth_for_log(args, log)
     bias_std, bias_src = _bias_std(args, earth)
-    res = align_log(log, earth=earth, method=args.method, bias_std=bias_std,
-                    measurement=args.measurement, update_hz=args.update_hz)
+    with warnings.catch_warnings():   # the command prints its own verdict
+        warnings.simplefilter("ignore", InconsistentEstimateWarning)
+        res = align_log(log, earth=earth, method=args.method, bias_std=bias_std,
+                        measurement=args.measurement, update_hz=args.update_hz)
     span = log.t[-1] - log.t[0] + (log.t[1] - log.t[0])
     lay = log.meta.get("layout", "custom")
     print(f"{args.log}: {log.n_samples} samples over {span:.6g} s at {log.rate_hz:.6g} Hz, "
@@ -123,6 +126,11 @@ def run(args) -> int:
                   f"({bias_src})", "  ")
     trusted = True
     ex = res.extras
+    if ex.get("gimbal_schedule"):
+        trusted = False
+        print_wrapped(f"the log turns through gimbal stops (its encoder angles change): the "
+                      f"{args.method} alignment's 1σ does not hold there; use --method kf, "
+                      "which uses the encoders", "  ")
     if args.method == "kf":
         nis = ex["nis"]
         lo, hi = ex["nis_bounds"]
@@ -187,7 +195,7 @@ def run(args) -> int:
         _plot(res, log, args.plot)
         print(f"wrote {args.plot}")
     if not trusted:
-        print("rrins-mj: the alignment is not to be trusted (see the filter line above): exit "
+        print("rrins-mj: the alignment is not to be trusted (see the lines above): exit "
               "status 1", file=sys.stderr)
         return 1
     return 0

@@ -20,9 +20,11 @@ The accelerometer sites (lever arms) are taken from ``sites_b``, else from the l
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, InconsistentEstimateWarning
 from ..frames import orthonormalize
 from .alignment import align
 from .inertial import bias_limit_covariance, inertial_align
@@ -96,6 +98,13 @@ def _moving_encoder(log):
     return q if float(np.ptp(q, axis=0).max()) > 1e-6 else None
 
 
+def _static_or_inertial(log, earth, method, sites_b, bias_std):
+    if method == "static":
+        return _static(log, earth, bias_std)
+    return inertial_align(log.t, log.dtheta, log.dvel, earth=earth, axes=log.axes,
+                          sites_b=log_sites(log, sites_b), bias_std=bias_std)
+
+
 def align_log(log, *, earth, method: str = "kf", sites_b=None, bias_std=None, noise=None,
               measurement: str = "displacement", update_hz: float = 1.0, disturbance=None,
               use_encoder: bool | None = None) -> MovingAlignment:
@@ -130,12 +139,24 @@ def align_log(log, *, earth, method: str = "kf", sites_b=None, bias_std=None, no
     kf_prior = bias_std
     if bias_std is None:
         bias_std = default_bias_std(earth.gravity)
-    if method == "static":
-        return _static(log, earth, bias_std)
+    gimbal = method in ("static", "inertial") and _moving_encoder(log) is not None
+    if gimbal and method == "static":
+        raise ConfigurationError("the log turns through gimbal stops (its encoder angles "
+                                 "change), and the static alignment assumes one attitude held "
+                                 "through the log: use the kf method, which uses the encoders")
+    if gimbal:
+        res = _static_or_inertial(log, earth, method, sites_b, bias_std)
+        res.extras["gimbal_schedule"] = True
+        res.extras["trusted"] = False
+        warnings.warn(InconsistentEstimateWarning(
+            "the log turns through gimbal stops (its encoder angles change): the inertial-frame "
+            "alignment's 1-sigma does not hold there (on examples/six-stop.toml the "
+            "inertial-frame heading is off by ~1.7 deg against a 1-sigma of ~13 arcsec); "
+            "use method='kf', which uses the encoders"), stacklevel=2)
+        return res
+    if method in ("static", "inertial"):
+        return _static_or_inertial(log, earth, method, sites_b, bias_std)
     sites = log_sites(log, sites_b)
-    if method == "inertial":
-        return inertial_align(log.t, log.dtheta, log.dvel, earth=earth, axes=log.axes,
-                              sites_b=sites, bias_std=bias_std)
     enc = _moving_encoder(log) if use_encoder in (None, True) else None
     if use_encoder and enc is None:
         raise ConfigurationError("use_encoder: the log has no finite encoder angles that "
