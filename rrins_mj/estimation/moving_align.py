@@ -151,7 +151,7 @@ def align_log(log, *, earth, method: str = "kf", sites_b=None, bias_std=None, no
         warnings.warn(InconsistentEstimateWarning(
             "the log turns through gimbal stops (its encoder angles change): the inertial-frame "
             "alignment's 1-sigma does not hold there (on examples/six-stop.toml the "
-            "inertial-frame heading is off by ~1.7 deg against a 1-sigma of ~13 arcsec); "
+            "inertial-frame heading is off by 1.7 deg, 7 times its 1-sigma); "
             "use method='kf', which uses the encoders"), stacklevel=2)
         return res
     if method in ("static", "inertial"):
