@@ -40,13 +40,21 @@ TOML schema (units at the edge, in the key names; every field optional except ``
     [[errors.faults]]               # optional, one table per sensor fault (default: none)
     kind = "gyro"                   # "accel" | "gyro"
     sensor = 3                      # 1-based, as in the reports (code: SensorFault.sensor 0-based)
-    type = "step"                   # "step" | "ramp" | "stuck" (default "step")
+    type = "step"                   # "step" | "ramp" | "stuck" | "scale" | "noise" | "dropout"
+                                    # | "hardover" | "intermittent" (default "step")
     start_s = 150.0                 # onset, s since the start of the run (slews included)
     duration_s = 30.0               # optional: how long it lasts, s (default: to the end)
     size_dph = 0.05                 # gyro step, deg/h    (accel step: size_ug, micro-g)
     # rate_dph_per_s = 1e-3         # gyro ramp, deg/h/s  (accel ramp: rate_ug_per_s, ug/s)
     #                               # a stuck sensor takes no size: it holds its last reading,
     # value_dph = 0.5               # or this value (gyro, deg/h; accel: value_ug, micro-g)
+    # size_ppm = 500.0              # scale: the scale-factor jump, ppm (both kinds)
+    # factor = 10.0                 # noise: the white-noise std multiplier (>= 1)
+    #                               # dropout: no size; the samples are NaN
+    # full_scale_dph = 1800.0       # hardover: the saturated output (accel: full_scale_ug)
+    # size_dph = 0.05               # intermittent: the step's size (accel: size_ug), with
+    # period_s = 2.0                #   its on/off period, s, and
+    # duty = 0.5                    #   the on fraction of each period, (0, 1]
 
     [platform]
     timestep_s = 0.001              # MuJoCo timestep, s (the IMU period must be a multiple)
@@ -135,20 +143,30 @@ _EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
 _PLATFORM_KEYS = {"timestep_s", "max_slew_s", "integrator"}
 INTEGRATOR_NAMES = ("implicitfast", "euler")
 _STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
-# (kind, type) -> (TOML size key, SI factor: number or "ug"); stuck takes no size
+# (kind, type) -> (TOML size key, SI factor: number or "ug", limit in TOML units)
 _FAULT_SIZE_KEYS = {
-    ("accel", "step"): ("size_ug", "ug"),
-    ("gyro", "step"): ("size_dph", units.DPH),
-    ("accel", "ramp"): ("rate_ug_per_s", "ug"),
-    ("gyro", "ramp"): ("rate_dph_per_s", units.DPH),
+    ("accel", "step"): ("size_ug", "ug", 1e6),            # 1 g
+    ("gyro", "step"): ("size_dph", units.DPH, 3.6e4),     # 10 deg/s
+    ("accel", "ramp"): ("rate_ug_per_s", "ug", 1e6),
+    ("gyro", "ramp"): ("rate_dph_per_s", units.DPH, 3.6e4),
+    ("accel", "intermittent"): ("size_ug", "ug", 1e6),
+    ("gyro", "intermittent"): ("size_dph", units.DPH, 3.6e4),
+    ("accel", "scale"): ("size_ppm", 1e-6, 1e5),          # 10 %
+    ("gyro", "scale"): ("size_ppm", 1e-6, 1e5),
 }
-#: The value a stuck sensor holds (optional; default its last reading).
+#: The value a stuck sensor holds (optional; default its last reading) and the rail of a
+#: hard-over (required): (TOML key, SI factor, limit, SensorFault field, required).
 _FAULT_VALUE_KEYS = {
-    ("accel", "stuck"): ("value_ug", "ug"),
-    ("gyro", "stuck"): ("value_dph", units.DPH),
+    ("accel", "stuck"): ("value_ug", "ug", 1e8, "value", False),          # 100 g
+    ("gyro", "stuck"): ("value_dph", units.DPH, 3.6e7, "value", False),   # 10000 deg/s
+    ("accel", "hardover"): ("full_scale_ug", "ug", 1e8, "full_scale", True),
+    ("gyro", "hardover"): ("full_scale_dph", units.DPH, 3.6e7, "full_scale", True),
 }
+#: Dimensionless or second fields: TOML key -> (fault type, SensorFault field).
+_FAULT_PLAIN_KEYS = {"factor": "noise", "period_s": "intermittent", "duty": "intermittent"}
 _FAULT_KEYS = {"kind", "sensor", "type", "start_s", "duration_s"} | {
-    k for k, _ in _FAULT_SIZE_KEYS.values()} | {k for k, _ in _FAULT_VALUE_KEYS.values()}
+    v[0] for v in _FAULT_SIZE_KEYS.values()} | {v[0] for v in _FAULT_VALUE_KEYS.values()} | set(
+    _FAULT_PLAIN_KEYS)
 
 
 def _number(value, where, *, lo=-math.inf, hi=math.inf, lo_open=False, what="a number"):
@@ -518,11 +536,15 @@ def _fault_to_dict(flt, g_unit: float) -> dict:
     if flt.duration_s is not None:
         out["duration_s"] = flt.duration_s
     if (flt.kind, flt.type) in _FAULT_SIZE_KEYS:
-        key, factor = _FAULT_SIZE_KEYS[(flt.kind, flt.type)]
+        key, factor, _ = _FAULT_SIZE_KEYS[(flt.kind, flt.type)]
         out[key] = flt.size / (1e-6 * g_unit if factor == "ug" else factor)
-    if flt.value is not None:
-        key, factor = _FAULT_VALUE_KEYS[(flt.kind, flt.type)]
-        out[key] = flt.value / (1e-6 * g_unit if factor == "ug" else factor)
+    if (flt.kind, flt.type) in _FAULT_VALUE_KEYS:
+        key, factor, _, attr, _ = _FAULT_VALUE_KEYS[(flt.kind, flt.type)]
+        if getattr(flt, attr) is not None:
+            out[key] = getattr(flt, attr) / (1e-6 * g_unit if factor == "ug" else factor)
+    for key, ftype in _FAULT_PLAIN_KEYS.items():
+        if flt.type == ftype:
+            out[key] = getattr(flt, key)
     return out
 
 
@@ -533,6 +555,8 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
     out = []
     for i, t in enumerate(raw):
         where = f"errors.faults[{i}]"
+        if not isinstance(t, dict):
+            raise ScenarioError(where, "must be a table ([[errors.faults]])")
         _check_keys(t, _FAULT_KEYS, where)
         for req in ("kind", "sensor", "start_s"):
             if req not in t:
@@ -547,35 +571,54 @@ def _faults_from(raw, n: int, g_unit: float) -> tuple:
             raise ScenarioError(f"{where}.sensor", f"{sensor!r} is not allowed: give the sensor "
                                 f"number 1..{n} (1-based, as in the reports)")
         start = _number(t["start_s"], f"{where}.start_s", lo=0.0, hi=1e7)
-        duration = None
+        kw = {}
         if "duration_s" in t:
-            duration = _number(t["duration_s"], f"{where}.duration_s", lo=0.0, hi=1e7,
-                               lo_open=True)
+            kw["duration_s"] = _number(t["duration_s"], f"{where}.duration_s", lo=0.0, hi=1e7,
+                                       lo_open=True)
         want = _FAULT_SIZE_KEYS.get((kind, ftype))
-        for key, _ in _FAULT_SIZE_KEYS.values():
+        for key, *_ in _FAULT_SIZE_KEYS.values():
             if key in t and (want is None or key != want[0]):
-                use = f"use {want[0]}" if want else "a stuck sensor takes no size"
+                use = f"use {want[0]}" if want else f"a {ftype} fault takes no size"
                 raise ScenarioError(f"{where}.{key}", f"does not apply to a {kind} {ftype} "
                                     f"fault; {use}")
         size = 0.0
         if want is not None:
-            key, factor = want
+            key, factor, lim = want
             if key not in t:
                 raise ScenarioError(f"{where}.{key}", f"is required for a {kind} {ftype} fault")
             scale = 1e-6 * g_unit if factor == "ug" else factor
-            lim = 1e6 if factor == "ug" else 3.6e4       # 1 g, 10 deg/s (per s for ramps)
             size = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
-        value = None
-        for (k_kind, k_type), (key, factor) in _FAULT_VALUE_KEYS.items():
+        for (k_kind, k_type), (key, factor, lim, attr, required) in _FAULT_VALUE_KEYS.items():
             if key not in t:
+                if required and (k_kind, k_type) == (kind, ftype):
+                    raise ScenarioError(f"{where}.{key}", f"is required for a {kind} {ftype} "
+                                        "fault: the saturated output (the sign picks the rail)")
                 continue
             if (k_kind, k_type) != (kind, ftype):
+                only = ("only a stuck sensor of that kind holds a value" if attr == "value"
+                        else "only a hardover fault of that kind takes a full scale")
                 raise ScenarioError(f"{where}.{key}", f"does not apply to a {kind} {ftype} "
-                                    "fault (only a stuck sensor of that kind holds a value)")
+                                    f"fault ({only})")
             scale = 1e-6 * g_unit if factor == "ug" else factor
-            lim = 1e8 if factor == "ug" else 3.6e7       # 100 g, 10000 deg/s
-            value = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
-        out.append(SensorFault(kind, sensor - 1, ftype, start, size, duration, value))
+            kw[attr] = _number(t[key], f"{where}.{key}", lo=-lim, hi=lim) * scale
+            if attr == "full_scale" and kw[attr] == 0.0:
+                raise ScenarioError(f"{where}.{key}", "must be nonzero: the saturated output "
+                                    "(the sign picks the rail)")
+        for key, k_type in _FAULT_PLAIN_KEYS.items():
+            if key not in t:
+                if k_type == ftype:
+                    raise ScenarioError(f"{where}.{key}", f"is required for a {ftype} fault")
+                continue
+            if k_type != ftype:
+                raise ScenarioError(f"{where}.{key}", f"does not apply to a {ftype} fault "
+                                    f"(only a {k_type} fault takes it)")
+            lim = {"factor": (1.0, 1e6, False), "period_s": (0.0, 1e7, True),
+                   "duty": (0.0, 1.0, True)}[key]
+            kw[key] = _number(t[key], f"{where}.{key}", lo=lim[0], hi=lim[1], lo_open=lim[2])
+        try:
+            out.append(SensorFault(kind, sensor - 1, ftype, start, size, **kw))
+        except ConfigurationError as exc:
+            raise ScenarioError(where, str(exc)) from None
     return tuple(out)
 
 

@@ -20,8 +20,9 @@ the body frame, averaged over the sample interval, and
 - ``r_ik`` rate random walk: ``r_{k+1} = r_k + K sqrt(dt) w''_k``, ``r_0 = 0``;
 - ``sigma_i w_ik`` white noise, ``sigma_i`` the per-sample standard deviation at the output rate.
 
-Sensor faults (:class:`SensorFault`: step, ramp or stuck, from a given time since the start
-of the run, counted with the model's sample counter) then act on ``y``. The increments
+Sensor faults (:class:`SensorFault`: step, ramp, intermittent step, scale-factor jump, noise
+burst, stuck, hard-over or dropout, from a given time since the start of the run, counted with
+the model's sample counter) then act on ``y`` (a dropout after quantisation). The increments
 ``y * dt`` (delta-v in m/s, delta-theta in rad) are then quantised to the LSB
 with the residual carried over, so the running sum of the output increments stays within half
 an LSB of the running sum of the true increments forever; the output rates are the
@@ -173,7 +174,19 @@ _ALLOWED = {
 
 #: Sensor kinds and fault types of :class:`SensorFault`.
 FAULT_KINDS = ("accel", "gyro")
-FAULT_TYPES = ("step", "ramp", "stuck")
+FAULT_TYPES = ("step", "ramp", "stuck", "scale", "noise", "dropout", "hardover", "intermittent")
+#: Fault types that add an offset to the reading (part of the true bias).
+_ADDITIVE_TYPES = ("step", "ramp", "intermittent")
+#: Fault types that replace the reading by a held value.
+_HELD_TYPES = ("stuck", "hardover")
+#: The fields that only some fault types take (field: types).
+_ONLY_FOR = {"value": ("stuck",), "factor": ("noise",), "full_scale": ("hardover",),
+             "period_s": ("intermittent",), "duty": ("intermittent",)}
+
+
+def _is_number(v) -> bool:
+    return (not isinstance(v, (bool, np.bool_))
+            and isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v)))
 
 
 @dataclass(frozen=True)
@@ -183,35 +196,60 @@ class SensorFault:
     The fault is active on the samples ``k`` (0-based, sample ``k`` averaging the interval
     ``[k dt, (k + 1) dt)`` since the start of the run) with ``k0 <= k < k1``, ``k0 =
     round(start_s / dt)`` and ``k1 = k0 + round(duration_s / dt)`` (no end for None). It acts
-    on the reading before quantisation:
+    on the reading ``y`` of the module docstring:
 
     - ``"step"``: adds ``size`` (m/s^2 or rad/s);
     - ``"ramp"``: adds ``size * (k - k0 + 1/2) dt`` (``size`` in m/s^2/s or rad/s/s; the
       interval average of a ramp that starts at ``k0 dt``);
+    - ``"intermittent"``: a step of ``size`` (m/s^2 or rad/s) that is on for the first
+      ``round(duty * P)`` samples of every period of ``P = round(period_s / dt)`` samples
+      from ``k0`` on, off for the rest;
+    - ``"scale"``: a scale-factor jump: the sensed part ``(1 + s_i) h_true_i . v`` becomes
+      ``(1 + s_i + size) h_true_i . v`` (``size`` dimensionless, 1e-6 = 1 ppm);
+    - ``"noise"``: a noise burst: the white noise of those samples is multiplied by
+      ``factor`` (its standard deviation becomes ``factor * sigma_i``; the same draws, so
+      the run stays bit-identical for a seed); ``size`` is ignored;
     - ``"stuck"``: the output holds ``value`` (m/s^2 or rad/s) or, when ``value`` is None,
       the (pre-quantisation) reading of the last sample before the fault (sample 0's own
-      reading when ``k0 = 0``); ``size`` is ignored.
+      reading when ``k0 = 0``); ``size`` is ignored;
+    - ``"hardover"``: the output is saturated: it holds ``full_scale`` (m/s^2 or rad/s; the
+      sign chooses the rail), whatever the input;
+    - ``"dropout"``: the sensor delivers no data: the output rate and increment of those
+      samples are NaN (after quantisation, whose accumulator keeps running, so the sensor
+      reads normally again afterwards).
+
+    Order within a sample: scale jumps, offsets, noise bursts, then held values (stuck,
+    hardover), then quantisation, then dropouts.
 
     The simulator applies it as the samples are drawn; :meth:`apply` applies the same fault
-    to readings that exist already (a recorded or simulated log).
-
-    When the fault ends the sensor reads normally again (a step or ramp disappears).
+    to readings that exist already (a recorded or simulated log). When the fault ends the
+    sensor reads normally again (a step or ramp disappears).
 
     Parameters
     ----------
     kind : {"accel", "gyro"}
     sensor : int
         Sensor index, 0-based (reports and TOML count from 1).
-    type : {"step", "ramp", "stuck"}
+    type : {"step", "ramp", "stuck", "scale", "noise", "dropout", "hardover", "intermittent"}
     start_s : float
         Onset, s since the start of the run (>= 0).
     size : float
-        Step size (m/s^2, rad/s) or ramp rate (m/s^2/s, rad/s/s); ignored for "stuck".
+        Step size (m/s^2, rad/s; "step" and "intermittent"), ramp rate (m/s^2/s, rad/s/s) or
+        scale-factor change (dimensionless, "scale"); ignored by the other types.
     duration_s : float or None
         How long the fault lasts, s (> 0); None = to the end of the run.
     value : float or None
         "stuck" only: the value the output is stuck at, m/s^2 or rad/s; None = its last
         reading.
+    factor : float or None
+        "noise" only (required): the multiplier of the white-noise standard deviation, >= 1.
+    full_scale : float or None
+        "hardover" only (required): the saturated output, m/s^2 or rad/s, nonzero.
+    period_s : float or None
+        "intermittent" only (required): the on/off period, s (> 0, at least two samples).
+    duty : float or None
+        "intermittent" only (required): the fraction of each period that the step is on,
+        0 < duty <= 1.
 
     Raises
     ------
@@ -226,6 +264,10 @@ class SensorFault:
     size: float = 0.0
     duration_s: float | None = None
     value: float | None = None
+    factor: float | None = None
+    full_scale: float | None = None
+    period_s: float | None = None
+    duty: float | None = None
 
     def __post_init__(self):
         if self.kind not in FAULT_KINDS:
@@ -241,27 +283,35 @@ class SensorFault:
                                      f"of {FAULT_TYPES}")
         for name, lo in (("start_s", 0.0), ("size", -math.inf)):
             v = getattr(self, name)
-            ok = not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
-            if not ok or not math.isfinite(float(v)) or float(v) < lo:
+            if not _is_number(v) or float(v) < lo:
                 allowed = "a finite number >= 0 s" if lo == 0.0 else "a finite number (SI)"
                 raise ConfigurationError(f"SensorFault.{name} = {v!r} is not allowed: {name} "
                                          f"takes {allowed}")
             object.__setattr__(self, name, float(v))
+        if self.type == "scale" and not self.size > -1.0:
+            raise ConfigurationError(f"SensorFault.size = {self.size!r} is not allowed for a "
+                                     "scale fault: the scale-factor change must be > -1 "
+                                     "(dimensionless, 1e-6 = 1 ppm)")
         d = self.duration_s
         if d is not None:
-            ok = not isinstance(d, bool) and isinstance(d, (int, float, np.floating, np.integer))
-            if not ok or not math.isfinite(float(d)) or float(d) <= 0:
+            if not _is_number(d) or float(d) <= 0:
                 raise ConfigurationError(f"SensorFault.duration_s = {d!r} is not allowed: give "
                                          "a finite number > 0 s, or None (to the end)")
             object.__setattr__(self, "duration_s", float(d))
-        v = self.value
-        if v is not None:
-            ok = not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
-            if self.type != "stuck" or not ok or not math.isfinite(float(v)):
-                raise ConfigurationError(f"SensorFault.value = {v!r} is not allowed: only a "
-                                         "stuck fault takes a value, a finite number (SI), or "
-                                         "None (its last reading)")
-            object.__setattr__(self, "value", float(v))
+        for name, types in _ONLY_FOR.items():
+            v = getattr(self, name)
+            if v is None:
+                if self.type in types and name != "value":
+                    raise ConfigurationError(f"SensorFault.{name} is required for a "
+                                             f"{self.type} fault ({_FIELD_HELP[name]})")
+                continue
+            if self.type not in types:
+                raise ConfigurationError(f"SensorFault.{name} = {v!r} is not allowed: only a "
+                                         f"{' or '.join(types)} fault takes {name}")
+            if not _is_number(v) or not _FIELD_OK[name](float(v)):
+                raise ConfigurationError(f"SensorFault.{name} = {v!r} is not allowed: give "
+                                         f"{_FIELD_HELP[name]}")
+            object.__setattr__(self, name, float(v))
 
     def sample_range(self, dt: float) -> tuple[int, int | None]:
         """First faulty sample ``k0`` and the end ``k1`` (exclusive; None = no end)."""
@@ -269,8 +319,25 @@ class SensorFault:
         k1 = None if self.duration_s is None else k0 + int(round(self.duration_s / dt))
         return k0, k1
 
+    def active(self, k, dt: float) -> np.ndarray:
+        """Where the fault acts: bool, shape of ``k`` (sample indices since the start).
+
+        An intermittent fault acts only in the "on" part of each period.
+        """
+        k = np.asarray(k)
+        k0, k1 = self.sample_range(dt)
+        on = (k >= k0) if k1 is None else (k >= k0) & (k < k1)
+        if self.type == "intermittent":
+            P, D = self._period_samples(dt)
+            on &= ((k - k0) % P) < D
+        return on
+
+    def _period_samples(self, dt: float) -> tuple[int, int]:
+        P = max(1, int(round(self.period_s / dt)))
+        return P, min(P, max(1, int(round(self.duty * P))))
+
     def offsets(self, k, dt: float) -> np.ndarray:
-        """What a step or ramp adds at samples ``k``; zero outside the fault and for "stuck".
+        """What a step, ramp or intermittent fault adds at samples ``k``; zero elsewhere.
 
         Parameters
         ----------
@@ -282,18 +349,19 @@ class SensorFault:
         Returns
         -------
         ndarray, shape (N,)
-            m/s^2 or rad/s.
+            m/s^2 or rad/s; zero for the other types (they are not offsets).
         """
         k = np.asarray(k)
-        k0, k1 = self.sample_range(dt)
-        on = (k >= k0) if k1 is None else (k >= k0) & (k < k1)
-        if self.type == "step":
-            return np.where(on, self.size, 0.0)
+        if self.type not in _ADDITIVE_TYPES:
+            return np.zeros(k.shape)
+        on = self.active(k, dt)
         if self.type == "ramp":   # interval average of size * (t - k0 dt)
+            k0, _ = self.sample_range(dt)
             return np.where(on, self.size * dt * (k - k0 + 0.5), 0.0)
-        return np.zeros(k.shape)
+        return np.where(on, self.size, 0.0)
 
-    def apply(self, readings, dt: float, *, first_sample: int = 0) -> np.ndarray:
+    def apply(self, readings, dt: float, *, first_sample: int = 0, sigma=None,
+              rng=None) -> np.ndarray:
         """A copy of existing readings with this fault applied, as the simulator would.
 
         Parameters
@@ -305,12 +373,20 @@ class SensorFault:
             Sample interval, s (> 0).
         first_sample : int
             Index of the first row since the start of the run (default 0).
+        sigma : float, optional
+            "noise" only (required): the white-noise std of the sensor's readings, SI. The
+            readings' own noise is not known here, so the burst adds independent noise of std
+            ``sigma * sqrt(factor^2 - 1)``: the total std is ``factor * sigma``.
+        rng : numpy.random.Generator, optional
+            "noise" only (required): the source of that added noise.
 
         Returns
         -------
         ndarray, shape (N, n)
-            The readings with the step or ramp added, or the stuck value held, on column
-            ``sensor`` (the input is not modified).
+            The readings with the fault applied on column ``sensor`` (the input is not
+            modified). A "scale" fault multiplies the whole reading by ``1 + size`` (its
+            sensed part is not known here; the bias and noise are scaled too, a second-order
+            difference from the simulator).
         """
         y = np.array(readings, dtype=float, copy=True)
         if y.ndim != 2:
@@ -323,20 +399,36 @@ class SensorFault:
             raise ConfigurationError(f"SensorFault.apply: dt={dt!r} must be a sample interval "
                                      "> 0 s")
         k = int(first_sample) + np.arange(y.shape[0])
-        if self.type != "stuck":
-            y[:, self.sensor] += self.offsets(k, dt)
+        col = y[:, self.sensor]
+        if self.type in _ADDITIVE_TYPES:
+            col += self.offsets(k, dt)
             return y
-        k0, k1 = self.sample_range(dt)
-        lo = max(k0 - int(first_sample), 0)
-        hi = y.shape[0] if k1 is None else max(min(k1 - int(first_sample), y.shape[0]), lo)
-        if lo < hi:
-            y[lo:hi, self.sensor] = (y[max(lo - 1, 0), self.sensor] if self.value is None
-                                     else self.value)
+        on = self.active(k, dt)
+        if self.type == "scale":
+            col[on] *= 1.0 + self.size
+        elif self.type == "noise":
+            if not (_is_number(sigma) and float(sigma) >= 0) \
+                    or not isinstance(rng, np.random.Generator):
+                raise ConfigurationError(
+                    "SensorFault.apply: a noise fault needs sigma= (the readings' white-noise "
+                    "std, SI, >= 0) and rng= (a numpy.random.Generator)")
+            extra = float(sigma) * math.sqrt(self.factor**2 - 1.0)
+            col[on] += extra * rng.standard_normal(int(np.count_nonzero(on)))
+        elif self.type == "dropout":
+            col[on] = np.nan
+        elif self.type == "hardover":
+            col[on] = self.full_scale
+        else:   # stuck
+            idx = np.flatnonzero(on)
+            if idx.size:
+                col[idx] = (col[max(idx[0] - 1, 0)] if self.value is None else self.value)
         return y
 
     def to_dict(self) -> dict:
-        """Plain (JSON-ready) fields, SI units, sensor 0-based."""
-        return dataclasses.asdict(self)
+        """Plain (JSON-ready) fields, SI units, sensor 0-based (unused optional fields left
+        out)."""
+        d = dataclasses.asdict(self)
+        return {k: v for k, v in d.items() if not (k in _ONLY_FOR and k != "value" and v is None)}
 
     @classmethod
     def from_dict(cls, d: dict) -> SensorFault:
@@ -352,6 +444,17 @@ class SensorFault:
             raise ConfigurationError(f"SensorFault.from_dict: unknown field(s) {unknown}; "
                                      f"allowed: {sorted(known)}")
         return cls(**d)
+
+
+_FIELD_OK = {"value": lambda v: True, "factor": lambda v: v >= 1.0 and v <= 1e6,
+             "full_scale": lambda v: v != 0.0, "period_s": lambda v: v > 0.0,
+             "duty": lambda v: 0.0 < v <= 1.0}
+_FIELD_HELP = {"value": "a finite number (SI), or None (its last reading)",
+               "factor": "the noise std multiplier, a number in [1, 1e6]",
+               "full_scale": "the saturated output, a finite nonzero number (SI; the sign "
+                             "picks the rail)",
+               "period_s": "the on/off period, a finite number > 0 s",
+               "duty": "the on fraction of each period, 0 < duty <= 1"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,8 +496,8 @@ class SensorErrors:
     gyro_quantum : array_like, shape (n,)
         Delta-theta LSB, rad (0 = no quantisation).
     faults : tuple of SensorFault
-        Sensor faults (step, ramp, stuck) applied in order after the other errors, before
-        quantisation; default none. Dicts (:meth:`SensorFault.to_dict`) are accepted.
+        Sensor faults (:data:`FAULT_TYPES`) applied after the other errors, in the order of
+        :class:`SensorFault`; default none. Dicts (:meth:`SensorFault.to_dict`) are accepted.
 
     Raises
     ------
@@ -487,6 +590,10 @@ class SensorErrors:
                 raise ConfigurationError(
                     f"SensorErrors.faults[{i}].sensor = {flt.sensor} is not allowed: the IMU "
                     f"has {n} sensors of each kind (0-based index 0..{n - 1})")
+            if flt.type == "noise" and not getattr(self, f"{flt.kind}_noise")[flt.sensor] > 0:
+                raise ConfigurationError(
+                    f"SensorErrors.faults[{i}]: a noise burst multiplies the white noise, and "
+                    f"{flt.kind} {flt.sensor + 1} has none: give {flt.kind}_noise > 0 for it")
             out.append(flt)
         object.__setattr__(self, "faults", tuple(out))
 
@@ -642,8 +749,9 @@ class ImuSamples:
         Quantised angle increments, rad.
     accel_bias_true : ndarray, shape (N, n), or None
         Total accelerometer bias (constant + Gauss-Markov + rate random walk + the offsets of
-        step and ramp faults) at each sample, m/s^2; None when it is constant (then it is
-        ``SensorErrors.accel_bias``). A stuck fault is not a bias and does not show here.
+        step, ramp and intermittent faults) at each sample, m/s^2; None when it is constant
+        (then it is ``SensorErrors.accel_bias``). The other fault types are not biases and do
+        not show here.
     gyro_bias_true : ndarray, shape (N, n), or None
         Total gyro bias at each sample, rad/s (likewise); None when constant
         (``SensorErrors.gyro_bias``).
@@ -752,12 +860,16 @@ class SensorErrorModel:
         self._U = np.empty((self._gm_idx.size, _CHUNK + 1))
         self._V = np.empty((self._rrw_idx.size, _CHUNK + 1))
         self._S = np.empty((self._q_idx.size, _CHUNK + 1))
-        # faults: (channel, fault) pairs; step/ramp as additive offsets, stuck as held values
+        # faults: (channel, fault, k0, k1); offsets, held values, scale jumps, bursts, dropouts
         self._faults = tuple(
             (flt.sensor + (0 if flt.kind == "accel" else n), flt) + flt.sample_range(dt)
             for flt in e.faults)
-        self._additive = tuple(x for x in self._faults if x[1].type != "stuck")
-        self._stuck = tuple(x for x in self._faults if x[1].type == "stuck")
+        self._additive = tuple(x for x in self._faults if x[1].type in _ADDITIVE_TYPES)
+        self._stuck = tuple(x for x in self._faults if x[1].type in _HELD_TYPES)
+        self._scaled = tuple(x for x in self._faults if x[1].type == "scale")
+        self._noisy = tuple(x for x in self._faults if x[1].type == "noise")
+        self._dropped = tuple(x for x in self._faults if x[1].type == "dropout")
+        self._gain = np.concatenate([self._gain_a, self._gain_g])
         self._fault_bias = (any(x[0] < n for x in self._additive),
                             any(x[0] >= n for x in self._additive))
         self._entropy = self._draw_entropy(rng)
@@ -889,10 +1001,14 @@ class SensorErrorModel:
                         rate[:, k0:k1], incr[:, k0:k1],
                         None if bias is None else bias[:, k0:k1],
                         None if F is None else F[:, k0:k1])
+        for c, flt, _, _ in self._dropped:   # after quantisation: no data on those samples
+            on = flt.active(self._count + np.arange(N), self._dt)
+            rate[c, on] = np.nan
+            incr[c, on] = np.nan
         self._count += N
         bias_true = [bias[:n] if self._dyn[0] else None, bias[n:] if self._dyn[1] else None]
         for i, sl in enumerate((slice(0, n), slice(n, ch))):
-            if self._fault_bias[i]:  # step/ramp faults are part of the true bias
+            if self._fault_bias[i]:  # offset faults are part of the true bias
                 base = bias[sl] if self._dyn[i] else self._const[sl, None]
                 bias_true[i] = base + F[sl]
         return ImuSamples(
@@ -913,8 +1029,11 @@ class SensorErrorModel:
         """Hold the stuck channels of one block (R (ch, r) starts at absolute sample kabs)."""
         r = R.shape[1]
         for i, (c, _, k0, k1) in enumerate(self._stuck):
-            if self._held[i] is None and self._stuck[i][1].value is not None:
-                self._held[i] = float(self._stuck[i][1].value)
+            flt = self._stuck[i][1]
+            if self._held[i] is None and flt.type == "hardover":
+                self._held[i] = float(flt.full_scale)
+            elif self._held[i] is None and flt.value is not None:
+                self._held[i] = float(flt.value)
             if self._held[i] is None:
                 k_src = max(k0 - 1, 0)
                 if kabs <= k_src < kabs + r:
@@ -996,6 +1115,9 @@ class SensorErrorModel:
             for c, g in zip(self._w_idx, self._gen_w, strict=True):
                 g.standard_normal(out=rate[c])
             np.multiply(rate, self._sigma_col, out=rate)
+            for c, flt, _, _ in self._noisy:   # noise bursts: the same draws, scaled
+                on = flt.active(self._count + np.arange(k0, k1), self._dt)
+                rate[c, on] *= flt.factor
             if bias is not None:
                 np.add(rate, bias, out=rate)
                 np.add(rate, ideal, out=rate)
@@ -1006,6 +1128,10 @@ class SensorErrorModel:
         else:
             np.add(ideal, self._const[:, None], out=rate)
         # --- faults (none: nothing touched)
+        for c, flt, _, _ in self._scaled:   # scale jump: size times the sensed part
+            on = flt.active(self._count + np.arange(k0, k1), self._dt)
+            sensed = np.broadcast_to(ideal[c], (r,))[on]
+            rate[c, on] += (flt.size / self._gain[c]) * sensed
         if fault is not None:
             np.add(rate, fault, out=rate)
         if self._stuck:

@@ -99,7 +99,10 @@ def run(args) -> int:
                      "isolated_sensor": None if sensor is None else sensor + 1,
                      "isolated_by": how, "size": size, "unit": scale[kind][1],
                      "threshold": float(kr.threshold), "note": note,
-                     "dropouts": int(kr.dropouts)})
+                     "dropouts": int(kr.dropouts),
+                     "dropout_sensors": [j + 1 for j in kr.dropout_sensors],
+                     "dropout_first_time_s": [kr.dropout_first_time[j]
+                                              for j in kr.dropout_sensors]})
     print(f"{args.log}: {rep.layout_name or 'custom'} layout, {rep.method} parity test,\n"
           f"  window {rep.window / rep.rate_hz:g} s, P_fa {rep.false_alarm:g} per window, "
           f"noise {noise_src}")
@@ -116,8 +119,13 @@ def run(args) -> int:
             print(textwrap.fill(f"{r['kind']}: {r['note']}", 98, initial_indent="    ",
                                 subsequent_indent="      "))
         if r["dropouts"]:
-            print(f"    {r['kind']}: {r['dropouts']} non-finite samples (dropouts, NaN or inf) "
-                  "were not tested, nor any window holding one; the rest was")
+            who = ", ".join(f"{j} (from {t:.2f} s)" for j, t in
+                            zip(r["dropout_sensors"], r["dropout_first_time_s"], strict=True))
+            print(textwrap.fill(
+                f"{r['kind']}: dropout of sensor {who}: {r['dropouts']} non-finite samples "
+                "(NaN or inf), a fault of that sensor by itself; they were not tested by "
+                "parity, nor any window holding one; the rest was", 98, initial_indent="    ",
+                subsequent_indent="      "))
     if args.json:
         result = {"log": str(args.log), "noise_source": noise_src,
                   "noise_si": [np.asarray(x).tolist() for x in noise], "rows": rows,

@@ -425,6 +425,11 @@ class KindReport:
     dropouts : int
         Samples with a non-finite output of this kind (NaN, inf): they are not tested, nor
         is any window that contains one; the rest is.
+    dropout_by_sensor : ndarray of int, shape (n,) or None
+        Non-finite samples of each sensor. A sensor that delivers no data is a fault in
+        itself and needs no test to isolate: its column says which it is.
+    dropout_first_time : tuple of (float or None)
+        Time (end of the sample, s) of each sensor's first non-finite sample, None for none.
     """
     kind: str
     detected: bool
@@ -440,6 +445,15 @@ class KindReport:
     scores: np.ndarray | None = field(default=None, repr=False)
     peak_index: int | None = None
     dropouts: int = 0
+    dropout_by_sensor: np.ndarray | None = field(default=None, repr=False)
+    dropout_first_time: tuple = ()
+
+    @property
+    def dropout_sensors(self) -> tuple:
+        """Sensors (0-based) with at least one non-finite sample: faulty by dropout."""
+        if self.dropout_by_sensor is None:
+            return ()
+        return tuple(int(j) for j in np.flatnonzero(self.dropout_by_sensor))
 
     def __post_init__(self):
         if self.kind not in _KINDS:
@@ -457,6 +471,8 @@ class KindReport:
             "max_statistic": (float(np.nanmax(self.statistic))
                               if np.any(np.isfinite(self.statistic)) else None),
             "dropouts": int(self.dropouts),
+            "dropout_sensors": [j + 1 for j in self.dropout_sensors],
+            "dropout_first_time_s": [self.dropout_first_time[j] for j in self.dropout_sensors],
         }
         if self.size_by_sensor is not None:
             out["size_by_sensor_si"] = self.size_by_sensor.tolist()
@@ -703,7 +719,8 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
     reps = []
     for kind, m, s, b in (("accel", accel, sf, a), ("gyro", gyro, sw, g)):
         h = parity_threshold(pfa, layout, s, method)
-        finite = np.all(np.isfinite(m), axis=1)
+        bad = ~np.isfinite(m)
+        finite = ~np.any(bad, axis=1)
         drop = int(finite.size - np.count_nonzero(finite))
         v = valid
         if drop:   # dropouts: not tested (nor any window holding one); the rest is
@@ -711,7 +728,12 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
             m = np.where(finite[:, None], m, 0.0)
         rep = _detect_one(m, kind, layout, s, b, N, rate_hz, method, h, v, n_base,
                           int(stride), float(t0))
-        reps.append(replace(rep, dropouts=drop) if drop else rep)
+        if drop:
+            per = np.count_nonzero(bad, axis=0)
+            first = tuple(float(t0 + (np.argmax(bad[:, j]) + 1) / rate_hz) if per[j] else None
+                          for j in range(n))
+            rep = replace(rep, dropouts=drop, dropout_by_sensor=per, dropout_first_time=first)
+        reps.append(rep)
     return FaultReport(reps[0], reps[1], method, pfa, N, rate_hz, layout.name)
 
 
