@@ -300,15 +300,19 @@ class ImuLog:
         enc, _ = mean_std(self.encoder)
         C, _ = mean_std(self.C_bn)
         meta = {"rate_hz": self.rate_hz, "dropped_samples": dropped}
-        if self.accel_bias_true is not None:
-            meta["accel_bias_true"] = mean_std(self.accel_bias_true)[0]
-            meta["gyro_bias_true"] = mean_std(self.gyro_bias_true)[0]
-        elif "errors" in self.meta:
-            e = self.meta["errors"]
-            meta["accel_bias_true"] = np.broadcast_to(np.asarray(e["accel_bias"]),
-                                                      accel.shape).copy()
-            meta["gyro_bias_true"] = np.broadcast_to(np.asarray(e["gyro_bias"]),
-                                                     gyro.shape).copy()
+        # the true bias per kind: its series when it varies (one kind may, the other not),
+        # else the constant of the errors in the metadata
+        e = self.meta.get("errors")
+        for kind, m in (("accel", accel), ("gyro", gyro)):
+            series = getattr(self, f"{kind}_bias_true")
+            if series is not None:
+                meta[f"{kind}_bias_true"] = mean_std(series)[0]
+            elif e is not None and f"{kind}_bias" in e:
+                meta[f"{kind}_bias_true"] = np.broadcast_to(np.asarray(e[f"{kind}_bias"]),
+                                                            m.shape).copy()
+        if ("accel_bias_true" in meta) != ("gyro_bias_true" in meta):
+            meta.pop("accel_bias_true", None)
+            meta.pop("gyro_bias_true", None)
         if np.all(np.isfinite(C)):
             C = orthonormalize(C)
         else:  # a recorded log: the true attitude is unknown
