@@ -9,10 +9,12 @@ import numpy as np
 
 from ..estimation.kalman import MEASUREMENTS, default_bias_std
 from ..estimation.moving_align import ALIGN_METHODS, align_log, mean_attitude
+from ..estimation.reconfigure import calibrate_and_align, reconfigure
 from ..exceptions import ConfigurationError
 from ..fileio import output_file, write_text_atomic
 from ..frames import attitude_error, dcm_to_attitude
 from ..plotting import save_figure, subplots
+from ..studies.metrics import estimate_rows
 from ..units import ARCSEC, DPH
 from .common import (
     add_earth_options,
@@ -22,6 +24,7 @@ from .common import (
     log_from_args,
     print_wrapped,
 )
+from .estimate import print_reconfiguration
 from .formatting import HelpFormatter
 
 #: Mean normalised innovation squared above which the filter's answer is not trusted.
@@ -55,7 +58,16 @@ def register(sub) -> None:
                     "model (the answer is printed but is not to be trusted); 2 a user error.")
     a.add_argument("log", help="log.npz of `rrins-mj simulate`, or a recorded .csv/.h5 log "
                                "(with --layout and --kind)")
-    a.add_argument("--method", choices=ALIGN_METHODS, default="kf", help="alignment method")
+    a.add_argument("--method", choices=(*ALIGN_METHODS, "stops"), default=None,
+                   help="alignment method (default kf; with --fdi, stops). stops: the biases "
+                        "estimated on the log's gimbal stops (joint method), then the analytic "
+                        "alignment of the first stop compensated with them, with the 1-sigma "
+                        "from their bound and the noise")
+    a.add_argument("--fdi", action="store_true",
+                   help="first detect a faulty sensor (parity), isolate it (parity, or the "
+                        "Earth invariants with further stops of the log) and exclude it, then "
+                        "align with the healthy ones; reports excluded_sensors and the alarm "
+                        "time, exit 1 when a detected fault cannot be isolated")
     a.add_argument("--measurement", choices=MEASUREMENTS, default="displacement",
                    help="kf: zero displacement (the IMU stays where it was, within the base's "
                         "motion) or zero velocity")
@@ -101,6 +113,13 @@ def run(args) -> int:
     log = log_from_args(args)
     earth = earth_for_log(args, log)
     bias_std, bias_src = _bias_std(args, earth)
+    args.method = args.method or ("stops" if args.fdi else "kf")
+    recon = None
+    if args.fdi:
+        recon, log = reconfigure(log, earth=earth)
+        print_reconfiguration(recon)
+    if args.method == "stops":
+        return _run_stops(args, log, earth, recon)
     res = align_log(log, earth=earth, method=args.method, bias_std=bias_std,
                     measurement=args.measurement, update_hz=args.update_hz)
     span = log.t[-1] - log.t[0] + (log.t[1] - log.t[0])
@@ -120,11 +139,17 @@ def run(args) -> int:
     print_wrapped(f"1σ: {res.covariance_note}; sensor-bias 1σ "
                   f"{bias_std[0] / (1e-6 * earth.gravity):.4g} µg, {bias_std[1] / DPH:.4g} °/h "
                   f"({bias_src})", "  ")
-    trusted = True
+    trusted = recon is None or recon.trusted
     ex = res.extras
+    if recon is not None and recon.reconfigured and args.method in ("kf", "inertial") \
+            and log.n_sensors == 3:
+        trusted = False
+        print_wrapped(f"{args.method} on three sensors: not validated (with one sensor left "
+                      "out of a healthy log its heading error reaches tens of its 1-sigma); "
+                      "use --method stops", "  ")
     if args.method == "kf":
         nis = ex["nis"]
-        trusted = nis <= NIS_LIMIT
+        trusted = trusted and nis <= NIS_LIMIT
         verdict = "the model fits" if trusted else (
             f"above {NIS_LIMIT:g}: the data do not fit the filter's model (more motion or "
             "noise than assumed, or a fault); the answer is not to be trusted")
@@ -163,6 +188,10 @@ def run(args) -> int:
         out = res.to_dict()
         out.update({"log": str(args.log), "earth": earth.to_dict(), "trusted": trusted,
                     "bias_std_si": list(bias_std), "bias_std_source": bias_src})
+        if recon is not None:
+            out["excluded_sensors"] = recon.excluded_sensors()
+            out["alarm_time_s"] = dict(recon.alarm_time_s)
+            out["fdi"] = recon.to_dict()
         for k in ("bias_history_mps2_radps", "bias_std_history", "dcm_start"):
             out.pop(k, None)
         if truth is not None:
@@ -175,6 +204,60 @@ def run(args) -> int:
     if not trusted:
         print("rrins-mj: the alignment is not to be trusted (see the filter line above): exit "
               "status 1", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _run_stops(args, log, earth, recon) -> int:
+    """--method stops: bias calibration on the stops, then the first stop's alignment."""
+    if args.plot:
+        raise ConfigurationError("--plot draws a filter's history; --method stops has none")
+    out = calibrate_and_align(log, earth=earth)
+    est, al, sm = out["estimate"], out["alignment"], out["stop_means"]
+    kept = recon.kept_sensors if recon is not None else tuple(range(log.n_sensors))
+    r, p, h = dcm_to_attitude(al.dcm)
+    sd = al.predicted_std
+    print(f"{args.log}: {sm.n_stops} stops, {log.n_sensors} sensors "
+          f"({', '.join(str(j + 1) for j in kept)})")
+    print("method stops: biases from every stop (joint), then the analytic alignment of stop 1")
+    for name, v in (("roll", r), ("pitch", p), ("heading", h)):
+        print(f"    {name:<8} {_deg(v):12.6f}°")
+    print_wrapped(f"1σ of phi E, N, U: {', '.join(f'{x / ARCSEC:.4g}' for x in sd)} arcsec "
+                  f"(from the {log.n_sensors}-sensor bias bound and the noise of the means)",
+                  "  ")
+    rows = estimate_rows(est, truth_accel=None, truth_gyro=None, g_unit=earth.gravity,
+                         sensors=kept)
+    for kind, unit in (("accel", "µg"), ("gyro", "°/h")):
+        print(f"    {kind:<5} {unit:<4} " + "  ".join(
+            f"{r_['sensor'][len(kind):]}: {r_['estimate']:+.5g}±{r_['sigma']:.2g}"
+            for r_ in rows if r_["sensor"].startswith(kind)))
+    print_wrapped(f"bias verdict: {est.consistency.summary()}", "  ")
+    trusted = bool(est.trusted) and (recon is None or recon.trusted)
+    truth = None
+    if sm.dcm_true is not None and np.all(np.isfinite(sm.dcm_true)):
+        phi = attitude_error(al.dcm, sm.dcm_true[0])
+        truth = {"phi_arcsec": (phi / ARCSEC).tolist(),
+                 "phi_over_sigma": (phi / sd).tolist()}
+        print_wrapped("truth (simulated log): error phi E, N, U = "
+                      + ", ".join(f"{v / ARCSEC:+.4g}" for v in phi) + " arcsec ("
+                      + ", ".join(f"{v:+.2f}" for v in phi / sd) + " sigma)", "  ")
+    if args.json:
+        res = {"log": str(args.log), "method": "stops", "earth": earth.to_dict(),
+               "roll_deg": _deg(r), "pitch_deg": _deg(p), "heading_deg": _deg(h),
+               "phi_std_arcsec": (sd / ARCSEC).tolist(), "stop": 1,
+               "sensors": [j + 1 for j in kept], "biases": rows,
+               "bias_verdict": est.consistency.summary(), "trusted": trusted}
+        if recon is not None:
+            res["excluded_sensors"] = recon.excluded_sensors()
+            res["alarm_time_s"] = dict(recon.alarm_time_s)
+            res["fdi"] = recon.to_dict()
+        if truth is not None:
+            res["truth"] = truth
+        write_text_atomic(args.json, json_text(res))
+        print(f"wrote {args.json}")
+    if not trusted:
+        print("rrins-mj: the alignment is not to be trusted (see above): exit status 1",
+              file=sys.stderr)
         return 1
     return 0
 

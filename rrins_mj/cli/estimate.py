@@ -11,6 +11,7 @@ import numpy as np
 
 from ..earth import Earth
 from ..estimation import estimate_biases, registry
+from ..estimation.reconfigure import reconfigure
 from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from ..fileio import output_file, write_text_atomic
 from ..stopmeans import StopMeans
@@ -56,6 +57,12 @@ def register(sub) -> None:
                    help="largest gyro bias the sensors can have, deg/h (data sheet): with "
                         "biases near the Earth rate, solutions beyond it are not taken as "
                         "ambiguities")
+    e.add_argument("--fdi", action="store_true",
+                   help="first detect a faulty sensor (parity), isolate it (parity, or the "
+                        "Earth invariants with further stops of the log), exclude it and "
+                        "estimate with the healthy ones; reports excluded_sensors and the "
+                        "alarm time, and exit 1 when a detected fault cannot be isolated "
+                        "(a sample log only)")
     add_earth_options(e)
     add_log_options(e)
     e.set_defaults(func=run)
@@ -64,16 +71,25 @@ def register(sub) -> None:
 def run(args) -> int:
     if args.json is not None:
         output_file(args.json, option="--json")
-    sm, earth, g_unit = _stop_means_of(args)
+    sm, earth, g_unit, recon = _stop_means_of(args)
     methods = list(registry.names()) if args.method == "all" else [args.method]
     truth_a, truth_g = true_biases(sm)
     result = {"log": str(args.log), "earth": earth.to_dict(), "methods": {},
               "dropped_samples_per_stop": np.asarray(sm.meta["dropped_samples"]).tolist()}
+    untrusted = []
+    kept = None
+    if recon is not None:
+        kept = recon.kept_sensors
+        print_reconfiguration(recon)
+        result["excluded_sensors"] = recon.excluded_sensors()
+        result["alarm_time_s"] = dict(recon.alarm_time_s)
+        result["fdi"] = recon.to_dict()
+        if not recon.trusted:
+            untrusted.append("fdi")
     if np.any(sm.meta["dropped_samples"]):
         print(f"note: {int(np.sum(sm.meta['dropped_samples']))} non-finite dwell samples "
               "(dropouts) were left out of the stop means, per stop: "
               + ", ".join(str(int(d)) for d in sm.meta["dropped_samples"]))
-    untrusted = []
     for m in methods:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -89,9 +105,13 @@ def run(args) -> int:
                 result["methods"][m] = {"error": one_line(exc)}
                 untrusted.append(m)
                 continue
-        rows = estimate_rows(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit)
+        rows = estimate_rows(est, truth_accel=truth_a, truth_gyro=truth_g, g_unit=g_unit,
+                             sensors=kept)
         print_rows(rows, f"method {m}  (accelerometers in µg, 1 g = {g_unit:g} m/s²; "
                           "gyros in °/h)")
+        if recon is not None and recon.reconfigured:
+            print_wrapped(f"the healthy sensors {', '.join(str(j + 1) for j in kept)} only; "
+                          f"the 1-sigma is their {len(kept)}-sensor bound", "  ")
         print_wrapped(f"noise of the stop means: {est.noise_source}", "  ")
         for w in caught:
             if not issubclass(w.category, InconsistentEstimateWarning):
@@ -105,10 +125,28 @@ def run(args) -> int:
         write_text_atomic(args.json, json_text(result))
         print(f"wrote {args.json}")
     if untrusted:
-        print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see the "
-              "verdict above): exit status 1", file=sys.stderr)
+        if "fdi" in untrusted:
+            print(f"rrins-mj: {recon.reason}; the estimates are not to be trusted: exit "
+                  "status 1", file=sys.stderr)
+            untrusted = [u for u in untrusted if u != "fdi"]
+        if untrusted:
+            print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see "
+                  "the verdict above): exit status 1", file=sys.stderr)
         return 1
     return 0
+
+
+def print_reconfiguration(recon):
+    """The fault detection and reconfiguration in words (estimate, align)."""
+    ex = recon.excluded_sensors()
+    print("fault detection: "
+          + ("; ".join(f"{k} {', '.join(map(str, v))} faulty (alarm at "
+                       f"{recon.alarm_time_s[k]:.2f} s, isolated by {recon.isolated_by[k]})"
+                       for k, v in ex.items() if v) or "no faulty sensor isolated"))
+    for note in recon.notes:
+        print_wrapped(note, "  ")
+    if not recon.trusted:
+        print_wrapped(f"NOT TO BE TRUSTED: {recon.reason}", "  ")
 
 
 def print_rows(rows, title):
@@ -143,9 +181,15 @@ def _stop_means_of(args):
         if earth is None:
             raise ConfigurationError(f"{path} states no Earth model; give the site with --lat "
                                      "DEG [--height M] (WGS-84) or --earth paper")
-        return sm, earth, float(sm.meta.get("g_unit_mps2", earth.gravity))
+        if args.fdi:
+            raise ConfigurationError(f"--fdi needs the samples of a log (log.npz, .csv, .h5); "
+                                     f"{path} holds only stop means")
+        return sm, earth, float(sm.meta.get("g_unit_mps2", earth.gravity)), None
     log = log_from_args(args)
-    sm = log.stop_means()
     earth = earth_for_log(args, log)
+    recon = None
+    if args.fdi:
+        recon, log = reconfigure(log, earth=earth)
+    sm = log.stop_means()
     g_unit = log.meta.get("scenario", {}).get("errors", {}).get("g_unit_mps2", earth.gravity)
-    return sm, earth, g_unit
+    return sm, earth, g_unit, recon

@@ -1054,6 +1054,10 @@ def exclude_sensor(data, sensor, layout=None):
                 out[k] = reduced.H.tolist()
             elif isinstance(v, (np.ndarray, list)) and np.ndim(v) >= 1 and np.shape(v)[-1] == n:
                 out[k] = cut(v) if isinstance(v, np.ndarray) else cut(v).tolist()
+            elif isinstance(v, (np.ndarray, list)) and np.shape(v) == (n, 3):
+                # one row per sensor (sites, misalignments)
+                rows = np.asarray(v)[keep]
+                out[k] = rows if isinstance(v, np.ndarray) else rows.tolist()
             else:
                 out[k] = v
         return out

@@ -387,3 +387,38 @@ def reconfigure(log, *, earth: Earth, window_s: float = DEFAULT_WINDOW_S,
                             cands, tuple(drop) if trusted else (), keep, trusted,
                             "; ".join(problems), notes)
     return recon, reduced
+
+
+def calibrate_and_align(log, *, earth: Earth, stop: int = 0, method: str = "joint") -> dict:
+    """Bias calibration on a log's stops, then the analytic alignment at one stop.
+
+    What a calibration schedule is for, on whatever sensors the log has (after
+    :func:`reconfigure`, the healthy ones): the biases from every stop's means
+    (:func:`~rrins_mj.estimation.bias.estimate_biases`), then
+    :func:`~rrins_mj.estimation.alignment.align` of ``stop``'s means compensated with them.
+
+    Parameters
+    ----------
+    log : ImuLog
+        A stop schedule (>= 2 observable stops).
+    earth : Earth
+    stop : int
+        The stop to align (0-based; default the first).
+    method : str
+        Bias estimator (default "joint").
+
+    Returns
+    -------
+    dict
+        ``estimate`` (BiasEstimate: biases and their bound, the CRLB at the estimate, of the
+        log's sensors), ``alignment`` (Alignment of ``stop``: ``dcm``, ``predicted_std`` rad,
+        from the bias covariance and the noise of the means), ``stop_means``.
+    """
+    sm = log.stop_means()
+    if not 0 <= int(stop) < sm.n_stops:
+        raise ConfigurationError(f"stop={stop!r}: the log has stops 0..{sm.n_stops - 1}")
+    est = estimate_biases(sm, earth=earth, method=method)
+    k = int(stop)
+    al = align(sm.accel[k], sm.gyro[k], earth=earth, axes=sm.axes, bias=est,
+               noise=(sm.accel_sem[k], sm.gyro_sem[k]))
+    return {"estimate": est, "alignment": al, "stop_means": sm}

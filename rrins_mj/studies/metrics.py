@@ -92,8 +92,11 @@ def mean_noise(errors, count, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def estimate_rows(est, *, truth_accel=None, truth_gyro=None,
-                  g_unit: float = paper.GRAVITY_MPS2) -> list[dict]:
+                  g_unit: float = paper.GRAVITY_MPS2, sensors=None) -> list[dict]:
     """An estimate in report units, one row per bias.
+
+    ``sensors``: the 0-based numbers of the estimate's sensors in the full IMU (after a
+    sensor was excluded; default 0..n-1), used for the row names.
 
     Returns
     -------
@@ -112,7 +115,8 @@ def estimate_rows(est, *, truth_accel=None, truth_gyro=None,
             e = float(values[i])
             s = None if std is None else float(std[i if kind == "accel" else n + i])
             rows.append({
-                "sensor": f"{kind}{i + 1}", "unit": unit,
+                "sensor": f"{kind}{(i if sensors is None else int(sensors[i])) + 1}",
+                "unit": unit,
                 "truth": None if t is None else t / scale, "estimate": e / scale,
                 "error": None if t is None else (e - t) / scale,
                 "error_pct": None if t is None or t == 0 else 100.0 * (e - t) / t,

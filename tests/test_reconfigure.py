@@ -1,0 +1,124 @@
+"""The chain by itself: a sensor fails mid-dwell of a calibration, the system detects it,
+isolates it (with a further logged stop where the tetrahedron's geometry needs one),
+excludes it, estimates and aligns with the healthy sensors, and says so."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rrins_mj as rm
+from rrins_mj.estimation.reconfigure import calibrate_and_align, reconfigure
+from rrins_mj.frames import attitude_error
+from rrins_mj.scenario import Stop, load_scenario
+from rrins_mj.sensor_errors import SensorFault
+from rrins_mj.units import DPH
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLE = EXAMPLES / "fault-reconfigure.toml"
+
+
+@pytest.fixture(scope="module")
+def example_log(tmp_path_factory):
+    sc = load_scenario(EXAMPLE)
+    log = rm.simulate(sc)
+    return sc, log, log.save(tmp_path_factory.mktemp("reconf") / "log.npz")
+
+
+def test_end_to_end_cli_estimate_and_align(example_log, tmp_path, capsys):
+    from rrins_mj.cli import main
+
+    sc, _, path = example_log
+    est_json, al_json = tmp_path / "est.json", tmp_path / "al.json"
+    assert main(["estimate", str(path), "--fdi", "--json", str(est_json)]) == 0
+    text = capsys.readouterr().out
+    assert "gyro 4 faulty" in text and "best_isolating_stop" in text
+    res = json.loads(est_json.read_text())
+    assert res["excluded_sensors"] == {"accel": [], "gyro": [4]}
+    assert 97.0 < res["alarm_time_s"]["gyro"] < 98.0
+    assert res["fdi"]["isolated_by"]["gyro"] == "invariants"
+    assert res["fdi"]["isolating_stops"]["gyro"] == [2, 4]     # stop 3 would not separate
+    assert res["fdi"]["trusted"] and res["untrusted_methods"] == []
+    rows = {r["sensor"]: r for r in res["methods"]["joint"]["rows"]}
+    assert sorted(rows) == ["accel1", "accel2", "accel3", "gyro1", "gyro2", "gyro3"]
+    for r in rows.values():   # the truth of the healthy sensors, within their 3-sensor bound
+        assert abs(r["error"]) < 5 * r["sigma"], r
+    assert main(["align", str(path), "--fdi", "--json", str(al_json)]) == 0
+    al = json.loads(al_json.read_text())
+    assert al["excluded_sensors"] == {"accel": [], "gyro": [4]} and al["trusted"]
+    assert al["sensors"] == [1, 2, 3]
+    assert np.all(np.abs(al["truth"]["phi_over_sigma"]) < 5)
+    assert al["phi_std_arcsec"][2] < 3.0     # heading: the 3-sensor bound, ~1.5 arcsec
+
+
+def test_without_the_further_stop_the_result_is_not_trusted(example_log, tmp_path, capsys):
+    """Group 3 alone: at [90, 0, 90] gyros 3 and 4 cannot be told apart, nothing can be
+    excluded, and the estimate is flagged rather than silently wrong."""
+    from rrins_mj.cli import main
+
+    sc = load_scenario(EXAMPLE)
+    sc = sc.replace(stops=sc.stops[:2])
+    path = rm.simulate(sc).save(tmp_path / "log.npz")
+    out = tmp_path / "est.json"
+    assert main(["estimate", str(path), "--fdi", "--json", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "could not be isolated" in captured.err and "NOT TO BE TRUSTED" in captured.out
+    res = json.loads(out.read_text())
+    assert res["fdi"]["trusted"] is False
+    assert res["excluded_sensors"] == {"accel": [], "gyro": []}
+    assert sorted(res["fdi"]["candidates"]["gyro"]) == [3, 4]
+
+
+def test_a_few_seeds_isolate_and_the_bound_holds():
+    """Five noise draws: gyro 4 isolated each time, every healthy bias and the alignment
+    within 4 sigma of the truth (the 20-seed measurement is in scripts/bench_fdi.py)."""
+    sc0 = load_scenario(EXAMPLE)
+    for s in range(5):
+        sc = sc0.replace(seed=500 + s)
+        log = rm.simulate(sc)
+        rec, red = reconfigure(log, earth=sc.earth)
+        assert rec.trusted and rec.faulty == {"accel": [], "gyro": [3]}
+        assert red.n_sensors == 3
+        out = calibrate_and_align(red, earth=sc.earth)
+        est, al = out["estimate"], out["alignment"]
+        err = np.r_[est.accel - sc.errors.accel_bias[:3], est.gyro - sc.errors.gyro_bias[:3]]
+        assert np.all(np.abs(err / est.stds) < 4)
+        phi = attitude_error(al.dcm, out["stop_means"].dcm_true[0])
+        assert np.all(np.abs(phi / al.predicted_std) < 4)
+
+
+def test_accelerometer_fault_dropout_and_healthy_log():
+    sc0 = load_scenario(EXAMPLE)
+    ug = 1e-6 * sc0.earth.gravity
+    # an accelerometer step: isolated by the invariants at the alarm's own stop
+    sc = sc0.replace(errors=sc0.errors.with_(
+        faults=(SensorFault("accel", 1, "step", 97.0, 200 * ug),)))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.faulty == {"accel": [1], "gyro": []} and rec.isolated_by["accel"] == "invariants"
+    assert rec.kept_sensors == (0, 2, 3)
+    # a dropout isolates itself
+    sc = sc0.replace(errors=sc0.errors.with_(
+        faults=(SensorFault("accel", 2, "dropout", 100.0, duration_s=2.0),)))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.faulty == {"accel": [2], "gyro": []} and rec.isolated_by["accel"] == "dropout"
+    assert rec.alarm_time_s["accel"] == pytest.approx(100.01)
+    assert not np.any(np.isnan(red.accel))
+    # no fault: nothing excluded
+    sc = sc0.replace(errors=sc0.errors.with_(faults=()))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.trusted and not rec.reconfigured and red.n_sensors == 4
+
+
+def test_dodecahedron_isolates_by_parity_and_keeps_five():
+    sc = load_scenario(EXAMPLES / "fault-gyro-step.toml")
+    sc = sc.replace(stops=(Stop(0, 0, 0, 30.0), Stop(0, 0, 90, 30.0), Stop(90, 0, 90, 30.0)),
+                    errors=sc.errors.with_(
+                        faults=(SensorFault("gyro", 2, "step", 50.0, 0.05 * DPH),)))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.faulty["gyro"] == [2] and rec.isolated_by["gyro"] == "parity"
+    assert red.n_sensors == 5 and rec.trusted
+    est = calibrate_and_align(red, earth=sc.earth)["estimate"]
+    assert est.trusted
