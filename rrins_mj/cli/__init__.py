@@ -21,8 +21,8 @@ from .common import fail, one_line
 from .formatting import ArgumentParser, HelpFormatter
 
 #: The commands, in the order ``--help`` lists them (module names under rrins_mj.cli).
-COMMANDS = ("reproduce", "simulate", "render", "estimate", "align", "detect", "examples",
-            "montecarlo", "study", "regress", "optimize")
+COMMANDS = ("reproduce", "simulate", "render", "estimate", "align", "detect", "fdi_study",
+            "examples", "montecarlo", "study", "regress", "optimize")
 
 
 def build_parser() -> ArgumentParser:

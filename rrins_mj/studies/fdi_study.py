@@ -1,0 +1,358 @@
+"""Measured fault detection: a seeded Monte Carlo of the parity test per fault type and size.
+
+For each layout (tetrahedron, dodecahedron), fault type, size and window length, ``runs``
+runs each draw one still IMU at a random attitude (uniform), its readings through the error
+model (:class:`~rrins_mj.sensor_errors.SensorErrorModel`, white noise of the paper: 5 ug and
+0.005 deg/h per sample at 100 Hz, the paper's biases) with one
+:class:`~rrins_mj.sensor_errors.SensorFault` in a random sensor, accelerometers in even runs
+and gyros in odd ones, and run :func:`~rrins_mj.estimation.fdi.detect_faults` on them (its
+10 s baseline, then ``pre_s`` of healthy data, then the fault to the end).
+
+No MuJoCo: the parity residual ``V m`` cancels every motion common to the sensors, so the
+readings of a still IMU at the run's attitude, made directly by the error model, are all the
+test sees (a slew, a sway or vibration change only what the sensors read, which the parity
+removes). The attitude matters only to the types that act on the reading itself (scale
+jump, stuck, hard-over).
+
+Sizes are in units of the noise standard deviation of the test window,
+``sigma_win = sigma / sqrt(N)`` (sigma the faulty sensor's per-sample std, N the window's
+samples): a step or intermittent step of ``k sigma_win``; a ramp reaching ``k sigma_win``
+one window after its onset; a scale-factor jump whose effect at the run's attitude is
+``k sigma_win`` (attitudes where the sensor reads less than 10 % of |f| or |omega_ie| are
+drawn again); a noise burst's size is its std multiplier; stuck (at the last reading),
+hard-over (20 g, 400 deg/s) and dropout (NaN, 0.5 s) have one size.
+
+Measured per cell: the probability of detection (an alarm of the faulty kind in a window
+ending after the onset), the probability of correct isolation (the sensor named at the
+first alarm: by parity for the dodecahedron, by the dropout for a dropout; the tetrahedron
+cannot isolate by parity, docs/method.md §7.4), the mean and 95th percentile of the time
+from the onset to the first alarm after it, with Wilson intervals (95 %) for the
+probabilities. The false-alarm rate per tested window is measured on ``runs`` fault-free
+runs of ``fa_span_s`` per layout (both kinds) against the design value, with a
+Clopper-Pearson interval, on the non-overlapping windows (every N-th window end): moving
+windows overlap, so their alarms come in clusters and are not independent trials. (The
+windows of one run still share the baseline mean, a correlation of ``N / (N + N_base)``,
+0.09 for 1 s against 10 s.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.stats
+from scipy.spatial.transform import Rotation
+
+from ..earth import Earth
+from ..estimation.fdi import detect_faults
+from ..exceptions import ConfigurationError
+from ..geometry import get_layout
+from ..sensor_errors import SensorErrorModel, SensorErrors, SensorFault
+from ..units import DPH
+
+__all__ = ["STUDY_TYPES", "fdi_study", "wilson_interval", "clopper_pearson_interval"]
+
+#: Fault types of the study, in table order.
+STUDY_TYPES = ("step", "ramp", "intermittent", "scale", "noise", "stuck", "hardover",
+               "dropout")
+_SIZED = ("step", "ramp", "intermittent", "scale")
+_ACCEL_NOISE_UG = 5.0
+_GYRO_NOISE_DPH = 0.005
+
+
+def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (NaN, NaN for n = 0)."""
+    if n == 0:
+        return math.nan, math.nan
+    ci = scipy.stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=level,
+                                                             method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def clopper_pearson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) interval of a binomial proportion k/n."""
+    if n == 0:
+        return math.nan, math.nan
+    ci = scipy.stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=level,
+                                                             method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def _errors(n, earth):
+    ug = 1e-6 * earth.gravity
+    rng = np.random.default_rng(12345)         # fixed biases; removed by the baseline anyway
+    return SensorErrors(accel_bias=rng.uniform(100, 400, n) * ug,
+                        gyro_bias=rng.uniform(0.01, 0.04, n) * DPH,
+                        accel_noise=_ACCEL_NOISE_UG * ug, gyro_noise=_GYRO_NOISE_DPH * DPH)
+
+
+def _fault(ftype, kind, j, size_k, N, sigma, reading, t_on, earth):
+    """The SensorFault of one run (SI); size_k in window sigmas (or the noise factor)."""
+    mu = size_k * sigma / math.sqrt(N) if ftype in _SIZED else 0.0
+    if ftype == "step":
+        return SensorFault(kind, j, "step", t_on, mu)
+    if ftype == "intermittent":
+        return SensorFault(kind, j, "intermittent", t_on, mu, period_s=2.0, duty=0.5)
+    if ftype == "ramp":
+        return SensorFault(kind, j, "ramp", t_on, mu / (N * 0.01))
+    if ftype == "scale":
+        return SensorFault(kind, j, "scale", t_on, mu / reading)
+    if ftype == "noise":
+        return SensorFault(kind, j, "noise", t_on, factor=float(size_k))
+    if ftype == "stuck":
+        return SensorFault(kind, j, "stuck", t_on)
+    if ftype == "hardover":
+        fs = 20.0 * earth.gravity if kind == "accel" else math.radians(400.0)
+        return SensorFault(kind, j, "hardover", t_on, full_scale=fs)
+    return SensorFault(kind, j, "dropout", t_on, duration_s=0.5)
+
+
+def _cells(types, sizes_sigma, noise_factors, windows_s):
+    for ftype in types:
+        if ftype in _SIZED:
+            sizes = sizes_sigma
+        elif ftype == "noise":
+            sizes = noise_factors
+        else:
+            sizes = (math.nan,)
+        for k in sizes:
+            for w in windows_s:
+                yield ftype, k, w
+
+
+def fdi_study(*, runs: int = 200, seed: int = 0, layouts=("tetrahedron", "dodecahedron"),
+              types=STUDY_TYPES, sizes_sigma=(2.0, 4.0, 6.0, 8.0), noise_factors=(2.0, 4.0),
+              windows_s=(0.5, 1.0, 2.0), false_alarm: float = 1e-3, rate_hz: float = 100.0,
+              baseline_s: float = 10.0, pre_s: float = 2.0, fault_s: float = 15.0,
+              fa_span_s: float = 300.0, progress=None) -> dict:
+    """Monte Carlo of detection and isolation per fault type and size (module docstring).
+
+    Parameters
+    ----------
+    runs : int
+        Runs per cell (layout, type, size, window), >= 1.
+    seed : int
+        Run r of cell c draws from ``SeedSequence(seed, spawn_key=(c, r))``: bit-identical
+        for a seed, and a cell's runs do not depend on the other cells.
+    layouts : sequence of str
+    types : sequence of str
+        From :data:`STUDY_TYPES`.
+    sizes_sigma : sequence of float
+        Sizes of step, ramp, intermittent and scale faults, in window sigmas.
+    noise_factors : sequence of float
+        Std multipliers of the noise bursts (>= 1).
+    windows_s : sequence of float
+        Window lengths, s.
+    false_alarm : float
+        Design false-alarm probability per window.
+    rate_hz, baseline_s, pre_s, fault_s : float
+        Sample rate; the detector's baseline; healthy data after it; the fault's span, s.
+    fa_span_s : float
+        Length of each of the ``runs`` fault-free runs per layout that measure the
+        false-alarm rate, s (after the baseline).
+    progress : callable, optional
+        Called with the number of cells once and then once per finished cell
+        (``progress(total)`` then ``progress()``), e.g. a tqdm update.
+
+    Returns
+    -------
+    dict
+        ``rows``: one dict per cell (layout, kind "accel+gyro", type, size, size_unit,
+        window_s, runs, p_detect with its interval, p_isolate with its interval (None where
+        the layout cannot isolate), ttd_mean_s, ttd_p95_s); ``false_alarm``: per layout and
+        window, the measured per-window rate, its interval, the windows tested and the
+        design value; ``settings``.
+    """
+    if not (isinstance(runs, (int, np.integer)) and 1 <= runs <= 1_000_000):
+        raise ConfigurationError(f"runs={runs!r} must be an integer in 1..1000000")
+    bad = [t for t in types if t not in STUDY_TYPES]
+    if bad:
+        raise ConfigurationError(f"types {bad} unknown; allowed: {STUDY_TYPES}")
+    if not (0 < false_alarm < 1):
+        raise ConfigurationError(f"false_alarm={false_alarm!r} must be in (0, 1)")
+    for w in windows_s:
+        if not (math.isfinite(w) and 0 < w <= fault_s):
+            raise ConfigurationError(f"window {w!r} s must be in (0, fault_s = {fault_s}]")
+    earth = Earth.paper()
+    cells = list(_cells(types, sizes_sigma, noise_factors, windows_s))
+    total = (len(cells) + 1) * len(layouts)
+    if progress is not None:
+        progress(total)
+    dt = 1.0 / rate_hz
+    t_on = baseline_s + pre_s
+    n_samp = int(round((t_on + fault_s) * rate_hz))
+    rows, fa = [], {}
+    for lay_name in layouts:
+        layout = get_layout(lay_name)
+        n = layout.n
+        errors = _errors(n, earth)
+        sig = {"accel": float(errors.accel_noise[0]), "gyro": float(errors.gyro_noise[0])}
+        for c, (ftype, size_k, w) in enumerate(cells):
+            N = int(round(w * rate_hz))
+            det, iso, ttd = 0, 0, []
+            for r in range(runs):
+                rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(c, r)))
+                kind = ("accel", "gyro")[r % 2]
+                j = int(rng.integers(n))
+                while True:
+                    C_bn = Rotation.random(random_state=rng).as_matrix()   # uniform
+                    v_n = earth.f_n if kind == "accel" else earth.omega_ie_n
+                    reading = float(layout.H[j] @ (C_bn.T @ v_n))
+                    if abs(reading) >= 0.1 * np.linalg.norm(v_n) or ftype != "scale":
+                        break
+                flt = _fault(ftype, kind, j, size_k, N, sig[kind], reading, t_on, earth)
+                model = SensorErrorModel(errors.with_(faults=(flt,)), layout.H, rate_hz, rng)
+                f_b = np.tile(C_bn.T @ earth.f_n, (n, 1))
+                w_b = np.tile(C_bn.T @ earth.omega_ie_n, (n, 1))
+                out = model.apply(f_b, w_b, n_samples=n_samp)
+                rep = detect_faults(out.accel, out.gyro, layout=layout,
+                                    noise=(errors.accel_noise, errors.gyro_noise),
+                                    rate_hz=rate_hz, window_s=w, false_alarm=false_alarm,
+                                    baseline_s=baseline_s)
+                kr = getattr(rep, kind)
+                if ftype == "dropout":
+                    hit = j in kr.dropout_sensors
+                    t_al = kr.dropout_first_time[j] if hit else None
+                    iso += int(hit and kr.dropout_sensors == (j,))
+                else:
+                    t_end = (kr.index + 1) * dt
+                    with np.errstate(invalid="ignore"):
+                        after = np.flatnonzero((kr.statistic > kr.threshold)
+                                               & (t_end > t_on + 0.5 * dt))
+                    hit = after.size > 0
+                    t_al = float(t_end[after[0]]) if hit else None
+                    first_ok = kr.first_alarm_time is not None and kr.first_alarm_time > t_on
+                    iso += int(hit and first_ok and kr.isolated == j)
+                if hit:
+                    det += 1
+                    ttd.append(t_al - t_on)
+            isolable = (ftype == "dropout") or layout.n - 3 >= 2
+            p_ci = wilson_interval(det, runs)
+            i_ci = wilson_interval(iso, runs)
+            ttd = np.asarray(ttd)
+            rows.append({
+                "layout": layout.name, "type": ftype,
+                "size": None if math.isnan(size_k) else float(size_k),
+                "size_unit": ("window sigma" if ftype in _SIZED else
+                              "std multiplier" if ftype == "noise" else ""),
+                "window_s": float(w), "runs": int(runs),
+                "p_detect": det / runs, "p_detect_ci": list(p_ci),
+                "p_isolate": iso / runs if isolable else None,
+                "p_isolate_ci": list(i_ci) if isolable else None,
+                "ttd_mean_s": float(ttd.mean()) if ttd.size else None,
+                "ttd_p95_s": float(np.percentile(ttd, 95)) if ttd.size else None,
+            })
+            if progress is not None:
+                progress()
+        fa[layout.name] = _false_alarms(layout, errors, earth, runs, seed, windows_s,
+                                        false_alarm, rate_hz, baseline_s, fa_span_s)
+        if progress is not None:
+            progress()
+    settings = {"runs": int(runs), "seed": int(seed), "layouts": list(layouts),
+                "types": list(types), "sizes_sigma": list(map(float, sizes_sigma)),
+                "noise_factors": list(map(float, noise_factors)),
+                "windows_s": list(map(float, windows_s)), "false_alarm": float(false_alarm),
+                "rate_hz": float(rate_hz), "baseline_s": float(baseline_s),
+                "pre_s": float(pre_s), "fault_s": float(fault_s),
+                "fa_span_s": float(fa_span_s),
+                "accel_noise_ug": _ACCEL_NOISE_UG, "gyro_noise_dph": _GYRO_NOISE_DPH}
+    return {"rows": rows, "false_alarm": fa, "settings": settings}
+
+
+def _false_alarms(layout, errors, earth, runs, seed, windows_s, false_alarm, rate_hz,
+                  baseline_s, span_s) -> dict:
+    """Per window length: alarms on non-overlapping windows of fault-free runs."""
+    n = layout.n
+    n_samp = int(round((baseline_s + span_s) * rate_hz))
+    counts = {float(w): [0, 0] for w in windows_s}
+    for r in range(runs):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**20, r)))
+        C_bn = Rotation.random(random_state=rng).as_matrix()
+        model = SensorErrorModel(errors, layout.H, rate_hz, rng)
+        out = model.apply(np.tile(C_bn.T @ earth.f_n, (n, 1)),
+                          np.tile(C_bn.T @ earth.omega_ie_n, (n, 1)), n_samples=n_samp)
+        for w in windows_s:
+            N = int(round(w * rate_hz))
+            rep = detect_faults(out.accel, out.gyro, layout=layout,
+                                noise=(errors.accel_noise, errors.gyro_noise), rate_hz=rate_hz,
+                                window_s=w, false_alarm=false_alarm, baseline_s=baseline_s,
+                                stride=N)
+            for kr in (rep.accel, rep.gyro):
+                # stride N from the first window end: the tested windows do not overlap
+                T = kr.statistic[np.isfinite(kr.statistic)]
+                counts[float(w)][0] += int(np.count_nonzero(T > kr.threshold))
+                counts[float(w)][1] += int(T.size)
+    out = {}
+    for w, (k, m) in counts.items():
+        lo, hi = clopper_pearson_interval(k, m)
+        out[f"{w:g}"] = {"window_s": w, "windows": m, "alarms": k,
+                         "rate": k / m if m else math.nan, "ci": [lo, hi],
+                         "design": float(false_alarm)}
+    return out
+
+
+_CSV_FIELDS = ("layout", "type", "size", "size_unit", "window_s", "runs", "p_detect",
+               "p_detect_lo", "p_detect_hi", "p_isolate", "p_isolate_lo", "p_isolate_hi",
+               "ttd_mean_s", "ttd_p95_s")
+
+
+def study_csv(result: dict) -> str:
+    """The table of :func:`fdi_study` as CSV text (empty fields where not applicable)."""
+    def cell(v):
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return ""
+        return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+    lines = [",".join(_CSV_FIELDS)]
+    for r in result["rows"]:
+        d = dict(r)
+        d["p_detect_lo"], d["p_detect_hi"] = r["p_detect_ci"]
+        d["p_isolate_lo"], d["p_isolate_hi"] = r["p_isolate_ci"] or (None, None)
+        lines.append(",".join(cell(d[k]) for k in _CSV_FIELDS))
+    lines.append("")
+    lines.append("layout,window_s,false_alarm_design,false_alarm_measured,lo,hi,windows")
+    for lay, per in result["false_alarm"].items():
+        for f in per.values():
+            lines.append(",".join(cell(x) for x in (lay, f["window_s"], f["design"], f["rate"],
+                                                    f["ci"][0], f["ci"][1], f["windows"])))
+    return "\n".join(lines) + "\n"
+
+
+def plot_study(result: dict, path) -> None:
+    """Probability of detection against size (one panel per layout; the sized types at the
+    middle window length, with their 95 % intervals) and the mean time to detect."""
+    from ..plotting import save_figure, subplots
+
+    layouts = list(result["false_alarm"])
+    windows = result["settings"]["windows_s"]
+    fig, axes = subplots(2, len(layouts), figsize=(5.2 * len(layouts), 7.5), squeeze=False,
+                         layout="constrained")
+    for col, lay in enumerate(layouts):
+        w = windows[len(windows) // 2]
+        for i, ftype in enumerate(_SIZED):
+            for ls in ("-",):
+                rows = [r for r in result["rows"] if r["layout"] == lay and r["type"] == ftype
+                        and r["window_s"] == w]
+                if not rows:
+                    continue
+                x = np.array([r["size"] for r in rows])
+                p = np.array([r["p_detect"] for r in rows])
+                lo = np.array([r["p_detect_ci"][0] for r in rows])
+                hi = np.array([r["p_detect_ci"][1] for r in rows])
+                lab = f"{ftype}, {w:g} s"
+                x = x + 0.06 * (i - 1.5)          # side by side, not on top of each other
+                axes[0, col].errorbar(x, p, yerr=[p - lo, hi - p], ls=ls, color=f"C{i}",
+                                      marker="o", ms=3, capsize=2, label=lab)
+                t = np.array([np.nan if r["ttd_mean_s"] is None else r["ttd_mean_s"]
+                              for r in rows])
+                axes[1, col].plot(x, t, ls=ls, color=f"C{i}", marker="o", ms=3, label=lab)
+        axes[0, col].set_title(f"{lay}, {w:g} s window: P(detect) "
+                               f"({result['settings']['runs']} runs per point)", fontsize=10)
+        axes[0, col].set_ylabel("P(detect)")
+        axes[1, col].set_ylabel("mean time to detect, s")
+        axes[1, col].set_yscale("log")
+        for ax in axes[:, col]:
+            ax.set_xlabel("fault size, window sigmas")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, col].legend(fontsize=8, loc="lower right")
+    save_figure(fig, path)
