@@ -45,7 +45,7 @@ def test_study_rows_statistics_and_bit_identity():
     # the tetrahedron cannot isolate by parity, the dodecahedron can
     assert rows[("tetrahedron", "step", 12.0)]["p_isolate"] is None
     assert rows[("dodecahedron", "step", 12.0)]["p_isolate"] >= 0.75
-    for lay, per in res["false_alarm"].items():
+    for per in res["false_alarm"].values():
         f = per["1"]
         assert f["windows"] == 8 * 60 * 2 and f["design"] == 1e-3
         assert f["ci"][0] <= f["rate"] <= f["ci"][1]
