@@ -47,6 +47,7 @@ from ..earth import Earth
 from ..estimation.fdi import detect_faults
 from ..exceptions import ConfigurationError
 from ..geometry import get_layout
+from ..plotting import save_figure, subplots
 from ..sensor_errors import SensorErrorModel, SensorErrors, SensorFault
 from ..units import DPH
 
@@ -321,8 +322,6 @@ def study_csv(result: dict) -> str:
 def plot_study(result: dict, path) -> None:
     """Probability of detection against size (one panel per layout; the sized types at the
     middle window length, with their 95 % intervals) and the mean time to detect."""
-    from ..plotting import save_figure, subplots
-
     layouts = list(result["false_alarm"])
     windows = result["settings"]["windows_s"]
     fig, axes = subplots(2, len(layouts), figsize=(5.2 * len(layouts), 7.5), squeeze=False,
