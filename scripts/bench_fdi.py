@@ -15,8 +15,13 @@ statistics, measured:
   whose gyro alarm isolates gyro 3, accelerometer false alarms, alarm time and size (mean,
   std, min, max).
 
+* ``moving_base``: the detector on fault-free logs of a moving base (the moored ship, the
+  vibrating bench, MuJoCo): its false-alarm rate against the design, and the invariant test.
+* ``reconfiguration``: ``examples/fault-reconfigure.toml``, R runs: isolation, exclusion, and
+  the healthy sensors' errors against their three-sensor bound.
+
 Usage: ``python3 scripts/bench_fdi.py [--quick] [--samples N] [--windows M] [--runs R]
-[--json out.json]``
+[--only moving|chain] [--json out.json]``
 """
 
 from __future__ import annotations
@@ -148,8 +153,105 @@ def example_fault_runs(runs: int) -> dict:
             "alarm_s": stats("alarm_s"), "size_dph": stats("size_dph")}
 
 
+def _moving_one(log, earth, pfa, window_s=1.0):
+    """Alarms of one moving-base log: non-overlapping windows at ``pfa``, any alarm at the
+    default design, and the invariant test with the true biases."""
+    import warnings
+
+    from rrins_mj.estimation import fdi
+    from rrins_mj.studies.metrics import true_biases
+
+    noise, _ = log.white_noise()
+    n_win = int(round(window_s * log.rate_hz))
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = fdi.detect_faults(log, noise=noise, false_alarm=pfa, window_s=window_s,
+                                stride=n_win)
+        dflt = fdi.detect_faults(log, noise=noise)
+        raw = fdi.detect_faults(log, noise=noise, false_alarm=pfa, window_s=window_s,
+                                stride=n_win, sites_b=np.zeros((log.n_sensors, 3)))
+    for kind in ("accel", "gyro"):
+        kr = getattr(rep, kind)
+        T = kr.statistic[np.isfinite(kr.statistic)]
+        out[kind] = {"windows": int(T.size), "alarms": int(np.sum(T > kr.threshold)),
+                     "median_statistic_over_threshold": float(np.median(T) / kr.threshold),
+                     "alarm_at_default_1e-6": bool(getattr(dflt, kind).detected)}
+        kr = getattr(raw, kind)
+        T = kr.statistic[np.isfinite(kr.statistic)]
+        out[kind]["alarms_without_lever_arms"] = int(np.sum(T > kr.threshold))
+    sm = log.stop_means()
+    a, g = true_biases(sm)
+    iso = fdi.isolate_by_invariants(sm, earth=earth, bias=(a, g),
+                                    noise=(sm.accel_sem, sm.gyro_sem), false_alarm=1e-6)
+    by = iso.statistic_by_residual                       # (combinations, |f|, |w|, f.w)
+    out["invariants"] = {"inconsistent": bool(iso.detected),
+                         "candidates": [c + 1 for c in iso.candidates],
+                         "max_statistic_over_threshold": float(np.max(iso.statistic)
+                                                               / iso.threshold),
+                         "max_by_residual_f_w_fw": np.nanmax(by, axis=0).tolist(),
+                         "dof": int(iso.dof)}
+    return out
+
+
+def moving_base_false_alarms(runs_ship: int = 20, runs_bench: int = 3,
+                             pfa: float = 1e-3) -> dict:
+    """The detector on fault-free moving-base logs (MuJoCo, a moving base, the scenario's
+    sensor sites): ``examples/moored-ship.toml`` (deterministic sway: the physics simulated
+    once, fresh sensor noise per run) and ``examples/vibrating-bench.toml`` (random vibration:
+    physics per run). Per kind, the measured false-alarm rate on non-overlapping 1 s windows
+    of the dwells at a design of ``pfa`` (with its Clopper-Pearson 95 % interval), the share
+    of runs with an alarm at ``rrins-mj detect``'s default design (1e-6), the rate without
+    the lever-arm compensation (the sites taken at the centre), and the Earth invariant test
+    with the true biases (its statistic over its threshold)."""
+    from pathlib import Path
+
+    import scipy.stats
+
+    import rrins_mj as rm
+    from rrins_mj.scenario import load_scenario
+    from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+
+    ex = Path(__file__).resolve().parent.parent / "examples"
+    res = {}
+    for name, runs in (("moored-ship", runs_ship), ("vibrating-bench", runs_bench)):
+        sc = load_scenario(ex / f"{name}.toml")
+        t0 = time.perf_counter()
+        recs = []
+        if name == "moored-ship":
+            ideal = simulate_ideal(sc)
+            recs = [_moving_one(apply_errors(ideal, scenario_rng(sc, i)), sc.earth, pfa)
+                    for i in range(runs)]
+        else:
+            recs = [_moving_one(rm.simulate(sc.replace(seed=int(sc.seed) + i)), sc.earth, pfa)
+                    for i in range(runs)]
+        out = {"runs": runs, "design": pfa, "seconds": time.perf_counter() - t0}
+        for kind in ("accel", "gyro"):
+            k = sum(r[kind]["alarms"] for r in recs)
+            m = sum(r[kind]["windows"] for r in recs)
+            ci = scipy.stats.binomtest(k, m).proportion_ci(method="exact") if m else None
+            out[kind] = {"windows": m, "alarms": k, "rate": k / m if m else math.nan,
+                         "ci95": None if ci is None else [ci.low, ci.high],
+                         "median_statistic_over_threshold": float(np.median(
+                             [r[kind]["median_statistic_over_threshold"] for r in recs])),
+                         "share_runs_alarm_at_1e-6": float(np.mean(
+                             [r[kind]["alarm_at_default_1e-6"] for r in recs])),
+                         "rate_without_lever_arm_compensation": sum(
+                             r[kind]["alarms_without_lever_arms"] for r in recs) / m}
+        inv = [r["invariants"] for r in recs]
+        out["invariants"] = {
+            "share_inconsistent": float(np.mean([r["inconsistent"] for r in inv])),
+            "median_max_statistic_over_threshold": float(np.median(
+                [r["max_statistic_over_threshold"] for r in inv])),
+            "median_max_by_residual_f_w_fw": np.median(
+                [r["max_by_residual_f_w_fw"] for r in inv], axis=0).tolist(),
+            "dof": inv[0]["dof"]}
+        res[name] = out
+    return res
+
+
 def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int | None = None,
-              runs: int | None = None) -> dict:
+              runs: int | None = None, moving: bool = True, chain: bool = True) -> dict:
     """Throughput of :func:`rrins_mj.estimation.fdi.detect_faults` (best of repeats).
 
     Returns
@@ -162,7 +264,10 @@ def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int |
         root find); ``isolate_by_invariants_us`` one call on 2 stops of the tetrahedron;
         ``false_alarm`` (``samples``, default 2 000 000; 200 000 quick), ``detection``
         (``windows``, default 40 000; 4000 quick) and ``example_fault_gyro_step`` (``runs``,
-        default 200; 10 quick): see the module docstring.
+        default 200; 10 quick): see the module docstring. ``moving_base`` (20 runs of the
+        moored ship, 3 of the vibrating bench; 4 and 1 quick) and ``reconfiguration`` (100
+        runs; 5 quick): see :func:`moving_base_false_alarms` and
+        :func:`reconfiguration_runs`.
     """
     from rrins_mj import Earth, attitude_to_dcm, dodecahedron, tetrahedron
     from rrins_mj.estimation import fdi
@@ -202,7 +307,56 @@ def bench_fdi(quick: bool = False, *, samples: int | None = None, windows: int |
     out["false_alarm"] = false_alarm_rate(int(samples or (200_000 if quick else 2_000_000)))
     out["detection"] = detection_rate(int(windows or (4000 if quick else 40_000)))
     out["example_fault_gyro_step"] = example_fault_runs(int(runs or (10 if quick else 200)))
+    if moving:
+        out["moving_base"] = moving_base_false_alarms(*((4, 1) if quick else (20, 3)))
+    if chain:
+        out["reconfiguration"] = reconfiguration_runs(5 if quick else 100)
     return out
+
+
+def reconfiguration_runs(runs: int) -> dict:
+    """``examples/fault-reconfigure.toml`` with fresh noise per run (the physics simulated
+    once): the share of runs that isolate gyro 4 and exclude it, the alarm time, and the
+    healthy three's bias errors and the first stop's alignment error after reconfiguration
+    divided by their three-sensor 1-sigma (RMS over runs: 1 = the bound holds)."""
+    from pathlib import Path
+
+    from rrins_mj.estimation.reconfigure import calibrate_and_align, reconfigure
+    from rrins_mj.frames import attitude_error
+    from rrins_mj.scenario import load_scenario
+    from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+    from rrins_mj.units import ARCSEC
+
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "examples"
+                       / "fault-reconfigure.toml")
+    ideal = simulate_ideal(sc)
+    ok, alarm, zb, zphi, phi_as, sd_as, stops = 0, [], [], [], [], [], []
+    for i in range(runs):
+        log = apply_errors(ideal, scenario_rng(sc, i))
+        rec, red = reconfigure(log, earth=sc.earth)
+        alarm.append(rec.alarm_time_s["gyro"])
+        if not (rec.trusted and rec.faulty == {"accel": [], "gyro": [3]}):
+            continue
+        ok += 1
+        stops.append(tuple(k + 1 for k in rec.isolating_stops["gyro"]))
+        out = calibrate_and_align(red, earth=sc.earth)
+        est, al = out["estimate"], out["alignment"]
+        keep = list(rec.kept_sensors)
+        err = np.r_[est.accel - sc.errors.accel_bias[keep], est.gyro - sc.errors.gyro_bias[keep]]
+        zb.append(err / est.stds)
+        phi = attitude_error(al.dcm, out["stop_means"].dcm_true[0])
+        zphi.append(phi / al.predicted_std)
+        phi_as.append(phi / ARCSEC)
+        sd_as.append(al.predicted_std / ARCSEC)
+    zb, zphi = np.array(zb), np.array(zphi)
+    alarm = np.array([np.nan if a is None else a for a in alarm])
+    return {"runs": runs, "share_isolated_and_excluded": ok / runs,
+            "alarm_s": {"mean": float(np.nanmean(alarm)), "max": float(np.nanmax(alarm))},
+            "isolating_stops": sorted({str(s) for s in stops}),
+            "bias_error_over_sigma_rms": np.sqrt(np.mean(zb**2, axis=0)).tolist(),
+            "phi_error_over_sigma_rms_ENU": np.sqrt(np.mean(zphi**2, axis=0)).tolist(),
+            "phi_rms_arcsec_ENU": np.sqrt(np.mean(np.array(phi_as)**2, axis=0)).tolist(),
+            "phi_sigma_arcsec_ENU": np.mean(sd_as, axis=0).tolist()}
 
 
 def main(argv=None):
@@ -215,12 +369,19 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=None,
                    help="runs of examples/fault-gyro-step.toml (default 200)")
     p.add_argument("--json", default=None, help="also write the result to this file")
+    p.add_argument("--only", choices=("moving", "chain"), default=None,
+                   help="run only the moving-base false alarms or the reconfiguration runs")
     args = p.parse_args(argv)
     for name in ("samples", "windows", "runs"):
         v = getattr(args, name)
         if v is not None and v < 1:
             p.error(f"--{name} must be >= 1")
-    res = bench_fdi(args.quick, samples=args.samples, windows=args.windows, runs=args.runs)
+    if args.only == "moving":
+        res = moving_base_false_alarms(*((4, 1) if args.quick else (20, 3)))
+    elif args.only == "chain":
+        res = reconfiguration_runs(5 if args.quick else 100)
+    else:
+        res = bench_fdi(args.quick, samples=args.samples, windows=args.windows, runs=args.runs)
     text = json.dumps(res, indent=2)
     print(text)
     if args.json:

@@ -112,6 +112,7 @@ from ..exceptions import ConfigurationError, RrinsError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
 from ..stopmeans import StopMeans
 from .bias import estimate_biases
+from .strapdown import body_increments
 
 __all__ = [
     "isolate_after_alarm",
@@ -610,7 +611,7 @@ DEFAULT_BASELINE_S = 10.0
 def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
                   window_s=DEFAULT_WINDOW_S, false_alarm=DEFAULT_FALSE_ALARM, bias=None,
                   method="glr", baseline_s=None, mask=None, stride=1,
-                  t0=0.0) -> FaultReport:
+                  t0=0.0, sites_b=None) -> FaultReport:
     """Detect (and for n >= 5 isolate) a step fault in one sensor of each kind by parity.
 
     The defaults are those of ``rrins-mj detect``: on a log of a healthy IMU they give no
@@ -655,6 +656,14 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
         Evaluate every ``stride``-th window end (1: every sample).
     t0 : float
         Time of the start of the first sample, s (alarm times are sample-end times).
+    sites_b : ndarray, shape (n, 3), optional
+        Accelerometer sites from the IMU's reference point, body frame, m. When given, each
+        accelerometer is first compensated for its lever arm (``alpha x r_i + omega x
+        (omega x r_i)``, from the gyros' fused rate:
+        :func:`~rrins_mj.estimation.strapdown.body_increments`), which the parity does not
+        cancel: different sites read different specific forces when the IMU turns or
+        sways. For a log: default its sites when it is on a moving base, else none (on a
+        still base the dwells have no lever-arm term).
 
     Returns
     -------
@@ -676,6 +685,9 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
         t0 = float(log.t[0] - 1.0 / rate_hz)
         if noise is None:
             noise, _ = log.white_noise()
+        if sites_b is None and getattr(log, "moving_base", False) \
+                and log.meta.get("sites_m") is not None:
+            sites_b = log.meta["sites_m"]
     if noise is None:
         raise ConfigurationError("detect_faults: noise=(sigma_f, sigma_w) is required with "
                                  "arrays: the per-sample white-noise std, m/s^2 and rad/s")
@@ -715,6 +727,8 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
     n_base = int(round(float(baseline_s) * rate_hz))
     if baseline_s > 0 and n_base < 1:
         raise ConfigurationError(f"baseline_s={baseline_s!r} must cover at least one sample")
+    if sites_b is not None:
+        accel = _lever_compensated(accel, gyro, layout, sites_b, rate_hz)
     a, g = _bias_pair(bias, n)
     reps = []
     for kind, m, s, b in (("accel", accel, sf, a), ("gyro", gyro, sw, g)):
@@ -735,6 +749,19 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
             rep = replace(rep, dropouts=drop, dropout_by_sensor=per, dropout_first_time=first)
         reps.append(rep)
     return FaultReport(reps[0], reps[1], method, pfa, N, rate_hz, layout.name)
+
+
+def _lever_compensated(accel, gyro, layout, sites_b, rate_hz):
+    """Accelerometer rates with each site's lever-arm term removed (non-finite rows stay
+    non-finite: they are not tested)."""
+    bad = ~(np.all(np.isfinite(accel), axis=1) & np.all(np.isfinite(gyro), axis=1))
+    dt = 1.0 / rate_hz
+    t = (np.arange(accel.shape[0]) + 1) * dt
+    a0 = np.where(bad[:, None], 0.0, accel)
+    w0 = np.where(bad[:, None], 0.0, gyro)
+    bi = body_increments(t, w0 * dt, a0 * dt, axes=layout, sites_b=sites_b)
+    out = bi.accel_comp / dt
+    return np.where(bad[:, None], accel, out)
 
 
 # ------------------------------------------------------------------------------ invariants
