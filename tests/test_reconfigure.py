@@ -122,3 +122,29 @@ def test_dodecahedron_isolates_by_parity_and_keeps_five():
     assert red.n_sensors == 5 and rec.trusted
     est = calibrate_and_align(red, earth=sc.earth)["estimate"]
     assert est.trusted
+
+
+def test_moving_base_lever_arms_compensated_in_the_parity_test():
+    """On the moored ship the accelerometers at different sites read different specific
+    forces (alpha x r, omega x (omega x r)): uncompensated, the parity alarms in many
+    windows; compensated with the gyros' rate (the default for a moving-base log), at the
+    design rate (1 % here)."""
+    from rrins_mj.estimation.fdi import detect_faults
+
+    sc = load_scenario(EXAMPLES / "moored-ship.toml")
+    sc = sc.replace(stops=tuple(Stop(s.roll_deg, s.pitch_deg, s.heading_deg, 15.0)
+                                for s in sc.stops[:2]))
+    log = rm.simulate(sc)
+    kw = dict(false_alarm=1e-2, window_s=1.0, stride=100)
+    comp = detect_faults(log, **kw)
+    raw = detect_faults(log, sites_b=np.zeros((4, 3)), **kw)
+
+    def alarms(kr):
+        T = kr.statistic[np.isfinite(kr.statistic)]
+        return int(np.sum(T > kr.threshold)), T.size
+
+    k, m = alarms(comp.accel)
+    assert m >= 15 and k <= 2
+    k_raw, _ = alarms(raw.accel)
+    assert k_raw >= 5
+    assert alarms(comp.gyro)[0] <= 2            # the gyros' parity needs no compensation
