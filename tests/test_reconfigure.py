@@ -148,3 +148,16 @@ def test_moving_base_lever_arms_compensated_in_the_parity_test():
     k_raw, _ = alarms(raw.accel)
     assert k_raw >= 5
     assert alarms(comp.gyro)[0] <= 2            # the gyros' parity needs no compensation
+
+
+def test_fault_in_the_first_stop_isolated_by_leaving_each_sensor_out():
+    """No two stops before the onset, so no calibration: each sensor is left out in turn
+    and only the set without the faulty one fits constant biases."""
+    sc0 = load_scenario(EXAMPLE)
+    for kind, j, size in (("gyro", 3, 0.05 * DPH), ("accel", 1, 200e-6 * 9.8)):
+        sc = sc0.replace(errors=sc0.errors.with_(
+            faults=(SensorFault(kind, j, "step", 30.0, size),)))
+        rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+        assert rec.trusted and rec.faulty[kind] == [j], rec.notes
+        assert rec.isolated_by[kind] == "exclusion"
+        assert red.n_sensors == 3

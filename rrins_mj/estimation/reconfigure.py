@@ -72,7 +72,7 @@ class Reconfiguration:
         ``{"accel": t or None, "gyro": ...}``: the first alarm (parity, or the first
         non-finite sample of a dropout), s.
     isolated_by : dict
-        Per kind: ``"parity"``, ``"invariants"``, ``"dropout"`` or None.
+        Per kind: ``"parity"``, ``"invariants"``, ``"exclusion"``, ``"dropout"`` or None.
     isolating_stops : dict
         Per kind: the stops (0-based, of the log) whose data isolated the fault by the
         invariants, in the order they were added (empty otherwise).
@@ -231,7 +231,8 @@ def isolate_with_stops(log, *, earth: Earth, kind: str, alarm_time: float, noise
     -------
     dict
         ``sensor`` (0-based or None), ``candidates`` (tuple), ``stops`` (the log's stops,
-        0-based, whose test data were used, in order), ``onset_s``, ``note`` (str).
+        0-based, whose test data were used, in order), ``onset_s``, ``method``
+        ("invariants", or "exclusion" without a calibration before the onset), ``note``.
     """
     if kind not in _KINDS:
         raise ConfigurationError(f"kind={kind!r}; allowed: {_KINDS}")
@@ -247,22 +248,23 @@ def isolate_with_stops(log, *, earth: Earth, kind: str, alarm_time: float, noise
     s = noise[0] if kind == "accel" else noise[1]
     onset = fault_onset(m, layout=layout, sigma=s, t=t, valid=dwell, alarm_index=a,
                         start_index=start)
-    out = {"sensor": None, "candidates": tuple(range(layout.n)), "stops": [], "onset_s": onset}
+    out = {"sensor": None, "candidates": tuple(range(layout.n)), "stops": [], "onset_s": onset,
+           "method": "invariants"}
     split, pieces = _split_log(log, onset - window_s, onset)
     sm = split.stop_means()
     cal = [i for i, (_, p) in enumerate(pieces) if p == "cal"]
     test = [i for i, (_, p) in enumerate(pieces) if p == "test"]
     where = f"onset estimated at {onset:.2f} s"
     if len(cal) < 2 or not test:
-        out["note"] = (f"invariant test not run ({where}): it needs fault-free data at >= 2 "
-                       f"stops before the onset and data after it; the log has {len(cal)} "
-                       f"and {len(test)}")
-        return out
+        why = (f"invariant test with a prior calibration not run ({where}): it needs "
+               f"fault-free data at >= 2 stops before the onset and data after it; the log "
+               f"has {len(cal)} and {len(test)}")
+        return _isolate_by_exclusion(split, pieces, earth, false_alarm, out, why)
     try:
         est = estimate_biases(sm.select(cal), earth=earth, method="joint")
     except RrinsError as exc:
-        out["note"] = f"invariant test not run ({where}): calibration before the onset: {exc}"
-        return out
+        why = f"invariant test not run ({where}): calibration before the onset: {exc}"
+        return _isolate_by_exclusion(split, pieces, earth, false_alarm, out, why)
     n = layout.n
     sd = np.sqrt(np.diag(est.covariance)) if est.covariance is not None else np.zeros(2 * n)
     dcm = _stop_attitudes(sm, earth, est)
@@ -291,6 +293,45 @@ def isolate_with_stops(log, *, earth: Earth, kind: str, alarm_time: float, noise
                    f"{' (the later ones chosen by best_isolating_stop)' if len(stops) > 1 else ''}"
                    f"): {'inconsistent' if iso.detected else 'consistent'}, candidates "
                    f"{', '.join(str(c + 1) for c in iso.candidates) or 'none'}")
+    return out
+
+
+def _isolate_by_exclusion(split, pieces, earth, false_alarm, out, why):
+    """Isolation without a prior calibration: for each sensor j, the biases of the other
+    sensors estimated (joint) on every piece of the split log (before and after the onset,
+    each its own stop); the healthy sensors' biases are constant across the onset and fit,
+    a set that keeps the faulty sensor sees its bias jump and does not (where the jump is
+    observable in the invariants). Isolated: the one j whose fit is consistent
+    (p >= false_alarm / n) while every other is not."""
+    n = split.n_sensors
+    pmin = false_alarm / n
+    ok, pvals = [], []
+    for j in range(n):
+        try:
+            red, _ = exclude_sensor(split, j)
+            est = estimate_biases(red.stop_means(), earth=earth, method="joint")
+            p = est.consistency.p_value
+        except RrinsError:
+            p = None
+        pvals.append(p)
+        if p is not None and p >= pmin:
+            ok.append(j)
+    tested = [pieces[i][0] for i in range(len(pieces))]
+    stops = sorted(set(tested))
+    if all(p is None for p in pvals):
+        out["note"] = (f"{why}; the exclusion test needs >= 3 stops (before and after the "
+                       f"onset counted apart) to have redundancy, the log has {len(pieces)}")
+        return out
+    out["candidates"] = tuple(ok)
+    out["stops"] = stops
+    out["method"] = "exclusion"
+    if len(ok) == 1:
+        out["sensor"] = ok[0]
+    ps = ", ".join(f"{j + 1}: {'-' if p is None else f'{p:.2g}'}" for j, p in enumerate(pvals))
+    out["note"] = (f"{why}; instead each sensor left out in turn, the others' biases fitted on "
+                   f"stops {', '.join(str(k + 1) for k in stops)} split at the onset "
+                   f"(chi-square p without sensor {ps}; consistent at p >= {pmin:.2g}): "
+                   f"candidates {', '.join(str(c + 1) for c in ok) or 'none'}")
     return out
 
 
@@ -363,7 +404,7 @@ def reconfigure(log, *, earth: Earth, window_s: float = DEFAULT_WINDOW_S,
                                 "): it cannot be excluded, and every estimate from this log is "
                                 "corrupted by it")
                 continue
-            how[kind] = how[kind] or "invariants"
+            how[kind] = how[kind] or res.get("method", "invariants")
         if j not in faulty[kind]:
             faulty[kind].append(j)
     drop = sorted(set(faulty["accel"]) | set(faulty["gyro"]))
