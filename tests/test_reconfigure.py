@@ -161,3 +161,17 @@ def test_fault_in_the_first_stop_isolated_by_leaving_each_sensor_out():
         assert rec.trusted and rec.faulty[kind] == [j], rec.notes
         assert rec.isolated_by[kind] == "exclusion"
         assert red.n_sensors == 3
+
+
+def test_exclusion_keeps_the_scenario_tables_and_flags_kf_on_three(example_log, tmp_path,
+                                                                   capsys):
+    from rrins_mj.cli import main
+    from rrins_mj.estimation.fdi import exclude_sensor
+
+    _, log, path = example_log
+    red, _ = exclude_sensor(log, 3)
+    assert len(red.meta["scenario"]["stops"]) == 4          # a table, not per-sensor data
+    assert np.shape(red.meta["sites_m"]) == (3, 3)
+    assert np.shape(red.meta["errors"]["accel_misalignment"]) == (3, 3)
+    assert main(["align", str(path), "--fdi", "--method", "kf"]) == 1
+    assert "not validated" in capsys.readouterr().out

@@ -1079,9 +1079,11 @@ def exclude_sensor(data, sensor, layout=None):
                 out[k] = cut_meta(v)
             elif k == "axes":
                 out[k] = reduced.H.tolist()
-            elif isinstance(v, (np.ndarray, list)) and np.ndim(v) >= 1 and np.shape(v)[-1] == n:
+            elif not _numeric(v):       # text, tables (a scenario's stops): as they are
+                out[k] = v
+            elif np.ndim(v) >= 1 and np.shape(v)[-1] == n:
                 out[k] = cut(v) if isinstance(v, np.ndarray) else cut(v).tolist()
-            elif isinstance(v, (np.ndarray, list)) and np.shape(v) == (n, 3):
+            elif np.shape(v) == (n, 3):
                 # one row per sensor (sites, misalignments)
                 rows = np.asarray(v)[keep]
                 out[k] = rows if isinstance(v, np.ndarray) else rows.tolist()
@@ -1109,6 +1111,16 @@ def exclude_sensor(data, sensor, layout=None):
     if isinstance(data, (tuple, list)):
         return type(data)(cut(x) for x in data), reduced
     return cut(data), reduced
+
+
+def _numeric(v) -> bool:
+    """A per-sensor candidate: a numeric array or a (nested) list of numbers."""
+    if not isinstance(v, (np.ndarray, list)):
+        return False
+    try:
+        return np.asarray(v).dtype.kind in "fiu"
+    except ValueError:           # ragged
+        return False
 
 
 # ------------------------------------------------------------------------------ injection
