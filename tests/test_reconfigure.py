@@ -175,3 +175,32 @@ def test_exclusion_keeps_the_scenario_tables_and_flags_kf_on_three(example_log, 
     assert np.shape(red.meta["errors"]["accel_misalignment"]) == (3, 3)
     assert main(["align", str(path), "--fdi", "--method", "kf"]) == 1
     assert "not validated" in capsys.readouterr().out
+
+
+def test_the_gimbal_makes_the_isolating_stop(tmp_path, capsys):
+    """Group 3 alone cannot separate gyros 3 and 4; simulating with the chain watching, the
+    gimbal makes a further stop, gyro 4 is isolated and excluded, and the log is the one a
+    plain simulation of the stops made gives, bit for bit."""
+    from rrins_mj.cli import main
+    from rrins_mj.simulate import simulate_reconfiguring
+
+    sc = load_scenario(EXAMPLE)
+    sc = sc.replace(stops=sc.stops[:2])
+    res = simulate_reconfiguring(sc)
+    (k, stop), = res["added_stops"]
+    assert k == 2 and "gyro 3 or 4" in stop.label
+    rec = res["reconfiguration"]
+    assert rec.trusted and rec.faulty == {"accel": [], "gyro": [3]}
+    assert rec.isolating_stops["gyro"] == [1, 2]
+    ref = rm.simulate(res["scenario"])
+    for name in ("accel", "gyro", "encoder", "C_bn"):
+        assert np.array_equal(getattr(ref, name), getattr(res["log"], name)), name
+    # a healthy schedule gets no further stop
+    healthy = simulate_reconfiguring(sc.replace(errors=sc.errors.with_(faults=())))
+    assert healthy["added_stops"] == [] and not healthy["reconfiguration"].reconfigured
+    # the command line
+    toml = tmp_path / "g3.toml"
+    sc.save_toml(toml)
+    assert main(["simulate", str(toml), "--out", str(tmp_path / "o"), "--fdi", "--quiet"]) == 0
+    assert "further stop 3 made" in capsys.readouterr().out
+    assert len(load_scenario(tmp_path / "o" / "scenario.toml").stops) == 3

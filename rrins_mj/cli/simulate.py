@@ -6,10 +6,12 @@ import json
 
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..fileio import output_dir, write_text_atomic
 from ..frames import dcm_to_attitude
 from ..scenario import load_scenario
-from ..simulate import simulate, simulate_stop_means
+from ..simulate import simulate, simulate_reconfiguring, simulate_stop_means
+from .estimate import print_reconfiguration
 from .formatting import HelpFormatter
 
 
@@ -28,6 +30,13 @@ def register(sub) -> None:
     s.add_argument("--means-only", action="store_true",
                    help="stream the dwells and keep only each stop's means (DIR/stop_means.json, "
                         "bounded memory for any dwell length) instead of the full log")
+    s.add_argument("--fdi", action="store_true",
+                   help="watch for sensor faults while the gimbal runs the schedule: when a "
+                        "detected fault cannot be isolated with the stops made so far, the "
+                        "gimbal makes a further stop chosen to separate the candidates (at "
+                        "most --extra-stops); scenario.toml then holds the stops made")
+    s.add_argument("--extra-stops", type=int, default=2, metavar="N",
+                   help="--fdi: the most further stops")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=run)
 
@@ -54,7 +63,22 @@ def run(args) -> int:
         print(f"wrote {path}, {out / 'scenario.toml'}; estimate with "
               f"`rrins-mj estimate {path}`")
         return 0
-    log = simulate(scenario, progress=not args.quiet)
+    if args.fdi and args.means_only:
+        raise ConfigurationError("--fdi needs the samples: it cannot be combined with "
+                                 "--means-only")
+    if args.extra_stops < 0:
+        raise ConfigurationError(f"--extra-stops {args.extra_stops}: give 0 or more")
+    if args.fdi:
+        res = simulate_reconfiguring(scenario, max_extra_stops=args.extra_stops,
+                                     progress=not args.quiet)
+        log, scenario = res["log"], res["scenario"]
+        for k, stop in res["added_stops"]:
+            print(f"further stop {k + 1} made to isolate a fault: roll {stop.roll_deg:g}°, "
+                  f"pitch {stop.pitch_deg:g}°, heading {stop.heading_deg:g}°, "
+                  f"{stop.dwell_s:g} s ({stop.label})")
+        print_reconfiguration(res["reconfiguration"])
+    else:
+        log = simulate(scenario, progress=not args.quiet)
     log_path = log.save(out / "log.npz")
     summary = log.summary()
     summary["scenario"] = scenario.to_dict()

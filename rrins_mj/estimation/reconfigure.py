@@ -17,8 +17,9 @@ The chain (:func:`reconfigure`):
    later stops of the log are the gimbal's further stops: :func:`~rrins_mj.estimation.fdi.
    best_isolating_stop` picks, among those not yet used, the one that best separates the
    remaining candidates, it is added to the test, and so on until one sensor is left or the
-   stops run out. The stops are those of the schedule that was run (scheduled candidate
-   stops): the chain chooses among the logged stops, it does not command the gimbal.
+   stops run out. Here the chain chooses among the logged stops; making the stop (the
+   gimbal turning there while the schedule runs) is
+   :func:`rrins_mj.simulate.simulate_reconfiguring`.
 3. **Exclude**: the isolated sensors are dropped from the log
    (:func:`~rrins_mj.estimation.fdi.exclude_sensor`). The estimators use one axis set for
    both kinds, so a faulty gyro takes its site's healthy accelerometer with it (and the
