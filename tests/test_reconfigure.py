@@ -182,7 +182,7 @@ def test_the_gimbal_makes_the_isolating_stop(tmp_path, capsys):
     gimbal makes a further stop, gyro 4 is isolated and excluded, and the log is the one a
     plain simulation of the stops made gives, bit for bit."""
     from rrins_mj.cli import main
-    from rrins_mj.simulate import simulate_reconfiguring
+    from rrins_mj.studies.reconfiguring import simulate_reconfiguring
 
     sc = load_scenario(EXAMPLE)
     sc = sc.replace(stops=sc.stops[:2])

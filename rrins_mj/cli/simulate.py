@@ -10,7 +10,8 @@ from ..exceptions import ConfigurationError
 from ..fileio import output_dir, write_text_atomic
 from ..frames import dcm_to_attitude
 from ..scenario import load_scenario
-from ..simulate import simulate, simulate_reconfiguring, simulate_stop_means
+from ..simulate import simulate, simulate_stop_means
+from ..studies.reconfiguring import simulate_reconfiguring
 from .estimate import print_reconfiguration
 from .formatting import HelpFormatter
 

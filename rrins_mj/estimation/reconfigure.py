@@ -19,7 +19,7 @@ The chain (:func:`reconfigure`):
    remaining candidates, it is added to the test, and so on until one sensor is left or the
    stops run out. Here the chain chooses among the logged stops; making the stop (the
    gimbal turning there while the schedule runs) is
-   :func:`rrins_mj.simulate.simulate_reconfiguring`.
+   :func:`rrins_mj.studies.reconfiguring.simulate_reconfiguring`.
 3. **Exclude**: the isolated sensors are dropped from the log
    (:func:`~rrins_mj.estimation.fdi.exclude_sensor`). The estimators use one axis set for
    both kinds, so a faulty gyro takes its site's healthy accelerometer with it (and the
