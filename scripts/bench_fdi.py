@@ -18,10 +18,11 @@ statistics, measured:
 * ``moving_base``: the detector on fault-free logs of a moving base (the moored ship, the
   vibrating bench, MuJoCo): its false-alarm rate against the design, and the invariant test.
 * ``reconfiguration``: ``examples/fault-reconfigure.toml``, R runs: isolation, exclusion, and
-  the healthy sensors' errors against their three-sensor bound.
+  the healthy sensors' errors against their three-sensor bound; ``--only matrix``: every
+  sensor of each kind failing, correct / flagged / silently wrong (50 runs each).
 
 Usage: ``python3 scripts/bench_fdi.py [--quick] [--samples N] [--windows M] [--runs R]
-[--only moving|chain] [--json out.json]``
+[--only moving|chain|matrix] [--json out.json]``
 """
 
 from __future__ import annotations
@@ -359,6 +360,52 @@ def reconfiguration_runs(runs: int) -> dict:
             "phi_sigma_arcsec_ENU": np.mean(sd_as, axis=0).tolist()}
 
 
+def reconfiguration_matrix(runs: int) -> dict:
+    """Every (kind, sensor) of ``examples/fault-reconfigure.toml`` failing at 97 s or in the
+    first stop (at 30 s), with steps of 0.05 and 0.01 deg/h (gyros), 200 and 20 ug
+    (accelerometers), R noise draws each (the physics simulated once): the share of runs
+    that isolate the right sensor, that say the result is not to be trusted, and that
+    isolate a wrong sensor without saying so (silent)."""
+    from pathlib import Path
+
+    from rrins_mj.estimation.reconfigure import reconfigure
+    from rrins_mj.scenario import load_scenario
+    from rrins_mj.sensor_errors import SensorFault
+    from rrins_mj.simulate import apply_errors, scenario_rng, simulate_ideal
+    from rrins_mj.units import DPH
+
+    sc0 = load_scenario(Path(__file__).resolve().parent.parent / "examples"
+                        / "fault-reconfigure.toml")
+    ideal = simulate_ideal(sc0.replace(errors=sc0.errors.with_(faults=())))
+    ug = 1e-6 * sc0.earth.gravity
+    out = {}
+    cases = [(onset, kind, size, label) for onset in (97.0, 30.0)
+             for kind, size, label in (("gyro", 0.05 * DPH, "0.05 deg/h"),
+                                       ("accel", 200 * ug, "200 ug"),
+                                       ("gyro", 0.01 * DPH, "0.01 deg/h"),
+                                       ("accel", 20 * ug, "20 ug"))]
+    for onset, kind, size, label in cases:
+        for j in range(4):
+            errors = sc0.errors.with_(faults=(SensorFault(kind, j, "step", onset, size),))
+            good = flagged = silent = 0
+            how = set()
+            for i in range(runs):
+                log = apply_errors(ideal, scenario_rng(sc0, i), errors=errors)
+                rec, _ = reconfigure(log, earth=sc0.earth)
+                if not rec.trusted:
+                    flagged += 1
+                elif rec.faulty[kind] == [j] and not rec.faulty[
+                        "gyro" if kind == "accel" else "accel"]:
+                    good += 1
+                    how.add(rec.isolated_by[kind])
+                else:
+                    silent += 1
+            out[f"{kind}{j + 1} {label} at {onset:g} s"] = {
+                "runs": runs, "correct": good / runs, "flagged": flagged / runs,
+                "silent_wrong": silent / runs, "isolated_by": sorted(how)}
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small sizes: a smoke run")
@@ -369,7 +416,7 @@ def main(argv=None):
     p.add_argument("--runs", type=int, default=None,
                    help="runs of examples/fault-gyro-step.toml (default 200)")
     p.add_argument("--json", default=None, help="also write the result to this file")
-    p.add_argument("--only", choices=("moving", "chain"), default=None,
+    p.add_argument("--only", choices=("moving", "chain", "matrix"), default=None,
                    help="run only the moving-base false alarms or the reconfiguration runs")
     args = p.parse_args(argv)
     for name in ("samples", "windows", "runs"):
@@ -380,6 +427,8 @@ def main(argv=None):
         res = moving_base_false_alarms(*((4, 1) if args.quick else (20, 3)))
     elif args.only == "chain":
         res = reconfiguration_runs(5 if args.quick else 100)
+    elif args.only == "matrix":
+        res = reconfiguration_matrix(3 if args.quick else 50)
     else:
         res = bench_fdi(args.quick, samples=args.samples, windows=args.windows, runs=args.runs)
     text = json.dumps(res, indent=2)

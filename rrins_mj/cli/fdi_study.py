@@ -47,6 +47,8 @@ def register(sub) -> None:
 def run(args) -> int:
     if not 1 <= args.runs <= 1_000_000:
         raise ConfigurationError(f"--runs {args.runs}: give 1..1000000 runs per cell")
+    if args.seed < 0:
+        raise ConfigurationError(f"--seed {args.seed}: give an integer >= 0")
     if not (math.isfinite(args.false_alarm) and 0 < args.false_alarm < 1):
         raise ConfigurationError(f"--false-alarm {args.false_alarm!r} must be a probability "
                                  "in (0, 1)")

@@ -31,12 +31,13 @@ The chain (:func:`reconfigure`):
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..earth import Earth
-from ..exceptions import ConfigurationError, RrinsError
+from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
 from .alignment import align
 from .bias import estimate_biases
 from .fdi import (
@@ -310,7 +311,9 @@ def _isolate_by_exclusion(split, pieces, earth, false_alarm, out, why):
     for j in range(n):
         try:
             red, _ = exclude_sensor(split, j)
-            est = estimate_biases(red.stop_means(), earth=earth, method="joint")
+            with warnings.catch_warnings():    # a hypothesis test: a misfit is the answer
+                warnings.simplefilter("ignore", InconsistentEstimateWarning)
+                est = estimate_biases(red.stop_means(), earth=earth, method="joint")
             p = est.consistency.p_value
         except RrinsError:
             p = None

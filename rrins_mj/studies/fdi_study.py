@@ -166,6 +166,8 @@ def fdi_study(*, runs: int = 200, seed: int = 0, layouts=("tetrahedron", "dodeca
     """
     if not (isinstance(runs, (int, np.integer)) and 1 <= runs <= 1_000_000):
         raise ConfigurationError(f"runs={runs!r} must be an integer in 1..1000000")
+    if not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise ConfigurationError(f"seed={seed!r} must be an integer >= 0")
     bad = [t for t in types if t not in STUDY_TYPES]
     if bad:
         raise ConfigurationError(f"types {bad} unknown; allowed: {STUDY_TYPES}")
