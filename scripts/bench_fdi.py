@@ -364,8 +364,8 @@ def reconfiguration_matrix(runs: int) -> dict:
     """Every (kind, sensor) of ``examples/fault-reconfigure.toml`` failing at 97 s or in the
     first stop (at 30 s), with steps of 0.05 and 0.01 deg/h (gyros), 200 and 20 ug
     (accelerometers), R noise draws each (the physics simulated once): the share of runs
-    that isolate the right sensor, that say the result is not to be trusted, and that
-    isolate a wrong sensor without saying so (silent)."""
+    that isolate the right sensor, that say the result is not to be trusted, that isolate
+    a wrong sensor without saying so (silent), and whose fault was not detected."""
     from pathlib import Path
 
     from rrins_mj.estimation.reconfigure import reconfigure
@@ -387,12 +387,14 @@ def reconfiguration_matrix(runs: int) -> dict:
     for onset, kind, size, label in cases:
         for j in range(4):
             errors = sc0.errors.with_(faults=(SensorFault(kind, j, "step", onset, size),))
-            good = flagged = silent = 0
+            good = flagged = silent = missed = 0
             how = set()
             for i in range(runs):
                 log = apply_errors(ideal, scenario_rng(sc0, i), errors=errors)
                 rec, _ = reconfigure(log, earth=sc0.earth)
-                if not rec.trusted:
+                if not rec.report.any_detected:
+                    missed += 1
+                elif not rec.trusted:
                     flagged += 1
                 elif rec.faulty[kind] == [j] and not rec.faulty[
                         "gyro" if kind == "accel" else "accel"]:
@@ -402,7 +404,8 @@ def reconfiguration_matrix(runs: int) -> dict:
                     silent += 1
             out[f"{kind}{j + 1} {label} at {onset:g} s"] = {
                 "runs": runs, "correct": good / runs, "flagged": flagged / runs,
-                "silent_wrong": silent / runs, "isolated_by": sorted(how)}
+                "silent_wrong": silent / runs, "not_detected": missed / runs,
+                "isolated_by": sorted(how)}
     return out
 
 
