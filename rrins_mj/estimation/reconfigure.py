@@ -201,9 +201,8 @@ def _split_log(log, t_cal_end, t_test_start):
 
 
 def _stop_attitudes(sm, earth, bias):
-    """C_bn of each stop: the truth when the log has it, else the analytic alignment."""
-    if sm.dcm_true is not None and np.all(np.isfinite(sm.dcm_true)):
-        return np.asarray(sm.dcm_true)
+    """C_bn of each stop from its own means (the analytic alignment with the calibrated
+    biases), as a recorded log would give it; a simulated log's truth is not used."""
     return align(sm.accel, sm.gyro, earth=earth, axes=sm.axes, bias=bias).dcm
 
 
