@@ -99,13 +99,19 @@ def test_accelerometer_fault_dropout_and_healthy_log():
     rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
     assert rec.faulty == {"accel": [1], "gyro": []} and rec.isolated_by["accel"] == "invariants"
     assert rec.kept_sensors == (0, 2, 3)
-    # a dropout isolates itself
+    # a dropout that lasts isolates itself
     sc = sc0.replace(errors=sc0.errors.with_(
-        faults=(SensorFault("accel", 2, "dropout", 100.0, duration_s=2.0),)))
+        faults=(SensorFault("accel", 2, "dropout", 100.0),)))
     rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
     assert rec.faulty == {"accel": [2], "gyro": []} and rec.isolated_by["accel"] == "dropout"
     assert rec.alarm_time_s["accel"] == pytest.approx(100.01)
     assert not np.any(np.isnan(red.accel))
+    # a transient one is reported, its samples left out of the means, the sensor kept
+    sc = sc0.replace(errors=sc0.errors.with_(
+        faults=(SensorFault("accel", 2, "dropout", 100.0, duration_s=2.0),)))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.trusted and not rec.reconfigured and "transient dropout" in rec.notes[0]
+    assert int(np.sum(red.stop_means().meta["dropped_samples"])) == 200
     # no fault: nothing excluded
     sc = sc0.replace(errors=sc0.errors.with_(faults=()))
     rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)

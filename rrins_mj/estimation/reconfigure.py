@@ -5,7 +5,9 @@ Arrays (a log) in, a reduced log and a verdict out; no MuJoCo here.
 The chain (:func:`reconfigure`):
 
 1. **Detect**: the parity test of :func:`~rrins_mj.estimation.fdi.detect_faults` on the
-   log's dwell samples; a sensor whose output is not finite (a dropout) is faulty by itself.
+   log's dwell samples; a sensor whose output is not finite to the end of the log (a
+   dropout that lasts) is faulty by itself; a transient dropout (the sensor reads again) is
+   reported, its samples are left out of the stop means and the sensor is kept.
 2. **Isolate**: by parity when the layout can (n >= 5 with distinct parity directions);
    else by the Earth invariants (:func:`~rrins_mj.estimation.fdi.isolate_by_invariants`).
    The invariants need biases calibrated on fault-free data, so the fault's onset is
@@ -375,13 +377,20 @@ def reconfigure(log, *, earth: Earth, window_s: float = DEFAULT_WINDOW_S,
     notes, problems = [], []
     for kind in _KINDS:
         kr = getattr(rep, kind)
-        if kr.dropout_sensors:
-            faulty[kind].extend(kr.dropout_sensors)
+        m = np.asarray(getattr(log, kind))
+        dead = [j for j in kr.dropout_sensors if not np.isfinite(m[-1, j])]
+        for j in kr.dropout_sensors:
+            if j not in dead:
+                notes.append(f"{kind}: transient dropout of sensor {j + 1} "
+                             f"({int(kr.dropout_by_sensor[j])} samples from "
+                             f"{kr.dropout_first_time[j]:.2f} s): the sensor reads again, its "
+                             "samples are left out of the stop means, the sensor is kept")
+        if dead:
+            faulty[kind].extend(dead)
             how[kind] = "dropout"
-            alarm[kind] = min(kr.dropout_first_time[j] for j in kr.dropout_sensors)
-            notes.append(f"{kind}: dropout of sensor "
-                         + ", ".join(str(j + 1) for j in kr.dropout_sensors)
-                         + f" from {alarm[kind]:.2f} s")
+            alarm[kind] = min(kr.dropout_first_time[j] for j in dead)
+            notes.append(f"{kind}: dropout of sensor " + ", ".join(str(j + 1) for j in dead)
+                         + f" from {alarm[kind]:.2f} s to the end of the log")
         if not kr.detected:
             continue
         t_al = kr.first_alarm_time
