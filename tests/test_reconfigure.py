@@ -210,3 +210,14 @@ def test_the_gimbal_makes_the_isolating_stop(tmp_path, capsys):
     assert main(["simulate", str(toml), "--out", str(tmp_path / "o"), "--fdi", "--quiet"]) == 0
     assert "further stop 3 made" in capsys.readouterr().out
     assert len(load_scenario(tmp_path / "o" / "scenario.toml").stops) == 3
+
+
+def test_moving_base_fault_not_isolable_by_invariants_is_flagged():
+    sc = load_scenario(EXAMPLES / "moored-ship.toml")
+    sc = sc.replace(stops=tuple(Stop(s.roll_deg, s.pitch_deg, s.heading_deg, 15.0)
+                                for s in sc.stops[:2]),
+                    errors=sc.errors.with_(faults=(SensorFault("gyro", 1, "step", 20.0,
+                                                               0.5 * DPH),)))
+    rec, red = reconfigure(rm.simulate(sc), earth=sc.earth)
+    assert rec.report.gyro.detected and not rec.trusted
+    assert "moving base" in rec.reason and red.n_sensors == 4

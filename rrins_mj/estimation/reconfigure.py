@@ -26,6 +26,8 @@ The chain (:func:`reconfigure`):
    (:func:`~rrins_mj.estimation.fdi.exclude_sensor`). The estimators use one axis set for
    both kinds, so a faulty gyro takes its site's healthy accelerometer with it (and the
    reverse); :attr:`Reconfiguration.dropped_sensors` says which sites went.
+   On a moving base the invariants do not hold (docs/method.md §7.8): a fault that parity
+   cannot isolate there is reported as not isolable.
 4. **Verdict**: trusted when every detected fault was isolated and at least three sensors
    are left; otherwise the result says why it is not to be trusted, and the log is returned
    unchanged (a fault that cannot be isolated cannot be excluded).
@@ -400,6 +402,14 @@ def reconfigure(log, *, earth: Earth, window_s: float = DEFAULT_WINDOW_S,
             how[kind] = how[kind] or "parity"
             notes.append(f"{kind}: parity alarm at {t_al:.2f} s, sensor {j + 1} isolated by "
                          "parity")
+        elif getattr(log, "moving_base", False):
+            notes.append(f"{kind}: parity alarm at {t_al:.2f} s, not isolable by parity with "
+                         f"{n} sensors; the Earth invariants hold only on a still base, and "
+                         "this log's base moves")
+            problems.append(f"a {kind} fault was detected at {t_al:.2f} s but cannot be "
+                            "isolated on a moving base with this layout: it cannot be "
+                            "excluded")
+            continue
         else:
             res = isolate_with_stops(log, earth=earth, kind=kind, alarm_time=t_al, noise=noise,
                                      window_s=window_s, baseline_s=baseline_s,
