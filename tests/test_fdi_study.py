@@ -84,16 +84,18 @@ def test_cli_writes_table_json_and_plot(tmp_path, capsys):
 
     out = tmp_path / "study"
     js = tmp_path / "s.json"
-    assert main(["fdi-study", "--runs", "1", "--out", str(out), "--json", str(js),
-                 "--quiet"]) == 0
+    assert main(["fdi-study", "--runs", "2", "--out", str(out), "--json", str(js),
+                 "--types", "step,stuck,dropout", "--windows-s", "1", "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "P(detect)" in text and "design 0.001" in text
     assert max(len(line) for line in text.splitlines() if not line.startswith("wrote")) <= 100
     for name in ("fdi_study.csv", "fdi_study.json", "fdi_study.png"):
         assert (out / name).stat().st_size > 0
     res = json.loads(js.read_text())
-    assert {r["type"] for r in res["rows"]} == {"step", "ramp", "intermittent", "scale",
-                                                "noise", "stuck", "hardover", "dropout"}
-    with pytest.raises(SystemExit) as exc:
-        main(["fdi-study", "--runs", "0", "--out", str(out)])
-    assert exc.value.code == 2
+    assert {r["type"] for r in res["rows"]} == {"step", "stuck", "dropout"}
+    assert {r["window_s"] for r in res["rows"]} == {1.0}
+    for bad in (["--runs", "0"], ["--types", "step,bogus"], ["--windows-s", "x"],
+                ["--windows-s", "100"], ["--seed", "-1"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["fdi-study", *bad, "--out", str(out)])
+        assert exc.value.code == 2

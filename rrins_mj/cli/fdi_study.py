@@ -10,7 +10,7 @@ from tqdm.auto import tqdm
 
 from ..exceptions import ConfigurationError
 from ..fileio import output_dir, output_file, write_text_atomic
-from ..studies.fdi_study import fdi_study, plot_study, study_csv
+from ..studies.fdi_study import STUDY_TYPES, fdi_study, plot_study, study_csv
 from .common import json_text, print_wrapped
 from .formatting import HelpFormatter
 
@@ -36,6 +36,10 @@ def register(sub) -> None:
     p.add_argument("--false-alarm", type=float, default=1e-3, metavar="P",
                    help="design false-alarm probability per window (small values need "
                         "many runs to measure)")
+    p.add_argument("--types", default=",".join(STUDY_TYPES), metavar="T,T",
+                   help="fault types, comma-separated")
+    p.add_argument("--windows-s", default="0.5,1,2", metavar="W,W",
+                   help="window lengths, s, comma-separated")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default ./rrins-results/fdi-study-<timestamp>)")
     p.add_argument("--json", default=None, metavar="FILE",
@@ -52,6 +56,18 @@ def run(args) -> int:
     if not (math.isfinite(args.false_alarm) and 0 < args.false_alarm < 1):
         raise ConfigurationError(f"--false-alarm {args.false_alarm!r} must be a probability "
                                  "in (0, 1)")
+    types = tuple(t.strip() for t in args.types.split(",") if t.strip())
+    bad = [t for t in types if t not in STUDY_TYPES]
+    if not types or bad:
+        raise ConfigurationError(f"--types {args.types!r}: allowed: {', '.join(STUDY_TYPES)}")
+    try:
+        windows = tuple(float(w) for w in args.windows_s.split(",") if w.strip())
+    except ValueError:
+        raise ConfigurationError(f"--windows-s {args.windows_s!r}: give numbers of s, e.g. "
+                                 "0.5,1,2") from None
+    if not windows or not all(math.isfinite(w) and 0 < w <= 15.0 for w in windows):
+        raise ConfigurationError(f"--windows-s {args.windows_s!r}: each window must be in "
+                                 "(0, 15] s (the fault's span)")
     if args.json is not None:
         output_file(args.json, option="--json")
     out = output_dir(Path(args.out) if args.out else Path("rrins-results") / time.strftime(
@@ -66,7 +82,7 @@ def run(args) -> int:
             bar.update()
 
     res = fdi_study(runs=args.runs, seed=args.seed, false_alarm=args.false_alarm,
-                    progress=progress)
+                    types=types, windows_s=windows, progress=progress)
     bar.close()
     write_text_atomic(out / "fdi_study.csv", study_csv(res))
     write_text_atomic(out / "fdi_study.json", json_text(res))
