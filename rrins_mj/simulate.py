@@ -405,3 +405,4 @@ class _Moments:
     @property
     def std(self):
         return np.sqrt(self.m2 / (self.n - 1)) if self.n > 1 else np.zeros_like(self.m2)
+

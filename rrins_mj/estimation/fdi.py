@@ -112,6 +112,7 @@ from ..exceptions import ConfigurationError, RrinsError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
 from ..stopmeans import StopMeans
 from .bias import estimate_biases
+from .strapdown import body_increments
 
 __all__ = [
     "isolate_after_alarm",
@@ -425,6 +426,11 @@ class KindReport:
     dropouts : int
         Samples with a non-finite output of this kind (NaN, inf): they are not tested, nor
         is any window that contains one; the rest is.
+    dropout_by_sensor : ndarray of int, shape (n,) or None
+        Non-finite samples of each sensor. A sensor that delivers no data is a fault in
+        itself and needs no test to isolate: its column says which it is.
+    dropout_first_time : tuple of (float or None)
+        Time (end of the sample, s) of each sensor's first non-finite sample, None for none.
     """
     kind: str
     detected: bool
@@ -440,6 +446,15 @@ class KindReport:
     scores: np.ndarray | None = field(default=None, repr=False)
     peak_index: int | None = None
     dropouts: int = 0
+    dropout_by_sensor: np.ndarray | None = field(default=None, repr=False)
+    dropout_first_time: tuple = ()
+
+    @property
+    def dropout_sensors(self) -> tuple:
+        """Sensors (0-based) with at least one non-finite sample: faulty by dropout."""
+        if self.dropout_by_sensor is None:
+            return ()
+        return tuple(int(j) for j in np.flatnonzero(self.dropout_by_sensor))
 
     def __post_init__(self):
         if self.kind not in _KINDS:
@@ -457,6 +472,8 @@ class KindReport:
             "max_statistic": (float(np.nanmax(self.statistic))
                               if np.any(np.isfinite(self.statistic)) else None),
             "dropouts": int(self.dropouts),
+            "dropout_sensors": [j + 1 for j in self.dropout_sensors],
+            "dropout_first_time_s": [self.dropout_first_time[j] for j in self.dropout_sensors],
         }
         if self.size_by_sensor is not None:
             out["size_by_sensor_si"] = self.size_by_sensor.tolist()
@@ -594,7 +611,7 @@ DEFAULT_BASELINE_S = 10.0
 def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
                   window_s=DEFAULT_WINDOW_S, false_alarm=DEFAULT_FALSE_ALARM, bias=None,
                   method="glr", baseline_s=None, mask=None, stride=1,
-                  t0=0.0) -> FaultReport:
+                  t0=0.0, sites_b=None) -> FaultReport:
     """Detect (and for n >= 5 isolate) a step fault in one sensor of each kind by parity.
 
     The defaults are those of ``rrins-mj detect``: on a log of a healthy IMU they give no
@@ -639,6 +656,14 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
         Evaluate every ``stride``-th window end (1: every sample).
     t0 : float
         Time of the start of the first sample, s (alarm times are sample-end times).
+    sites_b : ndarray, shape (n, 3), optional
+        Accelerometer sites from the IMU's reference point, body frame, m. When given, each
+        accelerometer is first compensated for its lever arm (``alpha x r_i + omega x
+        (omega x r_i)``, from the gyros' fused rate:
+        :func:`~rrins_mj.estimation.strapdown.body_increments`), which the parity does not
+        cancel: different sites read different specific forces when the IMU turns or
+        sways. For a log: default its sites when it is on a moving base, else none (on a
+        still base the dwells have no lever-arm term).
 
     Returns
     -------
@@ -660,6 +685,9 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
         t0 = float(log.t[0] - 1.0 / rate_hz)
         if noise is None:
             noise, _ = log.white_noise()
+        if sites_b is None and getattr(log, "moving_base", False) \
+                and log.meta.get("sites_m") is not None:
+            sites_b = log.meta["sites_m"]
     if noise is None:
         raise ConfigurationError("detect_faults: noise=(sigma_f, sigma_w) is required with "
                                  "arrays: the per-sample white-noise std, m/s^2 and rad/s")
@@ -699,11 +727,14 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
     n_base = int(round(float(baseline_s) * rate_hz))
     if baseline_s > 0 and n_base < 1:
         raise ConfigurationError(f"baseline_s={baseline_s!r} must cover at least one sample")
+    if sites_b is not None:
+        accel = _lever_compensated(accel, gyro, layout, sites_b, rate_hz)
     a, g = _bias_pair(bias, n)
     reps = []
     for kind, m, s, b in (("accel", accel, sf, a), ("gyro", gyro, sw, g)):
         h = parity_threshold(pfa, layout, s, method)
-        finite = np.all(np.isfinite(m), axis=1)
+        bad = ~np.isfinite(m)
+        finite = ~np.any(bad, axis=1)
         drop = int(finite.size - np.count_nonzero(finite))
         v = valid
         if drop:   # dropouts: not tested (nor any window holding one); the rest is
@@ -711,8 +742,26 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
             m = np.where(finite[:, None], m, 0.0)
         rep = _detect_one(m, kind, layout, s, b, N, rate_hz, method, h, v, n_base,
                           int(stride), float(t0))
-        reps.append(replace(rep, dropouts=drop) if drop else rep)
+        if drop:
+            per = np.count_nonzero(bad, axis=0)
+            first = tuple(float(t0 + (np.argmax(bad[:, j]) + 1) / rate_hz) if per[j] else None
+                          for j in range(n))
+            rep = replace(rep, dropouts=drop, dropout_by_sensor=per, dropout_first_time=first)
+        reps.append(rep)
     return FaultReport(reps[0], reps[1], method, pfa, N, rate_hz, layout.name)
+
+
+def _lever_compensated(accel, gyro, layout, sites_b, rate_hz):
+    """Accelerometer rates with each site's lever-arm term removed (non-finite rows stay
+    non-finite: they are not tested)."""
+    bad = ~(np.all(np.isfinite(accel), axis=1) & np.all(np.isfinite(gyro), axis=1))
+    dt = 1.0 / rate_hz
+    t = (np.arange(accel.shape[0]) + 1) * dt
+    a0 = np.where(bad[:, None], 0.0, accel)
+    w0 = np.where(bad[:, None], 0.0, gyro)
+    bi = body_increments(t, w0 * dt, a0 * dt, axes=layout, sites_b=sites_b)
+    out = bi.accel_comp / dt
+    return np.where(bad[:, None], accel, out)
 
 
 # ------------------------------------------------------------------------------ invariants
@@ -1030,8 +1079,14 @@ def exclude_sensor(data, sensor, layout=None):
                 out[k] = cut_meta(v)
             elif k == "axes":
                 out[k] = reduced.H.tolist()
-            elif isinstance(v, (np.ndarray, list)) and np.ndim(v) >= 1 and np.shape(v)[-1] == n:
+            elif not _numeric(v):       # text, tables (a scenario's stops): as they are
+                out[k] = v
+            elif np.ndim(v) >= 1 and np.shape(v)[-1] == n:
                 out[k] = cut(v) if isinstance(v, np.ndarray) else cut(v).tolist()
+            elif np.shape(v) == (n, 3):
+                # one row per sensor (sites, misalignments)
+                rows = np.asarray(v)[keep]
+                out[k] = rows if isinstance(v, np.ndarray) else rows.tolist()
             else:
                 out[k] = v
         return out
@@ -1056,6 +1111,16 @@ def exclude_sensor(data, sensor, layout=None):
     if isinstance(data, (tuple, list)):
         return type(data)(cut(x) for x in data), reduced
     return cut(data), reduced
+
+
+def _numeric(v) -> bool:
+    """A per-sensor candidate: a numeric array or a (nested) list of numbers."""
+    if not isinstance(v, (np.ndarray, list)):
+        return False
+    try:
+        return np.asarray(v).dtype.kind in "fiu"
+    except ValueError:           # ragged
+        return False
 
 
 # ------------------------------------------------------------------------------ injection
