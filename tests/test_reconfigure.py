@@ -15,7 +15,7 @@ from rrins_mj.estimation.reconfigure import calibrate_and_align, reconfigure
 from rrins_mj.frames import attitude_error
 from rrins_mj.scenario import Stop, load_scenario
 from rrins_mj.sensor_errors import SensorFault
-from rrins_mj.units import DPH
+from rrins_mj.units import ARCSEC, DPH
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE = EXAMPLES / "fault-reconfigure.toml"
@@ -169,8 +169,8 @@ def test_fault_in_the_first_stop_isolated_by_leaving_each_sensor_out():
         assert red.n_sensors == 3
 
 
-def test_exclusion_keeps_the_scenario_tables_and_flags_kf_on_three(example_log, tmp_path,
-                                                                   capsys):
+def test_exclusion_keeps_the_scenario_tables_and_kf_aligns_on_three(example_log, tmp_path,
+                                                                    capsys):
     from rrins_mj.cli import main
     from rrins_mj.estimation.fdi import exclude_sensor
 
@@ -179,8 +179,14 @@ def test_exclusion_keeps_the_scenario_tables_and_flags_kf_on_three(example_log, 
     assert len(red.meta["scenario"]["stops"]) == 4          # a table, not per-sensor data
     assert np.shape(red.meta["sites_m"]) == (3, 3)
     assert np.shape(red.meta["errors"]["accel_misalignment"]) == (3, 3)
-    assert main(["align", str(path), "--fdi", "--method", "kf"]) == 1
-    assert "not validated" in capsys.readouterr().out
+    # the Kalman filter on the healthy three, through the gimbal's stops: consistent
+    capsys.readouterr()
+    out = tmp_path / "kf.json"
+    assert main(["align", str(path), "--fdi", "--method", "kf", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["excluded_sensors"] == {"accel": [], "gyro": [4]} and res["trusted"]
+    phi = np.asarray(res["truth"]["phi_arcsec"]) * ARCSEC
+    assert np.all(np.abs(phi) < 3.5 * np.radians(np.asarray(res["std_deg"])))
 
 
 def test_the_gimbal_makes_the_isolating_stop(tmp_path, capsys):

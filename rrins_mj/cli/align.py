@@ -150,12 +150,6 @@ def run(args) -> int:
         print_wrapped(f"the log turns through gimbal stops (its encoder angles change): the "
                       f"{args.method} alignment's 1σ does not hold there; use --method kf, "
                       "which uses the encoders", "  ")
-    if recon is not None and recon.reconfigured and args.method in ("kf", "inertial") \
-            and log.n_sensors == 3:
-        trusted = False
-        print_wrapped(f"{args.method} on three sensors: not validated (with one sensor left "
-                      "out of a healthy log its heading error reaches tens of its 1-sigma); "
-                      "use --method stops", "  ")
     if args.method == "kf":
         nis = ex["nis"]
         lo, hi = ex["nis_bounds"]
