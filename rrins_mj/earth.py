@@ -32,6 +32,50 @@ WGS84_E2 = 0.00669437999013
 WGS84_M = 0.00344978650684
 
 
+def normal_gravity(latitude, height_m=0.0) -> float:
+    """WGS-84 normal gravity (Somigliana, second-order height correction), m/s^2.
+
+    Parameters
+    ----------
+    latitude : float
+        Geodetic latitude, rad.
+    height_m : float
+        Height above the ellipsoid, m.
+    """
+    s2 = math.sin(latitude) ** 2
+    gamma = WGS84_GAMMA_E * (1.0 + WGS84_K * s2) / math.sqrt(1.0 - WGS84_E2 * s2)
+    h = height_m
+    return gamma * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + WGS84_M - 2.0 * WGS84_F * s2) * h
+                    + 3.0 * h * h / WGS84_A**2)
+
+
+def radii(latitude) -> tuple[float, float]:
+    """WGS-84 meridian and transverse (prime-vertical) radii of curvature ``(R_N, R_E)``, m.
+
+    ``R_N = a (1 - e^2) / (1 - e^2 sin^2 L)^1.5``, ``R_E = a / sqrt(1 - e^2 sin^2 L)``
+    (``latitude`` L in rad).
+    """
+    w = 1.0 - WGS84_E2 * math.sin(latitude) ** 2
+    r_e = WGS84_A / math.sqrt(w)
+    return r_e * (1.0 - WGS84_E2) / w, r_e
+
+
+def dcm_en(latitude, longitude) -> np.ndarray:
+    """``C_en``: Earth-fixed (ECEF) components to local East-North-Up, shape (..., 3, 3).
+
+    Parameters
+    ----------
+    latitude, longitude : float or ndarray, shape (...)
+        Geodetic latitude and longitude, rad.
+    """
+    la, lo = np.asarray(latitude, float), np.asarray(longitude, float)
+    sL, cL, sl, cl = np.sin(la), np.cos(la), np.sin(lo), np.cos(lo)
+    out = np.zeros(la.shape + (3, 3))
+    out[..., 0, 0], out[..., 0, 1] = -sl, cl
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = -sL * cl, -sL * sl, cL
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = cL * cl, cL * sl, sL
+    return out
+
 
 @dataclass(frozen=True)
 class Earth:
@@ -104,12 +148,9 @@ class Earth:
             raise ConfigurationError(
                 f"latitude_deg={latitude_deg!r} is outside [-90, 90] degrees")
         phi = math.radians(latitude_deg)
-        s2 = math.sin(phi) ** 2
-        gamma = WGS84_GAMMA_E * (1.0 + WGS84_K * s2) / math.sqrt(1.0 - WGS84_E2 * s2)
         h = float(height_m)
-        gamma_h = gamma * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + WGS84_M - 2.0 * WGS84_F * s2) * h
-                           + 3.0 * h * h / WGS84_A**2)
-        return cls(latitude=phi, gravity=gamma_h, rate=WGS84_RATE, name="wgs84", height_m=h)
+        return cls(latitude=phi, gravity=normal_gravity(phi, h), rate=WGS84_RATE, name="wgs84",
+                   height_m=h)
 
     @classmethod
     def from_degrees(cls, latitude_deg: float, gravity: float = _paper.GRAVITY_MPS2,

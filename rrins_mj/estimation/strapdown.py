@@ -36,8 +36,8 @@ from ..geometry import SensorLayout, get_layout
 
 __all__ = [
     "BodyIncrements", "MovingAlignment", "attitude_std", "body_increments", "earth_turn",
-    "earth_turn_integral", "integrate_attitude", "rotate_increments", "rotvec_to_dcm",
-    "sample_intervals",
+    "earth_turn_integral", "integrate_attitude", "quat_prefix_product", "rotate_increments",
+    "rotvec_to_dcm", "sample_intervals", "sculling_increments",
 ]
 
 
@@ -93,6 +93,29 @@ def _quat_to_dcm(q):
     return out
 
 
+def quat_prefix_product(Q) -> np.ndarray:
+    """Running products ``Q_0 Q_1 ... Q_k`` of scalar-first unit quaternions, in place.
+
+    Parameters
+    ----------
+    Q : ndarray, shape (N, 4)
+        Overwritten with the result (a float array).
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+        ``Q`` itself: a Hillis-Steele prefix product (``ceil(log2 N)`` vectorised quaternion
+        products, no loop over samples), renormalised.
+    """
+    step = 1
+    N = len(Q)
+    while step < N:
+        Q[step:] = _qmul(Q[:-step], Q[step:])
+        step *= 2
+    Q /= np.linalg.norm(Q, axis=-1, keepdims=True)
+    return Q
+
+
 def integrate_attitude(dtheta_b) -> np.ndarray:
     """Body attitude relative to the start from angle increments (coning-corrected).
 
@@ -116,13 +139,8 @@ def integrate_attitude(dtheta_b) -> np.ndarray:
     phi = d.copy()
     if len(d) > 1:
         phi[1:] += np.cross(d[:-1], d[1:]) / 12.0
-    Q = _rotvec_to_quat(phi)
-    step = 1
+    Q = quat_prefix_product(_rotvec_to_quat(phi))
     N = len(Q)
-    while step < N:
-        Q[step:] = _qmul(Q[:-step], Q[step:])
-        step *= 2
-    Q /= np.linalg.norm(Q, axis=-1, keepdims=True)
     out = np.empty((N + 1, 3, 3))
     out[0] = np.eye(3)
     out[1:] = _quat_to_dcm(Q)
@@ -145,11 +163,33 @@ def rotate_increments(dcm_start, dtheta_b, dvel_b) -> np.ndarray:
         ``C(t_{k-1}) (dv_k + dtheta_k x dv_k / 2 + (dtheta_{k-1} x dv_k + dv_{k-1} x
         dtheta_k) / 12)``, m/s.
     """
+    u = sculling_increments(dtheta_b, dvel_b)
+    return np.einsum("nij,nj->ni", np.asarray(dcm_start)[:-1], u)
+
+
+def sculling_increments(dtheta_b, dvel_b, dtheta_prev=None, dvel_prev=None) -> np.ndarray:
+    """Velocity increments in the body frame at each interval's start (rotation, sculling).
+
+    Parameters
+    ----------
+    dtheta_b, dvel_b : ndarray, shape (N, 3)
+        Body angle (rad) and velocity (m/s) increments.
+    dtheta_prev, dvel_prev : ndarray, shape (3,), optional
+        The sample before the first (its sculling term), when the arrays continue a record.
+
+    Returns
+    -------
+    u : ndarray, shape (N, 3)
+        ``dv_k + dtheta_k x dv_k / 2 + (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k) / 12``, m/s
+        (what :func:`rotate_increments` rotates).
+    """
     d, v = np.asarray(dtheta_b, float), np.asarray(dvel_b, float)
     u = v + 0.5 * np.cross(d, v)
     if len(d) > 1:
         u[1:] += (np.cross(d[:-1], v[1:]) + np.cross(v[:-1], d[1:])) / 12.0
-    return np.einsum("nij,nj->ni", np.asarray(dcm_start)[:-1], u)
+    if dtheta_prev is not None and len(d):
+        u[0] += (np.cross(dtheta_prev, v[0]) + np.cross(dvel_prev, d[0])) / 12.0
+    return u
 
 
 # ------------------------------------------------------------------------------ the Earth
