@@ -63,8 +63,9 @@ from .strapdown import (
     sculling_increments,
 )
 
-__all__ = ["VERTICAL_MODES", "NavSolution", "block_increments", "fuse_increments",
-           "navigate", "position_error_n"]
+__all__ = ["ERROR_STATES", "VERTICAL_MODES", "NavSolution", "block_increments",
+           "fuse_increments", "navigate", "position_error_n", "schuler_north_error",
+           "schuler_period_s", "stationary_error_model", "stationary_error_response"]
 
 #: Choices of the vertical channel.
 VERTICAL_MODES = ("aided", "free")
@@ -367,3 +368,125 @@ def navigate(t, dtheta_b, dvel_b, *, earth: Earth, dcm_bn0, vel_n0=(0.0, 0.0, 0.
     return NavSolution(t=t_start + np.r_[0.0, tau_end], latitude=out[:, 0], longitude=out[:, 1],
                        height_m=out[:, 2], vel_n=out[:, 3:].copy(), dcm_bn=dcm, block=M,
                        vertical=vertical)
+
+
+# ------------------------------------------------------------------------------ error model
+#: States of :func:`stationary_error_model`: attitude (E, N, U), horizontal velocity, position.
+ERROR_STATES = ("phi_E", "phi_N", "phi_U", "dv_E", "dv_N", "dlat", "dlon")
+
+
+def stationary_error_model(earth: Earth, latitude=None):
+    """The linear error dynamics of the navigation on a base at rest, height aided.
+
+    ``x = (phi_E, phi_N, phi_U, dv_E, dv_N, dL, dlambda)`` (rad, m/s, rad), with ``phi``
+    defined by ``C_est = (I - [phi x]) C_true``:
+    ``phi' = -omega_ie x phi + delta omega_in - C_bn eps_b``,
+    ``dv' = f_n x phi + C_bn nabla_b - 2 omega_ie x dv`` (horizontal),
+    ``dL' = dv_N / R_N``, ``dlambda' = dv_E / (R_E cos L)``; ``delta omega_in`` the change of
+    the Earth rate (``dL``) and the transport rate (``dv``) with the errors. It holds the
+    Schuler (84 min), Foucault (``omega_ie sin L``) and Earth-rate (24 h) modes.
+
+    Parameters
+    ----------
+    earth : Earth
+    latitude : float, optional
+        rad (default ``earth.latitude``).
+
+    Returns
+    -------
+    F : ndarray, shape (7, 7)
+        ``x' = F x + u``.
+    """
+    L = earth.latitude if latitude is None else float(latitude)
+    R_N, R_E = radii(L)
+    W, g = earth.rate, earth.gravity
+    s, c, tL = math.sin(L), math.cos(L), math.tan(L)
+    F = np.zeros((7, 7))
+    # -omega_ie x phi, omega_ie = (0, W c, W s)
+    F[0, 1], F[0, 2] = W * s, -W * c
+    F[1, 0] = -W * s
+    F[2, 0] = W * c
+    # delta omega_ie (dL) and delta omega_en (dv)
+    F[1, 5], F[2, 5] = -W * s, W * c
+    F[0, 4] = -1.0 / R_N
+    F[1, 3] = 1.0 / R_E
+    F[2, 3] = tL / R_E
+    # dv' = f x phi - 2 omega_ie x dv, f = (0, 0, g)
+    F[3, 1], F[4, 0] = -g, g
+    F[3, 4], F[4, 3] = 2 * W * s, -2 * W * s
+    F[5, 4] = 1.0 / R_N
+    F[6, 3] = 1.0 / (R_E * c)
+    return F
+
+
+def stationary_error_response(t, *, earth: Earth, dcm_bn, accel_bias_b=(0.0, 0.0, 0.0),
+                              gyro_bias_b=(0.0, 0.0, 0.0), phi0_n=(0.0, 0.0, 0.0)):
+    """The closed-form solution of :func:`stationary_error_model` for constant sensor errors.
+
+    ``x(t) = exp(F t) x0 + int_0^t exp(F s) ds u`` (the matrix exponential of the augmented
+    system; at uniform times one exponential of the step, applied repeatedly), with ``u`` the body-frame biases turned into the navigation frame.
+
+    Parameters
+    ----------
+    t : ndarray, shape (M,)
+        Times since the start, s.
+    earth : Earth
+    dcm_bn : ndarray, shape (3, 3)
+        The IMU's (constant) attitude.
+    accel_bias_b, gyro_bias_b : (3,)
+        Body-frame accelerometer (m/s^2) and gyro (rad/s) biases.
+    phi0_n : (3,)
+        Initial attitude error, rad.
+
+    Returns
+    -------
+    pos_err_n : ndarray, shape (M, 2)
+        (East, North) position error, m.
+    x : ndarray, shape (M, 7)
+        The states (:data:`ERROR_STATES`).
+    """
+    from scipy.linalg import expm
+
+    F = stationary_error_model(earth)
+    C = np.asarray(dcm_bn, float)
+    u = np.zeros(7)
+    u[:3] = -C @ np.asarray(gyro_bias_b, float)
+    u[3:5] = (C @ np.asarray(accel_bias_b, float))[:2]
+    A = np.zeros((8, 8))
+    A[:7, :7] = F
+    A[:7, 7] = u
+    z0 = np.zeros(8)
+    z0[:3] = phi0_n
+    z0[7] = 1.0
+    tt = np.asarray(t, float)
+    d = np.diff(tt)
+    if tt.size > 2 and np.allclose(d, d[0], rtol=1e-9, atol=1e-9):
+        # uniform times: one exponential of the step, then repeated products
+        E = expm(A * d[0])
+        z = np.empty((tt.size, 8))
+        z[0] = expm(A * tt[0]) @ z0
+        for k in range(1, tt.size):
+            z[k] = E @ z[k - 1]
+        x = z[:, :7]
+    else:
+        x = np.array([expm(A * ti) @ z0 for ti in tt])[:, :7]
+    R_N, R_E = radii(earth.latitude)
+    pos = np.stack([x[:, 6] * R_E * math.cos(earth.latitude), x[:, 5] * R_N], axis=-1)
+    return pos, x
+
+
+def schuler_north_error(t, accel_bias_north, earth: Earth) -> np.ndarray:
+    """The textbook Schuler response to a north accelerometer bias, m (Foucault neglected).
+
+    ``R_N dL = (nabla_N / omega_s^2) (1 - cos omega_s t)``, ``omega_s = sqrt(g / R_N)``
+    (``dL = (nabla_N / g)(1 - cos omega_s t)``; period ``2 pi / omega_s`` = 84.4 min).
+    """
+    R_N, _ = radii(earth.latitude)
+    ws = math.sqrt(earth.gravity / R_N)
+    return accel_bias_north / ws**2 * (1.0 - np.cos(ws * np.asarray(t, float)))
+
+
+def schuler_period_s(earth: Earth) -> float:
+    """``2 pi sqrt(R_N / g)``, s."""
+    R_N, _ = radii(earth.latitude)
+    return 2.0 * math.pi * math.sqrt(R_N / earth.gravity)
