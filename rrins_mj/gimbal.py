@@ -940,6 +940,52 @@ class Platform:
         self.last_settle_time_s = seg.settle_time_s
         return seg
 
+    def follow(self, q_steps, qdot_steps) -> Segment:
+        """Drive the servos along a joint path, one setpoint per MuJoCo timestep, no settling.
+
+        What a rotation-modulation schedule does (:mod:`rrins_mj.modulation`): the position
+        and velocity setpoints follow the path, the servo dynamics make the joints lag it, the
+        IMU reads the simulated motion (:meth:`_process`) and the encoders the simulated
+        joint angles. Consecutive calls continue one path; the servos keep the last setpoint.
+
+        Parameters
+        ----------
+        q_steps, qdot_steps : ndarray, shape (T, 3)
+            Joint setpoints (outer, middle, inner), rad and rad/s, at the ends of the next T
+            timesteps; T a whole number of IMU samples (``T % substeps == 0``). The middle
+            joint must stay within its limits.
+
+        Returns
+        -------
+        Segment
+            All labels :data:`SLEW`.
+        """
+        P = np.asarray(q_steps, float)
+        V = np.asarray(qdot_steps, float)
+        k = self.substeps
+        if P.ndim != 2 or P.shape[1] != 3 or P.shape != V.shape or len(P) % k or not len(P):
+            raise ConfigurationError(f"q_steps {P.shape} and qdot_steps {V.shape} must be "
+                                     f"(T, 3) with T a positive multiple of {k} timesteps")
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(V))):
+            raise ConfigurationError("the joint path holds NaN or inf")
+        if self._moving:
+            self._release_brakes()
+            self._base_q_start = self.data.qpos[self._base_qadr].copy()
+        nstep = len(P)
+        ctrl = self._trajectory_controls(P, V, self.data.ctrl.copy(), nstep)
+        state0 = self._get_state()
+        q_start = self.encoder()
+        state, sd = self._rollout(state0, ctrl, nstep)
+        f_b, omega_b, enc, C_bn, _ = self._process(q_start, state, sd)
+        base = self._last_base if self._moving else None
+        self._set_state(state[-1].copy())
+        self.data.ctrl[:] = ctrl[-1]
+        N = nstep // k
+        seg = Segment(t=self._times(N), f_b=f_b, omega_b=omega_b, encoder=enc, C_bn=C_bn,
+                      label=np.full(N, SLEW, dtype=np.int8), stationary=False, base=base)
+        self._advance(N)
+        return seg
+
     def _trajectory_controls(self, P, Vel, hold_ctrl, nstep):
         """Servo inputs for ``nstep`` steps: the trajectory ``P``, ``Vel`` (per step), then
         ``hold_ctrl``; shape (nstep, nu)."""

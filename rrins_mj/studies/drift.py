@@ -1,0 +1,270 @@
+"""Navigation drift after calibration, alignment and rotation modulation (docs/method.md §10).
+
+One run of :func:`drift_runs`:
+
+1. **Calibration.** The scenario's stops are simulated on the MuJoCo gimbal
+   (:func:`rrins_mj.simulate.simulate_ideal` once, the sensor errors per run) and the biases
+   estimated from the stop means by the estimator ``calibration`` (``paper``, ``joint``,
+   ``encoder``; ``kf``: the biases of :func:`~rrins_mj.estimation.moving_align.align_log`'s
+   Kalman filter; ``none``: no compensation).
+2. **Initial attitude** at the end of the last stop: the truth, a static coarse alignment from
+   the last stop's means with the calibrated biases removed, or the Kalman filter's attitude.
+3. **Navigation** from there with the gimbal running a modulation schedule
+   (:mod:`rrins_mj.modulation`) for ``duration_s``, the same sensor errors (the constant
+   biases are the same; noise and the random error terms are fresh draws), the calibrated
+   biases subtracted from every sensor, and :func:`~rrins_mj.estimation.navigation.navigate`
+   (vertical channel height-aided). The long runs take the kinematic path (exact gimbal
+   rotations, :func:`~rrins_mj.modulation.modulation_increments`);
+   :func:`mujoco_modulation` runs the same schedule on the MuJoCo gimbal (servos, encoders,
+   lever arms) and ``tests/test_drift.py`` compares the two on a short run.
+
+The readings of a (run, modulation) pair are generated once and navigated once per
+calibration. Randomness: run i draws from ``SeedSequence(seed).spawn(runs)[i]``, split into the
+calibration's and the navigation's generators; the same seed gives bit-identical results.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..estimation.alignment import align
+from ..estimation.bias import estimate_biases
+from ..estimation.moving_align import align_log
+from ..estimation.navigation import fuse_increments, navigate
+from ..exceptions import ConfigurationError
+from ..frames import attitude_error
+from ..geometry import site_positions
+from ..modulation import MODULATIONS, get_schedule, joint_dcm, modulation_increments
+from ..scenario import Scenario, as_scenario
+from ..sensor_errors import SensorErrorModel, SensorErrors
+from ..units import ARCSEC
+
+__all__ = ["CALIBRATIONS", "ERROR_SETS", "INITS", "drift_runs",
+           "mujoco_modulation", "scale_misalignment_errors", "summarise"]
+
+#: Bias calibrations before navigating.
+CALIBRATIONS = ("none", "paper", "joint", "encoder", "kf")
+#: Initial attitudes.
+INITS = ("truth", "static", "kf")
+#: Sensor error sets of the study: the scenario's, and the scenario's plus scale factors
+#: and misalignments (:func:`scale_misalignment_errors`).
+ERROR_SETS = ("scenario", "scale-misalignment")
+#: Fixed per-sensor pattern of the added scale-factor errors (x 100 ppm) and misalignments.
+_SCALE_PATTERN = np.array([1.0, -0.6, 0.8, -0.4, 0.5, -0.9])
+
+
+def scale_misalignment_errors(errors: SensorErrors, *, scale_ppm: float = 100.0,
+                              misalignment_arcsec: float = 20.0) -> SensorErrors:
+    """``errors`` plus fixed scale-factor errors and misalignments on every sensor.
+
+    Sensor i gets the scale-factor error ``scale_ppm * p_i`` (gyros and accelerometers;
+    ``p = (1, -0.6, 0.8, -0.4, 0.5, -0.9)``) and a misalignment of ``misalignment_arcsec``
+    about a direction fixed per sensor (gyros and accelerometers different): what rotation
+    modulation does not cancel.
+    """
+    n = errors.n_sensors
+    p = np.resize(_SCALE_PATTERN, n)
+    ang = np.arange(n) * 2.399963                       # golden-angle spread of directions
+    dirs = np.stack([np.cos(ang), np.sin(ang), np.cos(1.7 * ang)], axis=-1)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    m = misalignment_arcsec * ARCSEC
+    return errors.with_(gyro_scale=scale_ppm * 1e-6 * p, accel_scale=-scale_ppm * 1e-6 * p[::-1],
+                        gyro_misalignment=m * dirs, accel_misalignment=m * dirs[:, [1, 2, 0]])
+
+
+def _calibrate(log, scenario, method):
+    """Estimated (accel, gyro) biases (n,) each, and the kf alignment when it ran."""
+    n = scenario.layout.n
+    if method == "none":
+        return np.zeros(n), np.zeros(n), None
+    if method == "kf":
+        al = align_log(log, earth=scenario.earth, method="kf")
+        return (np.asarray(al.extras["accel_bias_mps2"], float),
+                np.asarray(al.extras["gyro_bias_radps"], float), al)
+    sm = log.stop_means()
+    est = estimate_biases(sm, earth=scenario.earth, axes=scenario.layout, method=method,
+                          check=False, covariance=False)
+    return np.asarray(est.accel, float), np.asarray(est.gyro, float), None
+
+
+def _initial_dcm(init, log, scenario, ba, bg, kf_alignment):
+    if init == "truth":
+        return np.asarray(log.C_bn[-1], float)
+    if init == "static":
+        sm = log.stop_means()
+        res = align(sm.accel[-1] - ba, sm.gyro[-1] - bg, earth=scenario.earth,
+                    axes=scenario.layout)
+        return np.asarray(res.dcm, float).reshape(3, 3)
+    al = kf_alignment or align_log(log, earth=scenario.earth, method="kf")
+    return np.asarray(al.dcm, float)
+
+
+def _errors_of(sol, q_end, every):
+    """Decimated (t, pos_err ENU m, vehicle attitude error arcsec, velocity m/s)."""
+    B = sol.block
+    idx = np.arange(0, len(sol.t), every)
+    q = q_end[np.maximum(idx * B - 1, 0)]
+    site = (float(sol.latitude[0]), float(sol.longitude[0]), float(sol.height_m[0]))
+    pe = sol.position_error_n(*site)[idx]
+    # the vehicle frame from the IMU and the encoders: C_vn = C_bn C_bv^T (truth: identity)
+    C_vn = sol.dcm_bn[idx] @ np.swapaxes(joint_dcm(q), -1, -2)
+    att = attitude_error(C_vn, np.broadcast_to(np.eye(3), C_vn.shape)) / ARCSEC
+    return sol.t[idx] - sol.t[0], pe, att, sol.vel_n[idx]
+
+
+def drift_runs(scenario, *, duration_s: float, modulations=("none",),
+               calibrations=("none",), init: str = "truth", runs: int = 1, seed: int = 0,
+               error_set: str = "scenario", every_s: float = 60.0, progress: bool = False):
+    """Monte Carlo of the navigation drift (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario or path
+        Its stops calibrate; its Earth, layout, rate and sensor errors are used throughout.
+    duration_s : float
+        Navigation time after the last stop, s.
+    modulations : sequence of :data:`~rrins_mj.modulation.MODULATIONS`
+    calibrations : sequence of :data:`CALIBRATIONS`
+    init : one of :data:`INITS`
+    runs, seed : int
+        Monte Carlo size and seed.
+    error_set : one of :data:`ERROR_SETS`
+    every_s : float
+        Spacing of the returned time series, s.
+    progress : bool
+        A progress bar over the runs.
+
+    Returns
+    -------
+    dict
+        ``t_s`` (M,), and per ``(modulation, calibration)`` key ``"mod/cal"`` a dict with
+        ``pos_err_m`` (runs, M, 3), ``att_err_arcsec`` (runs, M, 3), ``vel_err_mps``
+        (runs, M, 3), ENU.
+    """
+    from ..simulate import apply_errors, simulate_ideal
+
+    sc = as_scenario(scenario)
+    for m in modulations:
+        if m not in MODULATIONS:
+            raise ConfigurationError(f"modulation = {m!r}; allowed: {', '.join(MODULATIONS)}")
+    for c in calibrations:
+        if c not in CALIBRATIONS:
+            raise ConfigurationError(f"calibration = {c!r}; allowed: {', '.join(CALIBRATIONS)}")
+    if init not in INITS:
+        raise ConfigurationError(f"init = {init!r}; allowed: {', '.join(INITS)}")
+    if error_set not in ERROR_SETS:
+        raise ConfigurationError(f"error set {error_set!r}; allowed: {', '.join(ERROR_SETS)}")
+    if not (math.isfinite(duration_s) and duration_s >= 2.0):
+        raise ConfigurationError(f"duration_s = {duration_s!r}: give at least 2 s")
+    if int(runs) < 1:
+        raise ConfigurationError(f"runs = {runs!r}: give at least 1")
+    errors = sc.errors if error_set == "scenario" else scale_misalignment_errors(sc.errors)
+    ideal = simulate_ideal(sc)
+    rate = sc.imu_rate_hz
+    every = max(1, int(round(every_s)))               # blocks of 1 s
+    out: dict = {}
+    seeds = np.random.SeedSequence(int(seed)).spawn(int(runs))
+    it = range(int(runs))
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(it, desc=f"navigate {sc.name}", unit="run")
+    for r in it:
+        cal_rng, nav_rng = (np.random.default_rng(s) for s in seeds[r].spawn(2))
+        log = apply_errors(ideal, cal_rng, errors=errors)
+        cals = {}
+        for c in calibrations:
+            ba, bg, kf_al = _calibrate(log, sc, c)
+            cals[c] = (ba, bg, _initial_dcm(init, log, sc, ba, bg, kf_al))
+        q0 = np.asarray(log.encoder[-1], float)
+        mod_seeds = nav_rng.spawn(len(modulations))
+        for m, mrng in zip(modulations, mod_seeds, strict=True):
+            t, dth, dv, q_end = modulation_increments(
+                get_schedule(m), earth=sc.earth, duration_s=duration_s, rate_hz=rate,
+                axes=sc.layout.H, errors=errors, rng=mrng, q_start=q0)
+            dt = 1.0 / rate
+            for c in calibrations:
+                ba, bg, C0 = cals[c]
+                bi = fuse_increments(t, dth - bg * dt, dv - ba * dt, axes=sc.layout)
+                sol = navigate(t, bi.dtheta_b, bi.dvel_b, earth=sc.earth, dcm_bn0=C0)
+                ts, pe, att, vel = _errors_of(sol, q_end, every)
+                d = out.setdefault(f"{m}/{c}", {"pos_err_m": [], "att_err_arcsec": [],
+                                                "vel_err_mps": []})
+                d["pos_err_m"].append(pe)
+                d["att_err_arcsec"].append(att)
+                d["vel_err_mps"].append(vel)
+                out["t_s"] = ts
+    for k, d in out.items():
+        if k != "t_s":
+            for name in list(d):
+                d[name] = np.stack(d[name])
+    return out
+
+
+def summarise(pos_err_m, t_s, at_s) -> dict:
+    """Horizontal error at the times ``at_s``: mean and 95th percentile over the runs, m.
+
+    Parameters
+    ----------
+    pos_err_m : ndarray, shape (runs, M, 3)
+    t_s : ndarray, shape (M,)
+    at_s : sequence of float
+    """
+    h = np.hypot(pos_err_m[..., 0], pos_err_m[..., 1])
+    res = {}
+    for a in at_s:
+        i = int(np.argmin(np.abs(np.asarray(t_s) - a)))
+        res[f"{t_s[i] / 3600:g}h"] = {"mean_m": float(h[:, i].mean()),
+                                     "p95_m": float(np.percentile(h[:, i], 95)),
+                                     "runs": int(h.shape[0])}
+    return res
+
+
+def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors=None,
+                      rng=None, chunk_s: float = 10.0, platform=None):
+    """Run the calibration stops, then ``schedule_name`` on the MuJoCo gimbal.
+
+    The servos follow the schedule's joint path (:meth:`rrins_mj.gimbal.Platform.follow`)
+    from the end of the last stop; the IMU reads the simulated motion (lever arms included)
+    and the encoders the simulated joint angles.
+
+    Returns
+    -------
+    dict
+        ``t`` (N,), ``dtheta``, ``dvel`` (N, n) per-sensor increments with ``errors``,
+        ``encoder`` (N, 3) rad, ``C_bn`` (N, 3, 3) the truth, ``q_start`` (3,), ``sites_b``
+        (n, 3) m.
+    """
+    from ..simulate import make_platform, simulate_ideal
+
+    sc: Scenario = as_scenario(scenario)
+    plat = make_platform(sc) if platform is None else platform
+    simulate_ideal(sc, platform=plat)
+    sched = get_schedule(schedule_name)
+    q0 = plat.encoder()
+    h = plat.timestep
+    nsteps = int(round(duration_s * plat.imu_rate_hz)) * plat.substeps
+    chunk = max(plat.substeps, int(round(chunk_s * plat.imu_rate_hz)) * plat.substeps)
+    errors = sc.errors if errors is None else errors
+    model = SensorErrorModel(errors, sc.layout.H, sc.imu_rate_hz,
+                             np.random.default_rng(0) if rng is None else rng)
+    parts = {"t": [], "dtheta": [], "dvel": [], "encoder": [], "C_bn": []}
+    t_start = plat.time
+    for s0 in range(0, nsteps, chunk):
+        s1 = min(nsteps, s0 + chunk)
+        ts = (np.arange(s0, s1) + 1) * h
+        seg = plat.follow(sched.joint_angles(ts, q0), sched.joint_rates(ts))
+        o = model.apply(seg.f_b, seg.omega_b)
+        parts["t"].append(seg.t - t_start)
+        parts["dtheta"].append(o.dtheta)
+        parts["dvel"].append(o.dvel)
+        parts["encoder"].append(seg.encoder)
+        parts["C_bn"].append(seg.C_bn)
+    res = {k: np.concatenate(v) for k, v in parts.items()}
+    res["q_start"] = q0
+    gimbal = sc.gimbal
+    radius = gimbal.site_radius_m if gimbal is not None else None
+    res["sites_b"] = (site_positions(sc.layout) if radius is None
+                      else site_positions(sc.layout, radius))
+    return res
