@@ -22,7 +22,7 @@ from .formatting import ArgumentParser, HelpFormatter
 
 #: The commands, in the order ``--help`` lists them (module names under rrins_mj.cli).
 COMMANDS = ("reproduce", "simulate", "render", "estimate", "align", "detect", "examples",
-            "montecarlo", "study", "regress", "optimize")
+            "montecarlo", "study", "regress", "optimize", "navigate")
 
 
 def build_parser() -> ArgumentParser:
