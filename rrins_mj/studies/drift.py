@@ -48,9 +48,10 @@ __all__ = ["CALIBRATIONS", "ERROR_SETS", "INITS", "drift_runs",
 CALIBRATIONS = ("none", "paper", "joint", "encoder", "kf")
 #: Initial attitudes.
 INITS = ("truth", "static", "kf")
-#: Sensor error sets of the study: the scenario's, and the scenario's plus scale factors
-#: and misalignments (:func:`scale_misalignment_errors`).
-ERROR_SETS = ("scenario", "scale-misalignment")
+#: Sensor error sets: the scenario's; the scenario's plus scale factors and misalignments
+#: (:func:`scale_misalignment_errors`); the scenario's without gyro biases (the Schuler
+#: picture of the accelerometer biases alone).
+ERROR_SETS = ("scenario", "scale-misalignment", "accel-only")
 #: Fixed per-sensor pattern of the added scale-factor errors (x 100 ppm) and misalignments.
 _SCALE_PATTERN = np.array([1.0, -0.6, 0.8, -0.4, 0.5, -0.9])
 
@@ -160,7 +161,9 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
         raise ConfigurationError(f"duration_s = {duration_s!r}: give at least 2 s")
     if int(runs) < 1:
         raise ConfigurationError(f"runs = {runs!r}: give at least 1")
-    errors = sc.errors if error_set == "scenario" else scale_misalignment_errors(sc.errors)
+    errors = {"scenario": sc.errors,
+              "scale-misalignment": scale_misalignment_errors(sc.errors),
+              "accel-only": sc.errors.with_(gyro_bias=0.0)}[error_set]
     ideal = simulate_ideal(sc)
     rate = sc.imu_rate_hz
     every = max(1, int(round(every_s)))               # blocks of 1 s
