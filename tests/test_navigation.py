@@ -6,9 +6,6 @@ import numpy as np
 import pytest
 
 from rrins_mj.earth import Earth, normal_gravity, radii
-from rrins_mj.exceptions import ConfigurationError
-from rrins_mj.frames import attitude_to_dcm
-from rrins_mj.geometry import tetrahedron
 from rrins_mj.estimation.navigation import (
     fuse_increments,
     navigate,
@@ -16,6 +13,9 @@ from rrins_mj.estimation.navigation import (
     schuler_period_s,
     stationary_error_response,
 )
+from rrins_mj.exceptions import ConfigurationError
+from rrins_mj.frames import attitude_to_dcm
+from rrins_mj.geometry import tetrahedron
 
 EARTH = Earth.paper()
 C0 = attitude_to_dcm(0.3, -0.2, 1.0)
@@ -127,3 +127,19 @@ def test_bad_inputs():
         navigate(t, dth, dv, earth=EARTH, dcm_bn0=2 * C0)
     with pytest.raises(ConfigurationError, match="shorter than one block"):
         navigate(t, dth, dv, earth=EARTH, dcm_bn0=C0, block_s=100.0)
+
+
+def test_alignment_from_the_biased_accelerometers_cancels_the_schuler_oscillation():
+    """The tilt a leveling from the same biased accelerometers makes (phi_E = -nabla_N / g,
+    phi_N = nabla_E / g) cancels the bias: no Schuler oscillation, against ~2 nabla / w_s^2."""
+    nabla_n = np.array([0.7e-4, 1e-4, 0.0]) * EARTH.gravity
+    ba = C0.T @ nabla_n
+    t, dth, dv = _still(3 * 3600.0, 10.0, ba=ba)
+    phi = np.array([-nabla_n[1], nabla_n[0], 0.0]) / EARTH.gravity
+    from rrins_mj.estimation.strapdown import rotvec_to_dcm
+    C_aligned = rotvec_to_dcm(-phi) @ C0                 # C_est = (I - [phi x]) C_true
+    truth = navigate(t, dth, dv, earth=EARTH, dcm_bn0=C0)
+    aligned = navigate(t, dth, dv, earth=EARTH, dcm_bn0=C_aligned)
+    e_t = np.abs(truth.position_error_n(EARTH.latitude, 0, 0)[:, :2]).max()
+    e_a = np.abs(aligned.position_error_n(EARTH.latitude, 0, 0)[:, :2]).max()
+    assert e_t > 1000.0 and e_a < 0.01 * e_t

@@ -420,11 +420,13 @@ def stationary_error_model(earth: Earth, latitude=None):
 
 
 def stationary_error_response(t, *, earth: Earth, dcm_bn, accel_bias_b=(0.0, 0.0, 0.0),
-                              gyro_bias_b=(0.0, 0.0, 0.0), phi0_n=(0.0, 0.0, 0.0)):
+                              gyro_bias_b=(0.0, 0.0, 0.0), phi0_n=(0.0, 0.0, 0.0),
+                              vel0_n=(0.0, 0.0)):
     """The closed-form solution of :func:`stationary_error_model` for constant sensor errors.
 
     ``x(t) = exp(F t) x0 + int_0^t exp(F s) ds u`` (the matrix exponential of the augmented
-    system; at uniform times one exponential of the step, applied repeatedly), with ``u`` the body-frame biases turned into the navigation frame.
+    system; at uniform times one exponential of the step, applied repeatedly), with ``u``
+    the body-frame biases turned into the navigation frame.
 
     Parameters
     ----------
@@ -437,6 +439,8 @@ def stationary_error_response(t, *, earth: Earth, dcm_bn, accel_bias_b=(0.0, 0.0
         Body-frame accelerometer (m/s^2) and gyro (rad/s) biases.
     phi0_n : (3,)
         Initial attitude error, rad.
+    vel0_n : (2,)
+        Initial (East, North) velocity error, m/s.
 
     Returns
     -------
@@ -457,6 +461,7 @@ def stationary_error_response(t, *, earth: Earth, dcm_bn, accel_bias_b=(0.0, 0.0
     A[:7, 7] = u
     z0 = np.zeros(8)
     z0[:3] = phi0_n
+    z0[3:5] = vel0_n
     z0[7] = 1.0
     tt = np.asarray(t, float)
     d = np.diff(tt)

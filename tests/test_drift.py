@@ -1,0 +1,62 @@
+"""The drift study: reproducible, the calibration helps, the MuJoCo path agrees with the
+kinematic one on a short run."""
+
+import numpy as np
+import pytest
+
+from rrins_mj.estimation.navigation import fuse_increments, navigate
+from rrins_mj.modulation import get_schedule, joint_dcm, modulation_increments
+from rrins_mj.scenario import load_scenario
+from rrins_mj.sensor_errors import SensorErrors
+from rrins_mj.studies.drift import drift_runs, mujoco_modulation, summarise
+
+SC = load_scenario("examples/paper-group-1.toml")
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_same_seed_same_numbers_and_calibration_helps():
+    kw = dict(duration_s=300.0, modulations=("none", "4-position"),
+              calibrations=("none", "joint"), init="truth", runs=2, seed=4)
+    a = drift_runs(SC, **kw)
+    b = drift_runs(SC, **kw)
+    for k in a:
+        if k == "t_s":
+            np.testing.assert_array_equal(a[k], b[k])
+            continue
+        for name in a[k]:
+            np.testing.assert_array_equal(a[k][name], b[k][name])
+    end = {k: summarise(v["pos_err_m"], a["t_s"], [300.0])["0.0833333h"]["mean_m"]
+           for k, v in a.items() if k != "t_s"}
+    assert end["none/joint"] < 0.2 * end["none/none"]
+    assert end["4-position/none"] < end["none/none"]
+
+
+def _kinematic(name, err, q0, T):
+    t, dth, dv, q = modulation_increments(get_schedule(name), earth=SC.earth, duration_s=T,
+                                          rate_hz=SC.imu_rate_hz, axes=SC.layout.H,
+                                          errors=err, rng=0, q_start=q0)
+    bi = fuse_increments(t, dth, dv, axes=SC.layout)
+    sol = navigate(t, bi.dtheta_b, bi.dvel_b, earth=SC.earth, dcm_bn0=joint_dcm(q0))
+    return sol.position_error_n(SC.earth.latitude, 0, 0)
+
+
+@pytest.mark.parametrize("name", ["4-position", "single-axis"])
+def test_mujoco_path_agrees_with_the_kinematic_path(name):
+    """60 s of the schedule after the stops, constant biases (no noise): servos, encoders and
+    lever arms on one side, exact rotations on the other."""
+    err = SensorErrors.ideal(4).with_(accel_bias=SC.errors.accel_bias,
+                                      gyro_bias=SC.errors.gyro_bias)
+    m = mujoco_modulation(SC, name, duration_s=60.0, errors=err)
+    q0 = m["q_start"]
+    sched = get_schedule(name)
+    assert np.degrees(np.abs(m["encoder"] - sched.joint_angles(m["t"], q0)).max()) < 0.2
+    bi = fuse_increments(m["t"], m["dtheta"], m["dvel"], axes=SC.layout, sites_b=m["sites_b"])
+    sol = navigate(m["t"], bi.dtheta_b, bi.dvel_b, earth=SC.earth, dcm_bn0=joint_dcm(q0))
+    pe_mj = sol.position_error_n(SC.earth.latitude, 0, 0)
+    # the vehicle frame from the IMU and the encoders stays on the truth (identity)
+    C_vn = sol.dcm_bn[-1] @ joint_dcm(m["encoder"][sol.block * (len(sol.t) - 1) - 1]).T
+    assert np.abs(C_vn - np.eye(3)).max() < 2e-5
+    pe_k = _kinematic(name, err, q0, 60.0)
+    size = np.abs(pe_k[:, :2]).max()
+    assert size > 0.3
+    assert np.abs(pe_mj[:, :2] - pe_k[:, :2]).max() < 0.02 * size
