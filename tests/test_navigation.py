@@ -131,7 +131,9 @@ def test_bad_inputs():
 
 def test_alignment_from_the_biased_accelerometers_cancels_the_schuler_oscillation():
     """The tilt a leveling from the same biased accelerometers makes (phi_E = -nabla_N / g,
-    phi_N = nabla_E / g) cancels the bias: no Schuler oscillation, against ~2 nabla / w_s^2."""
+    phi_N = nabla_E / g) cancels the bias: no Schuler oscillation (half a period in, the
+    true start is at its peak 2 nabla / w_s^2); what is left is the Earth-rate turn of that
+    tilt (the slow modes), as the linear model predicts."""
     nabla_n = np.array([0.7e-4, 1e-4, 0.0]) * EARTH.gravity
     ba = C0.T @ nabla_n
     t, dth, dv = _still(3 * 3600.0, 10.0, ba=ba)
@@ -140,6 +142,11 @@ def test_alignment_from_the_biased_accelerometers_cancels_the_schuler_oscillatio
     C_aligned = rotvec_to_dcm(-phi) @ C0                 # C_est = (I - [phi x]) C_true
     truth = navigate(t, dth, dv, earth=EARTH, dcm_bn0=C0)
     aligned = navigate(t, dth, dv, earth=EARTH, dcm_bn0=C_aligned)
-    e_t = np.abs(truth.position_error_n(EARTH.latitude, 0, 0)[:, :2]).max()
-    e_a = np.abs(aligned.position_error_n(EARTH.latitude, 0, 0)[:, :2]).max()
-    assert e_t > 1000.0 and e_a < 0.01 * e_t
+    pt = np.hypot(*truth.position_error_n(EARTH.latitude, 0, 0)[:, :2].T)
+    pe = aligned.position_error_n(EARTH.latitude, 0, 0)
+    pa = np.hypot(*pe[:, :2].T)
+    half = int(np.argmin(np.abs(aligned.t - 0.5 * schuler_period_s(EARTH))))
+    assert pt[half] > 1500.0 and pa[half] < 0.1 * pt[half]        # measured: 6 %
+    pred, _ = stationary_error_response(aligned.t, earth=EARTH, dcm_bn=C0, accel_bias_b=ba,
+                                        phi0_n=phi)
+    assert np.abs(pe[:, :2] - pred).max() < 0.01 * pa.max()

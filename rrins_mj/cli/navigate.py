@@ -91,7 +91,7 @@ def run(args) -> int:
     for k, v in summ.items():
         print(f"    at {k:>6}: mean {v['mean_m']:.4g} m, p95 {v['p95_m']:.4g} m")
     att = np.abs(d["att_err_arcsec"][:, -1]).mean(axis=0)
-    print(f"  final attitude error |E|, |N|, |U| (mean over runs): "
+    print("  final attitude error |E|, |N|, |U| (mean over runs): "
           + ", ".join(f"{x:.3g}" for x in att) + " arcsec")
     for n in notes:
         print_wrapped(f"warning during calibration: {n}", "  ")
