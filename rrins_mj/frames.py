@@ -121,6 +121,32 @@ def gimbal_angles(roll, pitch, heading):
                     axis=-1)
 
 
+def rotate_nb_joints(q, v_n):
+    """``C_nb v_n`` for ``C_bn = Rz(q0) Rx(q1) Ry(q2)``, element-wise (no stacks of matrices).
+
+    Parameters
+    ----------
+    q : ndarray, shape (M, 3)
+        Joint angles (outer, middle, inner), rad.
+    v_n : ndarray, shape (3,) or (M, 3)
+        Navigation-frame vectors.
+
+    Returns
+    -------
+    ndarray, shape (M, 3)
+        ``Ry(q2)^T Rx(q1)^T Rz(q0)^T v_n``.
+    """
+    q = np.asarray(q, float)
+    v_n = np.asarray(v_n, float)
+    c, s = np.cos(q), np.sin(q)
+    x = c[:, 0] * v_n[..., 0] + s[:, 0] * v_n[..., 1]
+    y = -s[:, 0] * v_n[..., 0] + c[:, 0] * v_n[..., 1]
+    z = np.broadcast_to(v_n[..., 2], x.shape).astype(float)
+    y, z = c[:, 1] * y + s[:, 1] * z, -s[:, 1] * y + c[:, 1] * z
+    x, z = c[:, 2] * x - s[:, 2] * z, s[:, 2] * x + c[:, 2] * z
+    return np.stack([x, y, z], axis=-1)
+
+
 def skew(v):
     """Cross-product matrix ``[v x]``, shape (..., 3, 3), so that ``skew(a) @ b = a x b``."""
     v = np.asarray(v, dtype=float)

@@ -714,13 +714,7 @@ class Platform:
         v_n = np.asarray(v_n)
         if self._axes is not None:
             return np.einsum("tji,...j->ti", self._cbn_from_q(q), v_n)
-        c, s = np.cos(q), np.sin(q)
-        x = c[:, 0] * v_n[..., 0] + s[:, 0] * v_n[..., 1]
-        y = -s[:, 0] * v_n[..., 0] + c[:, 0] * v_n[..., 1]
-        z = np.broadcast_to(v_n[..., 2], x.shape).astype(float)
-        y, z = c[:, 1] * y + s[:, 1] * z, -s[:, 1] * y + c[:, 1] * z
-        x, z = c[:, 2] * x - s[:, 2] * z, s[:, 2] * x + c[:, 2] * z
-        return np.stack([x, y, z], axis=-1)
+        return frames.rotate_nb_joints(q, v_n)
 
     def _process(self, q_start: np.ndarray, state: np.ndarray, sensordata: np.ndarray):
         """Average substep sensor data to IMU samples.

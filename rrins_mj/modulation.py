@@ -42,7 +42,7 @@ import numpy as np
 
 from .earth import Earth
 from .exceptions import ConfigurationError
-from .frames import attitude_to_dcm, rot_x, rot_y
+from .frames import attitude_to_dcm, rotate_nb_joints
 from .kinematic_log import _GL_W, _GL_X
 from .sensor_errors import SensorErrorModel, SensorErrors
 
@@ -207,16 +207,15 @@ def joint_dcm(q) -> np.ndarray:
 
 
 def _body_rate(q, qd):
-    """Gimbal body rate of ``C_bn = Rz(q0) Rx(q1) Ry(q2)``, body frame, rad/s, (M, 3)."""
-    Ry_T = np.swapaxes(rot_y(q[:, 2]), -1, -2)
-    Rx_T = np.swapaxes(rot_x(q[:, 1]), -1, -2)
-    z = np.zeros_like(q)
-    z[:, 2] = qd[:, 0]
-    x = np.zeros_like(q)
-    x[:, 0] = qd[:, 1]
-    w = np.einsum("mij,mjk,mk->mi", Ry_T, Rx_T, z) + np.einsum("mij,mj->mi", Ry_T, x)
-    w[:, 1] += qd[:, 2]
-    return w
+    """Gimbal body rate of ``C_bn = Rz(q0) Rx(q1) Ry(q2)``, body frame, rad/s, (M, 3):
+    ``Ry^T Rx^T (0, 0, q0') + Ry^T (q1', 0, 0) + (0, q2', 0)``, element-wise."""
+    c1, s1 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    c2, s2 = np.cos(q[:, 2]), np.sin(q[:, 2])
+    # Rx^T (0, 0, a) = (0, s1 a, c1 a); then Ry^T (x, y, z) = (c2 x - s2 z, y, s2 x + c2 z)
+    x = qd[:, 1]
+    y = s1 * qd[:, 0]
+    z = c1 * qd[:, 0]
+    return np.stack([c2 * x - s2 * z, y + qd[:, 2], s2 * x + c2 * z], axis=-1)
 
 
 def mean_dcm_bn(schedule: ModulationSchedule, q_start=(0.0, 0.0, 0.0), samples: int = 20000):
@@ -282,9 +281,8 @@ def modulation_increments(schedule: ModulationSchedule, *, earth: Earth, duratio
         k1 = min(N, k0 + step)
         tq = ((np.arange(k0, k1) * dt)[:, None] + _GL_X[None, :] * dt).reshape(-1)
         q = schedule.joint_angles(tq, q_start)
-        C = joint_dcm(q)                                        # C_bn at the nodes
-        w_b = _body_rate(q, schedule.joint_rates(tq)) + np.einsum("mji,j->mi", C, w_ie)
-        f_b = np.einsum("mji,j->mi", C, f_n)
+        w_b = _body_rate(q, schedule.joint_rates(tq)) + rotate_nb_joints(q, w_ie)
+        f_b = rotate_nb_joints(q, f_n)
         m = k1 - k0
         w_avg = np.einsum("q,kqi->ki", _GL_W, w_b.reshape(m, 3, 3))
         f_avg = np.einsum("q,kqi->ki", _GL_W, f_b.reshape(m, 3, 3))

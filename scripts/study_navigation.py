@@ -47,6 +47,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/nav-drift")
     p.add_argument("--skip-schuler", action="store_true")
+    p.add_argument("--nav-rate-hz", type=float, default=None,
+                   help="IMU rate of the navigation phase (noise densities kept)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,7 +62,8 @@ def main(argv=None) -> int:
             warnings.simplefilter("ignore")
             res = drift_runs(sc, duration_s=args.duration_s, modulations=MODULATIONS,
                              calibrations=CALIBRATIONS, init="truth", runs=args.runs,
-                             seed=args.seed, error_set=es, every_s=60.0, progress=True)
+                             seed=args.seed, error_set=es, every_s=60.0, progress=True,
+                             nav_rate_hz=args.nav_rate_hz)
         t = res["t_s"]
         for k, d in res.items():
             if k == "t_s":
@@ -72,7 +75,9 @@ def main(argv=None) -> int:
     lines = [f"Horizontal position error, m: mean / 95th percentile over {args.runs} seeded "
              f"runs (seed {args.seed}), scenario {sc.name}, init truth, kinematic navigation "
              f"path; measured by `scripts/study_navigation.py --duration-s "
-             f"{args.duration_s:g} --runs {args.runs}` in {wall:.0f} s.", ""]
+             f"{args.duration_s:g} --runs {args.runs}"
+             + (f" --nav-rate-hz {args.nav_rate_hz:g}" if args.nav_rate_hz else "")
+             + f"` in {wall:.0f} s.", ""]
     cols = [f"{m / 3600:g} h" for m in marks]
     for es in ERROR_SETS:
         lines.append(f"errors: {es}")
@@ -99,6 +104,7 @@ def main(argv=None) -> int:
     axes[0].legend(fontsize=7)
     save_figure(fig, out / "drift.png")
     result = {"scenario": sc.name, "runs": args.runs, "seed": args.seed,
+              "nav_rate_hz": args.nav_rate_hz or sc.imu_rate_hz,
               "duration_s": args.duration_s, "wall_s": wall, "summary": table}
     if not args.skip_schuler:
         result["schuler"] = _schuler(sc, out, args.seed)

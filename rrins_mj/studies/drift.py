@@ -117,7 +117,8 @@ def _errors_of(sol, q_end, every):
 
 def drift_runs(scenario, *, duration_s: float, modulations=("none",),
                calibrations=("none",), init: str = "truth", runs: int = 1, seed: int = 0,
-               error_set: str = "scenario", every_s: float = 60.0, progress: bool = False):
+               error_set: str = "scenario", every_s: float = 60.0, progress: bool = False,
+               nav_rate_hz: float | None = None):
     """Monte Carlo of the navigation drift (module docstring).
 
     Parameters
@@ -136,6 +137,10 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
         Spacing of the returned time series, s.
     progress : bool
         A progress bar over the runs.
+    nav_rate_hz : float, optional
+        IMU rate of the navigation phase (default: the scenario's). A lower rate keeps the
+        white-noise densities (ARW, VRW) of the scenario: the per-sample noise is scaled by
+        ``sqrt(nav_rate_hz / imu_rate_hz)``; the calibration stops keep the scenario's rate.
 
     Returns
     -------
@@ -165,7 +170,13 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
               "scale-misalignment": scale_misalignment_errors(sc.errors),
               "accel-only": sc.errors.with_(gyro_bias=0.0)}[error_set]
     ideal = simulate_ideal(sc)
-    rate = sc.imu_rate_hz
+    rate = sc.imu_rate_hz if nav_rate_hz is None else float(nav_rate_hz)
+    if not (math.isfinite(rate) and 1.0 <= rate <= sc.imu_rate_hz):
+        raise ConfigurationError(f"nav_rate_hz = {nav_rate_hz!r}: give a rate in [1, "
+                                 f"{sc.imu_rate_hz:g}] Hz")
+    k = math.sqrt(rate / sc.imu_rate_hz)
+    nav_errors = errors.with_(accel_noise=errors.accel_noise * k,
+                              gyro_noise=errors.gyro_noise * k)
     every = max(1, int(round(every_s)))               # blocks of 1 s
     out: dict = {}
     seeds = np.random.SeedSequence(int(seed)).spawn(int(runs))
@@ -185,7 +196,7 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
         for m, mrng in zip(modulations, mod_seeds, strict=True):
             t, dth, dv, q_end = modulation_increments(
                 get_schedule(m), earth=sc.earth, duration_s=duration_s, rate_hz=rate,
-                axes=sc.layout.H, errors=errors, rng=mrng, q_start=q0)
+                axes=sc.layout.H, errors=nav_errors, rng=mrng, q_start=q0)
             dt = 1.0 / rate
             for c in calibrations:
                 ba, bg, C0 = cals[c]
