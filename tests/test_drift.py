@@ -60,3 +60,27 @@ def test_mujoco_path_agrees_with_the_kinematic_path(name):
     size = np.abs(pe_k[:, :2]).max()
     assert size > 0.3
     assert np.abs(pe_mj[:, :2] - pe_k[:, :2]).max() < 0.02 * size
+
+
+def test_navigate_command(tmp_path, capsys):
+    import json
+
+    from rrins_mj.cli import main
+
+    out = tmp_path / "nav.json"
+    rc = main(["navigate", "examples/paper-group-1.toml", "--duration-s", "30",
+               "--modulation", "single-axis", "--calibration", "joint", "--init", "static",
+               "--json", str(out)])
+    assert rc == 0
+    d = json.loads(out.read_text())
+    assert np.shape(d["pos_err_m"]) == (1, len(d["t_s"]), 3)
+    assert np.shape(d["att_err_arcsec"]) == np.shape(d["vel_err_mps"]) == (1, len(d["t_s"]), 3)
+    assert d["schedule"]["steps"][0]["joint"] == "outer"
+    with pytest.raises(SystemExit) as e:
+        main(["navigate", "examples/paper-group-1.toml", "--duration-s", "30",
+              "--calibration", "magic", "--json", str(out)])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        main(["navigate", "examples/paper-group-1.toml", "--duration-s", "1",
+              "--json", str(out)])
+    assert e.value.code == 2

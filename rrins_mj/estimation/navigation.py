@@ -53,6 +53,7 @@ import numpy as np
 from ..earth import WGS84_A, WGS84_E2, Earth, dcm_en, normal_gravity, radii
 from ..exceptions import ConfigurationError
 from ..frames import attitude_error, rot_z
+from ..geometry import get_layout
 from .strapdown import (
     _qmul,
     _quat_to_dcm,
@@ -94,8 +95,6 @@ def fuse_increments(t, dtheta, dvel, *, axes=None, sites_b=None, exclude=()):
     BodyIncrements
         Of the remaining sensors (:func:`~.strapdown.body_increments`).
     """
-    from ..geometry import get_layout
-
     H = get_layout(axes).H
     n = H.shape[0]
     drop = sorted({int(i) for i in exclude})

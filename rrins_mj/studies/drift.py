@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from tqdm import tqdm
 
 from ..estimation.alignment import align
 from ..estimation.bias import estimate_biases
@@ -39,6 +40,7 @@ from ..geometry import site_positions
 from ..modulation import MODULATIONS, get_schedule, joint_dcm, modulation_increments
 from ..scenario import Scenario, as_scenario
 from ..sensor_errors import SensorErrorModel, SensorErrors
+from ..simulate import apply_errors, make_platform, simulate_ideal
 from ..units import ARCSEC
 
 __all__ = ["CALIBRATIONS", "ERROR_SETS", "INITS", "drift_runs",
@@ -149,8 +151,6 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
         ``pos_err_m`` (runs, M, 3), ``att_err_arcsec`` (runs, M, 3), ``vel_err_mps``
         (runs, M, 3), ENU.
     """
-    from ..simulate import apply_errors, simulate_ideal
-
     sc = as_scenario(scenario)
     for m in modulations:
         if m not in MODULATIONS:
@@ -182,7 +182,6 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
     seeds = np.random.SeedSequence(int(seed)).spawn(int(runs))
     it = range(int(runs))
     if progress:
-        from tqdm import tqdm
         it = tqdm(it, desc=f"navigate {sc.name}", unit="run")
     for r in it:
         cal_rng, nav_rng = (np.random.default_rng(s) for s in seeds[r].spawn(2))
@@ -250,8 +249,6 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
         ``encoder`` (N, 3) rad, ``C_bn`` (N, 3, 3) the truth, ``q_start`` (3,), ``sites_b``
         (n, 3) m.
     """
-    from ..simulate import make_platform, simulate_ideal
-
     sc: Scenario = as_scenario(scenario)
     plat = make_platform(sc) if platform is None else platform
     simulate_ideal(sc, platform=plat)
