@@ -59,6 +59,7 @@ from .strapdown import (
     _quat_to_dcm,
     _rotvec_to_quat,
     body_increments,
+    cross3,
     quat_prefix_product,
     sample_intervals,
     sculling_increments,
@@ -114,8 +115,8 @@ def _qrotate(q, x):
     """``C(q) x`` for scalar-first unit quaternions q (..., 4) and vectors x (..., 3)."""
     w = q[..., 0:1]
     r = q[..., 1:]
-    c = np.cross(r, x)
-    return x + 2.0 * (w * c + np.cross(r, c))
+    c = cross3(r, x)
+    return x + 2.0 * (w * c + cross3(r, c))
 
 
 def block_increments(dtheta_b, dvel_b, block: int):
@@ -157,7 +158,7 @@ def block_increments(dtheta_b, dvel_b, block: int):
         vp = v_all[prev] if prev is not None else np.zeros(3)
         phi = d.copy()
         phi[0] += np.cross(dp, d[0]) / 12.0      # coning (zero before the record)
-        phi[1:] += np.cross(d[:-1], d[1:]) / 12.0
+        phi[1:] += cross3(d[:-1], d[1:]) / 12.0
         q = _rotvec_to_quat(phi).reshape(nb, M, 4)
         for m in range(1, M):                     # scan over the block, vectorised over blocks
             q[:, m] = _qmul(q[:, m - 1], q[:, m])

@@ -35,7 +35,7 @@ from ..frames import attitude_error, dcm_to_attitude, skew
 from ..geometry import SensorLayout, get_layout
 
 __all__ = [
-    "BodyIncrements", "MovingAlignment", "attitude_std", "body_increments", "earth_turn",
+    "BodyIncrements", "MovingAlignment", "attitude_std", "cross3", "body_increments", "earth_turn",
     "earth_turn_integral", "integrate_attitude", "quat_prefix_product", "rotate_increments",
     "rotvec_to_dcm", "sample_intervals", "sculling_increments",
 ]
@@ -66,6 +66,14 @@ def _rotvec_to_quat(v):
     q[..., 0] = np.where(small, 1.0 - t2 / 8.0 + t2 * t2 / 384.0, np.cos(0.5 * ts))
     q[..., 1:] = s[..., None] * v
     return q
+
+
+def cross3(a, b) -> np.ndarray:
+    """``a x b`` over the last axis (..., 3), broadcast: ~3x faster than ``np.cross`` on long
+    arrays (no axis moves)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _qmul(p, q):
@@ -184,9 +192,9 @@ def sculling_increments(dtheta_b, dvel_b, dtheta_prev=None, dvel_prev=None) -> n
         (what :func:`rotate_increments` rotates).
     """
     d, v = np.asarray(dtheta_b, float), np.asarray(dvel_b, float)
-    u = v + 0.5 * np.cross(d, v)
+    u = v + 0.5 * cross3(d, v)
     if len(d) > 1:
-        u[1:] += (np.cross(d[:-1], v[1:]) + np.cross(v[:-1], d[1:])) / 12.0
+        u[1:] += (cross3(d[:-1], v[1:]) + cross3(v[:-1], d[1:])) / 12.0
     if dtheta_prev is not None and len(d):
         u[0] += (np.cross(dtheta_prev, v[0]) + np.cross(dvel_prev, d[0])) / 12.0
     return u
