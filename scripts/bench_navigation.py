@@ -10,7 +10,8 @@ Figures (all measured here):
   0.1 s blocks (the error of the block-rate velocity/position update);
 * ``modulation_sim_per_wall`` / ``bare_step_sim_per_wall`` and their ``ratio`` (target
   >= 0.7): ``Platform.follow`` through the single-axis schedule against a Python ``mj_step``
-  loop on the same model, interleaved, best of each.
+  loop on the same model (``euler`` integrator, as the modulation runs), interleaved, best
+  of each.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def bench_navigation(quick: bool = False) -> dict:
 
     # MuJoCo: the single-axis schedule through the servos vs a bare mj_step loop
     sim_s = 5.0 if quick else 20.0
-    plat = Platform()
+    plat = Platform(integrator="euler")
     sched = get_schedule("single-axis")
     q0 = plat.encoder()
     h = plat.timestep

@@ -40,13 +40,17 @@ def _kinematic(name, err, q0, T):
     return sol.position_error_n(SC.earth.latitude, 0, 0)
 
 
-@pytest.mark.parametrize("name", ["4-position", "single-axis"])
-def test_mujoco_path_agrees_with_the_kinematic_path(name):
-    """60 s of the schedule after the stops, constant biases (no noise): servos, encoders and
-    lever arms on one side, exact rotations on the other."""
+@pytest.mark.parametrize("name, T, tol", [("4-position", 130.0, 0.02),
+                                          ("single-axis", 60.0, 0.02),
+                                          ("dual-axis-8", 130.0, 0.15)])
+def test_mujoco_path_agrees_with_the_kinematic_path(name, T, tol):
+    """Two steps of the schedule (one minute of the continuous one) after the stops, constant biases (no noise): servos, encoders and
+    lever arms on one side, exact rotations on the other. The dual-axis sequence turns the
+    inner joint, whose rotations swing the accelerometer sites through the lever arms the
+    fusion compensates only to the accuracy of its rate differences: 2 % becomes ~10 %."""
     err = SensorErrors.ideal(4).with_(accel_bias=SC.errors.accel_bias,
                                       gyro_bias=SC.errors.gyro_bias)
-    m = mujoco_modulation(SC, name, duration_s=60.0, errors=err)
+    m = mujoco_modulation(SC, name, duration_s=T, errors=err)
     q0 = m["q_start"]
     sched = get_schedule(name)
     assert np.degrees(np.abs(m["encoder"] - sched.joint_angles(m["t"], q0)).max()) < 0.2
@@ -56,10 +60,12 @@ def test_mujoco_path_agrees_with_the_kinematic_path(name):
     # the vehicle frame from the IMU and the encoders stays on the truth (identity)
     C_vn = sol.dcm_bn[-1] @ joint_dcm(m["encoder"][sol.block * (len(sol.t) - 1) - 1]).T
     assert np.abs(C_vn - np.eye(3)).max() < 2e-5
-    pe_k = _kinematic(name, err, q0, 60.0)
+    pe_k = _kinematic(name, err, q0, T)
     size = np.abs(pe_k[:, :2]).max()
     assert size > 0.3
-    assert np.abs(pe_mj[:, :2] - pe_k[:, :2]).max() < 0.02 * size
+    dev = np.abs(pe_mj[:, :2] - pe_k[:, :2]).max() / size
+    print(f"{name}: MuJoCo vs kinematic {dev:.2%} of {size:.3g} m")
+    assert dev < tol
 
 
 def test_navigate_command(tmp_path, capsys):

@@ -240,7 +240,11 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
 
     The servos follow the schedule's joint path (:meth:`rrins_mj.gimbal.Platform.follow`)
     from the end of the last stop; the IMU reads the simulated motion (lever arms included)
-    and the encoders the simulated joint angles.
+    and the encoders the simulated joint angles. The platform is built with MuJoCo's
+    ``euler`` integrator (the accelerometers must read the motion through the rotations).
+    With perfect sensors the dual-axis sequence leaves ~0.4 m in 130 s on this path against
+    ~5 mm on the kinematic one (the lever-arm compensation of the inner joint's rotations;
+    without it, 6 m).
 
     Returns
     -------
@@ -250,7 +254,7 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
         (n, 3) m.
     """
     sc: Scenario = as_scenario(scenario)
-    plat = make_platform(sc) if platform is None else platform
+    plat = make_platform(sc, integrator="euler") if platform is None else platform
     simulate_ideal(sc, platform=plat)
     sched = get_schedule(schedule_name)
     q0 = plat.encoder()
