@@ -107,8 +107,11 @@ def fuse_increments(t, dtheta, dvel, *, axes=None, sites_b=None, exclude=()):
         raise ConfigurationError(f"excluding {drop} leaves sensors {keep}, whose axes do not "
                                  "span 3-D: keep at least 3 non-coplanar sensors")
     sites = None if sites_b is None else np.asarray(sites_b, float)[keep]
-    return body_increments(t, np.asarray(dtheta)[:, keep], np.asarray(dvel)[:, keep],
-                           axes=H[keep], sites_b=sites)
+    dth, dv = np.asarray(dtheta, float), np.asarray(dvel, float)
+    if drop:     # a C-ordered copy of the kept columns (fancy indexing would give F order)
+        dth = np.ascontiguousarray(dth[:, keep])
+        dv = np.ascontiguousarray(dv[:, keep])
+    return body_increments(t, dth, dv, axes=H[keep], sites_b=sites)
 
 
 def _qrotate(q, x):
