@@ -250,7 +250,8 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
     -------
     dict
         ``t`` (N,), ``dtheta``, ``dvel`` (N, n) per-sensor increments with ``errors``,
-        ``encoder`` (N, 3) rad, ``C_bn`` (N, 3, 3) the truth, ``q_start`` (3,), ``sites_b``
+        ``encoder`` (N, 3) rad (the scenario's encoder errors applied), ``C_bn`` (N, 3, 3)
+        the truth, ``q_start`` (3,), ``sites_b``
         (n, 3) m.
     """
     sc: Scenario = as_scenario(scenario)
@@ -262,8 +263,10 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
     nsteps = int(round(duration_s * plat.imu_rate_hz)) * plat.substeps
     chunk = max(plat.substeps, int(round(chunk_s * plat.imu_rate_hz)) * plat.substeps)
     errors = sc.errors if errors is None else errors
-    model = SensorErrorModel(errors, sc.layout.H, sc.imu_rate_hz,
-                             np.random.default_rng(0) if rng is None else rng)
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(0 if rng is None else int(rng))
+    model = SensorErrorModel(errors, sc.layout.H, sc.imu_rate_hz, rng)
+    enc_rng = rng.spawn(1)[0]
     parts = {"t": [], "dtheta": [], "dvel": [], "encoder": [], "C_bn": []}
     t_start = plat.time
     for s0 in range(0, nsteps, chunk):
@@ -274,7 +277,10 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
         parts["t"].append(seg.t - t_start)
         parts["dtheta"].append(o.dtheta)
         parts["dvel"].append(o.dvel)
-        parts["encoder"].append(seg.encoder)
+        enc = np.asarray(seg.encoder)
+        if sc.gimbal is not None and sc.gimbal.encoder_errors:
+            enc = sc.gimbal.measured_encoder(enc, enc_rng)
+        parts["encoder"].append(enc)
         parts["C_bn"].append(seg.C_bn)
     res = {k: np.concatenate(v) for k, v in parts.items()}
     res["q_start"] = q0
