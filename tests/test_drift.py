@@ -44,10 +44,11 @@ def _kinematic(name, err, q0, T):
                                           ("single-axis", 60.0, 0.02),
                                           ("dual-axis-8", 130.0, 0.15)])
 def test_mujoco_path_agrees_with_the_kinematic_path(name, T, tol):
-    """Two steps of the schedule (one minute of the continuous one) after the stops, constant biases (no noise): servos, encoders and
-    lever arms on one side, exact rotations on the other. The dual-axis sequence turns the
-    inner joint, whose rotations swing the accelerometer sites through the lever arms the
-    fusion compensates only to the accuracy of its rate differences: 2 % becomes ~10 %."""
+    """Two steps of the schedule (one minute of the continuous one) after the stops,
+    constant biases (no noise): servos, encoders and lever arms on one side, exact rotations
+    on the other. The dual-axis sequence turns the inner joint, whose rotations swing the
+    accelerometer sites through lever arms the fusion compensates only to the accuracy of
+    its rate differences: 0.1 % becomes ~12 %."""
     err = SensorErrors.ideal(4).with_(accel_bias=SC.errors.accel_bias,
                                       gyro_bias=SC.errors.gyro_bias)
     m = mujoco_modulation(SC, name, duration_s=T, errors=err)
