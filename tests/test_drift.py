@@ -46,9 +46,9 @@ def _kinematic(name, err, q0, T):
 def test_mujoco_path_agrees_with_the_kinematic_path(name, T, tol):
     """Two steps of the schedule (one minute of the continuous one) after the stops,
     constant biases (no noise): servos, encoders and lever arms on one side, exact rotations
-    on the other. The dual-axis sequence turns the inner joint, whose rotations swing the
-    accelerometer sites through lever arms the fusion compensates only to the accuracy of
-    its rate differences: 0.1 % becomes ~12 %."""
+    on the other. The dual-axis sequence turns the inner joint, through which the MuJoCo
+    path's readings carry a first-order error of the physics step (the next test): 0.1 %
+    becomes ~12 %."""
     err = SensorErrors.ideal(4).with_(accel_bias=SC.errors.accel_bias,
                                       gyro_bias=SC.errors.gyro_bias)
     m = mujoco_modulation(SC, name, duration_s=T, errors=err)
@@ -91,3 +91,25 @@ def test_navigate_command(tmp_path, capsys):
         main(["navigate", "examples/paper-group-1.toml", "--duration-s", "1",
               "--json", str(out)])
     assert e.value.code == 2
+
+
+def test_mujoco_dual_axis_residual_scales_with_the_physics_step():
+    """Perfect sensors, two steps of dual-axis-8 on the MuJoCo gimbal: the position error
+    left (0.43 m in 130 s at 1 ms) halves with the MuJoCo timestep, so it is a first-order
+    effect of the physics step on the readings, not of the navigation (the kinematic path
+    leaves millimetres)."""
+    from rrins_mj.simulate import make_platform
+
+    out = []
+    for ts in (0.001, 0.0005):
+        plat = make_platform(SC, integrator="euler", timestep=ts)
+        m = mujoco_modulation(SC, "dual-axis-8", duration_s=130.0, errors=SensorErrors.ideal(4),
+                              platform=plat)
+        plat.close()
+        bi = fuse_increments(m["t"], m["dtheta"], m["dvel"], axes=SC.layout,
+                             sites_b=m["sites_b"])
+        sol = navigate(m["t"], bi.dtheta_b, bi.dvel_b, earth=SC.earth,
+                       dcm_bn0=joint_dcm(m["q_start"]))
+        out.append(np.abs(sol.position_error_n(SC.earth.latitude, 0, 0)[:, :2]).max())
+    assert 0.1 < out[0] < 1.0
+    assert 0.4 < out[1] / out[0] < 0.6

@@ -243,8 +243,8 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
     and the encoders the simulated joint angles. The platform is built with MuJoCo's
     ``euler`` integrator (the accelerometers must read the motion through the rotations).
     With perfect sensors the dual-axis sequence leaves ~0.4 m in 130 s on this path against
-    ~5 mm on the kinematic one (the lever-arm compensation of the inner joint's rotations;
-    without it, 6 m).
+    ~5 mm on the kinematic one; it halves with the MuJoCo timestep (a first-order effect of
+    the physics step on the readings during the inner joint's rotations).
 
     Returns
     -------
