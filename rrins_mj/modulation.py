@@ -9,6 +9,8 @@ continuous on the MuJoCo gimbal; the middle joint is limited to +-85 deg and not
 ========================  ==================================================================
 ``none``                  the IMU held at its start attitude
 ``single-axis``           continuous rotation about the vertical, 360 deg per 60 s (6 deg/s)
+``single-axis-reversing`` the same, one turn forwards and one back (a gyro scale-factor
+                          error's heading error then returns to zero every 120 s)
 ``4-position``            indexing about the vertical: +180, +90, -180, -90 deg (positions
                           0, 180, 270, 90 relative to the start), 6 s rotations, 54 s stops
 ``dual-axis-8``           outer +180, inner +180, outer -180, inner -180, inner -180,
@@ -50,7 +52,8 @@ __all__ = ["MODULATIONS", "JOINT_NAMES", "ModulationSchedule", "Step", "get_sche
            "joint_dcm", "mean_dcm_bn", "modulation_increments"]
 
 #: The schedules by name.
-MODULATIONS = ("none", "single-axis", "4-position", "dual-axis-8", "dual-axis-16")
+MODULATIONS = ("none", "single-axis", "single-axis-reversing", "4-position", "dual-axis-8",
+               "dual-axis-16")
 #: Gimbal joints a step can turn (index into (outer, middle, inner)).
 JOINT_NAMES = ("outer", "middle", "inner")
 
@@ -188,6 +191,10 @@ def get_schedule(name: str, *, rotate_s: float = 6.0, stop_s: float = 54.0,
         return ModulationSchedule(name, ())
     if name == "single-axis":
         return ModulationSchedule(name, (Step(0, 360.0, 360.0 / rate_dps, 0.0),),
+                                  continuous=True)
+    if name == "single-axis-reversing":
+        return ModulationSchedule(name, (Step(0, 360.0, 360.0 / rate_dps, 0.0),
+                                         Step(0, -360.0, 360.0 / rate_dps, 0.0)),
                                   continuous=True)
     if name == "4-position":
         return ModulationSchedule(name, _steps((("outer", 180), ("outer", 90), ("outer", -180),

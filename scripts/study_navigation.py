@@ -47,6 +47,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/nav-drift")
     p.add_argument("--skip-schuler", action="store_true")
+    p.add_argument("--modulations", nargs="+", default=list(MODULATIONS), choices=MODULATIONS,
+                   metavar="M", help=f"schedules to run (default all of {MODULATIONS})")
     p.add_argument("--nav-rate-hz", type=float, default=None,
                    help="IMU rate of the navigation phase (noise densities kept)")
     args = p.parse_args(argv)
@@ -60,7 +62,7 @@ def main(argv=None) -> int:
     for es in ERROR_SETS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = drift_runs(sc, duration_s=args.duration_s, modulations=MODULATIONS,
+            res = drift_runs(sc, duration_s=args.duration_s, modulations=args.modulations,
                              calibrations=CALIBRATIONS, init="truth", runs=args.runs,
                              seed=args.seed, error_set=es, every_s=60.0, progress=True,
                              nav_rate_hz=args.nav_rate_hz)
@@ -84,7 +86,7 @@ def main(argv=None) -> int:
         lines.append("")
         lines.append("| modulation | calibration | " + " | ".join(cols) + " |")
         lines.append("|---|---|" + "---|" * len(cols))
-        for m in MODULATIONS:
+        for m in args.modulations:
             for c in CALIBRATIONS:
                 s = table[f"{es}/{m}/{c}"]
                 cells = [f"{v['mean_m']:.3g} / {v['p95_m']:.3g}" for v in s.values()]
@@ -93,7 +95,7 @@ def main(argv=None) -> int:
     (out / "table.md").write_text("\n".join(lines))
     fig, axes = subplots(1, 2, figsize=(12, 4.5), layout="constrained", sharey=True)
     for ax, es in zip(axes, ERROR_SETS, strict=True):
-        for i, m in enumerate(MODULATIONS):
+        for i, m in enumerate(args.modulations):
             for c, ls in (("none", ":"), ("joint", "-")):
                 ax.semilogy(t / 3600, np.maximum(series[f"{es}/{m}/{c}"], 1e-3), ls,
                             color=f"C{i}", label=f"{m}, cal {c}")
