@@ -44,7 +44,12 @@ def test_schedules_tables_and_rates():
         q = s.joint_angles(t, (0.1, 0.0, -0.2))
         # the rates are the derivative of the angles; the angles are continuous
         num = np.gradient(q, t, axis=0)
-        assert np.abs(num - s.joint_rates(t))[5:-5].max() < 2e-3
+        r = s.joint_rates(t)
+        # away from the reversals of the continuous schedules (an instant rate change, at
+        # a whole second: a sample boundary at any whole-Hz IMU rate)
+        jump = np.abs(np.diff(r, axis=0)).max(axis=1) > 0.05
+        near = np.convolve(np.r_[jump, False].astype(float), np.ones(5), "same") > 0
+        assert np.abs(num - r)[5:-5][~near[5:-5]].max() < 2e-3
         step = np.abs(np.diff(q, axis=0)).max()
         assert step <= 1.01 * np.abs(s.joint_rates(t)).max() * (t[1] - t[0])
         assert np.all(q[:, 1] == 0.0)                     # the limited middle joint stays
@@ -56,6 +61,7 @@ def test_mean_rotated_bias_over_a_period():
     """The analytic picture: the period mean of C_bn (a constant body bias's mean in n)."""
     horiz = lambda M: np.abs(M[:2]).max()                  # noqa: E731
     assert horiz(mean_dcm_bn(get_schedule("single-axis"))) < 1e-9
+    assert horiz(mean_dcm_bn(get_schedule("single-axis-reversing"))) < 1e-9
     assert np.abs(mean_dcm_bn(get_schedule("dual-axis-8"))).max() < 1e-9
     assert np.abs(mean_dcm_bn(get_schedule("dual-axis-16"))).max() < 1e-9
     # 4-position: the stops cancel; the rotations (6 s of every 60 s) leave about 1 %
@@ -97,6 +103,10 @@ def test_scale_factor_times_rotation_rate_is_not_cancelled():
     rate = np.polyfit(sol.t - sol.t[0], att[:, 2], 1)[0]
     assert abs(rate) == pytest.approx(dk * math.radians(6.0), rel=0.01)
     assert np.abs(att[:, :2]).max() < 0.02 * np.abs(att[:, 2]).max()
+    # reversing every turn: the heading error returns to zero, never beyond dk * 2 pi
+    _, _, att_r = _nav("single-axis-reversing", err, 600.0)
+    assert np.abs(att_r[:, 2]).max() < 1.05 * dk * 2 * math.pi
+    assert abs(att_r[-1, 2]) < 0.05 * dk * 2 * math.pi
 
 
 def test_modulation_increments_are_reproducible():

@@ -33,6 +33,7 @@ def register(sub) -> None:
                     "the vehicle frame's attitude from the IMU and the gimbal encoders "
                     "(arcsec), velocity (m/s).\n\n"
                     "Modulations: none; single-axis (continuous, 6 °/s about the vertical); "
+                    "single-axis-reversing (a turn forwards, a turn back); "
                     "4-position (indexing about the vertical); dual-axis-8, dual-axis-16 "
                     "(indexing about the outer and inner joints); each step a 6 s rotation "
                     "and a 54 s stop.")
