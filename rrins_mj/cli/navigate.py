@@ -40,8 +40,8 @@ def register(sub) -> None:
     a.add_argument("scenario", help="scenario TOML (its stops calibrate)")
     a.add_argument("--duration-s", type=float, required=True, metavar="T",
                    help="navigation time after the last stop, s")
-    a.add_argument("--modulation", choices=MODULATIONS, default="none",
-                   help="the gimbal's rotation during navigation")
+    a.add_argument("--modulation", choices=MODULATIONS, default="none", metavar="M",
+                   help="the gimbal's rotation during navigation: " + ", ".join(MODULATIONS))
     a.add_argument("--calibration", choices=CALIBRATIONS, default="none",
                    help="bias estimator on the stops (kf: the Kalman alignment's biases)")
     a.add_argument("--init", choices=INITS, default="truth",
