@@ -35,9 +35,9 @@ from ..frames import attitude_error, dcm_to_attitude, skew
 from ..geometry import SensorLayout, get_layout
 
 __all__ = [
-    "BodyIncrements", "MovingAlignment", "attitude_std", "body_increments", "earth_turn",
-    "earth_turn_integral", "integrate_attitude", "rotate_increments", "rotvec_to_dcm",
-    "sample_intervals",
+    "BodyIncrements", "MovingAlignment", "attitude_std", "cross3", "body_increments", "earth_turn",
+    "earth_turn_integral", "integrate_attitude", "quat_prefix_product", "rotate_increments",
+    "rotvec_to_dcm", "sample_intervals", "sculling_increments",
 ]
 
 
@@ -68,6 +68,14 @@ def _rotvec_to_quat(v):
     return q
 
 
+def cross3(a, b) -> np.ndarray:
+    """``a x b`` over the last axis (..., 3), broadcast: ~3x faster than ``np.cross`` on long
+    arrays (no axis moves)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _qmul(p, q):
     """Hamilton product of scalar-first quaternions, broadcast over leading dims."""
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
@@ -93,6 +101,29 @@ def _quat_to_dcm(q):
     return out
 
 
+def quat_prefix_product(Q) -> np.ndarray:
+    """Running products ``Q_0 Q_1 ... Q_k`` of scalar-first unit quaternions, in place.
+
+    Parameters
+    ----------
+    Q : ndarray, shape (N, 4)
+        Overwritten with the result (a float array).
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+        ``Q`` itself: a Hillis-Steele prefix product (``ceil(log2 N)`` vectorised quaternion
+        products, no loop over samples), renormalised.
+    """
+    step = 1
+    N = len(Q)
+    while step < N:
+        Q[step:] = _qmul(Q[:-step], Q[step:])
+        step *= 2
+    Q /= np.linalg.norm(Q, axis=-1, keepdims=True)
+    return Q
+
+
 def integrate_attitude(dtheta_b) -> np.ndarray:
     """Body attitude relative to the start from angle increments (coning-corrected).
 
@@ -116,13 +147,8 @@ def integrate_attitude(dtheta_b) -> np.ndarray:
     phi = d.copy()
     if len(d) > 1:
         phi[1:] += np.cross(d[:-1], d[1:]) / 12.0
-    Q = _rotvec_to_quat(phi)
-    step = 1
+    Q = quat_prefix_product(_rotvec_to_quat(phi))
     N = len(Q)
-    while step < N:
-        Q[step:] = _qmul(Q[:-step], Q[step:])
-        step *= 2
-    Q /= np.linalg.norm(Q, axis=-1, keepdims=True)
     out = np.empty((N + 1, 3, 3))
     out[0] = np.eye(3)
     out[1:] = _quat_to_dcm(Q)
@@ -145,11 +171,33 @@ def rotate_increments(dcm_start, dtheta_b, dvel_b) -> np.ndarray:
         ``C(t_{k-1}) (dv_k + dtheta_k x dv_k / 2 + (dtheta_{k-1} x dv_k + dv_{k-1} x
         dtheta_k) / 12)``, m/s.
     """
-    d, v = np.asarray(dtheta_b, float), np.asarray(dvel_b, float)
-    u = v + 0.5 * np.cross(d, v)
-    if len(d) > 1:
-        u[1:] += (np.cross(d[:-1], v[1:]) + np.cross(v[:-1], d[1:])) / 12.0
+    u = sculling_increments(dtheta_b, dvel_b)
     return np.einsum("nij,nj->ni", np.asarray(dcm_start)[:-1], u)
+
+
+def sculling_increments(dtheta_b, dvel_b, dtheta_prev=None, dvel_prev=None) -> np.ndarray:
+    """Velocity increments in the body frame at each interval's start (rotation, sculling).
+
+    Parameters
+    ----------
+    dtheta_b, dvel_b : ndarray, shape (N, 3)
+        Body angle (rad) and velocity (m/s) increments.
+    dtheta_prev, dvel_prev : ndarray, shape (3,), optional
+        The sample before the first (its sculling term), when the arrays continue a record.
+
+    Returns
+    -------
+    u : ndarray, shape (N, 3)
+        ``dv_k + dtheta_k x dv_k / 2 + (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k) / 12``, m/s
+        (what :func:`rotate_increments` rotates).
+    """
+    d, v = np.asarray(dtheta_b, float), np.asarray(dvel_b, float)
+    u = v + 0.5 * cross3(d, v)
+    if len(d) > 1:
+        u[1:] += (cross3(d[:-1], v[1:]) + cross3(v[:-1], d[1:])) / 12.0
+    if dtheta_prev is not None and len(d):
+        u[0] += (np.cross(dtheta_prev, v[0]) + np.cross(dvel_prev, d[0])) / 12.0
+    return u
 
 
 # ------------------------------------------------------------------------------ the Earth
