@@ -42,13 +42,11 @@ def _kinematic(name, err, q0, T):
 
 @pytest.mark.parametrize("name, T, tol", [("4-position", 130.0, 0.02),
                                           ("single-axis", 60.0, 0.02),
-                                          ("dual-axis-8", 130.0, 0.15)])
+                                          ("dual-axis-8", 130.0, 0.02)])
 def test_mujoco_path_agrees_with_the_kinematic_path(name, T, tol):
     """Two steps of the schedule (one minute of the continuous one) after the stops,
     constant biases (no noise): servos, encoders and lever arms on one side, exact rotations
-    on the other. The dual-axis sequence turns the inner joint, through which the MuJoCo
-    path's readings carry a first-order error of the physics step (the next test): 0.1 %
-    becomes ~12 %."""
+    on the other (measured: 0.11 %, 0.17 % and 0.13 % of the error)."""
     err = SensorErrors.ideal(4).with_(accel_bias=SC.errors.accel_bias,
                                       gyro_bias=SC.errors.gyro_bias)
     m = mujoco_modulation(SC, name, duration_s=T, errors=err)
@@ -93,11 +91,11 @@ def test_navigate_command(tmp_path, capsys):
     assert e.value.code == 2
 
 
-def test_mujoco_dual_axis_residual_scales_with_the_physics_step():
+def test_mujoco_dual_axis_residual_is_not_the_physics_step():
     """Perfect sensors, two steps of dual-axis-8 on the MuJoCo gimbal: the position error
-    left (0.43 m in 130 s at 1 ms) halves with the MuJoCo timestep, so it is a first-order
-    effect of the physics step on the readings, not of the navigation (the kinematic path
-    leaves millimetres)."""
+    left in 130 s is millimetres (8 mm at 1 ms), and the same at half the MuJoCo timestep:
+    the accelerometers read each step's midpoint, where the gyros refer (read at its start,
+    they left 0.43 m here, halving with the step)."""
     from rrins_mj.simulate import make_platform
 
     out = []
@@ -111,5 +109,4 @@ def test_mujoco_dual_axis_residual_scales_with_the_physics_step():
         sol = navigate(m["t"], bi.dtheta_b, bi.dvel_b, earth=SC.earth,
                        dcm_bn0=joint_dcm(m["q_start"]))
         out.append(np.abs(sol.position_error_n(SC.earth.latitude, 0, 0)[:, :2]).max())
-    assert 0.1 < out[0] < 1.0
-    assert 0.4 < out[1] / out[0] < 0.6
+    assert out[0] < 0.03 and out[1] < 0.03

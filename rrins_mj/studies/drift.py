@@ -242,9 +242,8 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
     from the end of the last stop; the IMU reads the simulated motion (lever arms included)
     and the encoders the simulated joint angles. The platform is built with MuJoCo's
     ``euler`` integrator (the accelerometers must read the motion through the rotations).
-    With perfect sensors the dual-axis sequence leaves ~0.4 m in 130 s on this path against
-    ~5 mm on the kinematic one; it halves with the MuJoCo timestep (a first-order effect of
-    the physics step on the readings during the inner joint's rotations).
+    With perfect sensors the dual-axis sequence leaves ~8 mm in 130 s on this path, the same
+    at half the MuJoCo timestep.
 
     Returns
     -------
