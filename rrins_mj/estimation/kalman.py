@@ -405,6 +405,18 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
 
 def _first_still(bi, moving, ends, m, s0):
     """Sample range [k0, k1) of the first run of still blocks spanning >= 10 s, or None."""
+    for b, e in _still_runs(moving):
+        k0 = s0 + m * b
+        k1 = s0 + m * e
+        if k1 - k0 >= 2 and bi.t[k1 - 1] - bi.t[k0] >= 10.0:
+            if b == 0 and e == moving.size:
+                return None                                        # never turns
+            return k0, k1
+    return None
+
+
+def _still_runs(moving):
+    """(first, end) block indices of each run of still blocks (``moving`` False), in order."""
     B = moving.size
     b = 0
     while b < B:
@@ -414,14 +426,8 @@ def _first_still(bi, moving, ends, m, s0):
         e = b
         while e < B and not moving[e]:
             e += 1
-        k0 = s0 + m * b
-        k1 = s0 + m * e
-        if k1 - k0 >= 2 and bi.t[k1 - 1] - bi.t[k0] >= 10.0:
-            if b == 0 and e == B:
-                return None                                        # never turns
-            return k0, k1
+        yield b, e
         b = e
-    return None
 
 
 def _smooth_still(q, moving, m, s0):
@@ -433,15 +439,7 @@ def _smooth_still(q, moving, m, s0):
     deviation of the readings, over sqrt(m)), the readings are replaced by that mean, so
     white reading noise averages down over the stop; the settling before it is kept."""
     out = np.array(q, float)
-    B = moving.size
-    b = 0
-    while b < B:
-        if moving[b]:
-            b += 1
-            continue
-        e = b
-        while e < B and not moving[e]:
-            e += 1
+    for b, e in _still_runs(moving):
         k0, k1 = s0 + m * b, s0 + m * e
         if k1 - k0 > 3:
             seg = out[k0:k1]
@@ -453,7 +451,6 @@ def _smooth_still(q, moving, m, s0):
                                                             1e-12), axis=1))
             first = (off[-1] + 1) * m if off.size else 0
             seg[first:] = mu
-        b = e
     return out
 
 
