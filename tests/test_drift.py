@@ -110,3 +110,20 @@ def test_mujoco_dual_axis_residual_is_not_the_physics_step():
                        dcm_bn0=joint_dcm(m["q_start"]))
         out.append(np.abs(sol.position_error_n(SC.earth.latitude, 0, 0)[:, :2]).max())
     assert out[0] < 0.03 and out[1] < 0.03
+
+
+def test_mujoco_modulation_on_a_moving_base():
+    """The moored ship's sway (2, 0.7, 0.3 deg, periods 6.5-15 s, about a centre 4 m below)
+    and heave (0.25 m) under the 4-position schedule on the MuJoCo gimbal, perfect sensors:
+    navigated from the IMU centre's true state at the start, the position stays within
+    centimetres of its true trajectory over 130 s (measured 1.3 cm; the IMU centre moves by
+    0.14 m and 0.2 m/s horizontally; with its centre taken 0.65 m lower, at the base origin,
+    the truth is off by 1.8 m)."""
+    from rrins_mj.studies.drift import navigate_modulation
+
+    sc = load_scenario("examples/moored-ship.toml")
+    m = mujoco_modulation(sc, "4-position", duration_s=130.0, errors=SensorErrors.ideal(4))
+    assert np.abs(m["position_true_n"][:, :2]).max() > 0.1
+    assert np.abs(m["velocity_true_n"][:, :2]).max() > 0.1
+    _, pe = navigate_modulation(m, sc)
+    assert np.abs(pe[:, :2]).max() < 0.05

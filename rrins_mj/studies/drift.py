@@ -30,6 +30,8 @@ import math
 import numpy as np
 from tqdm import tqdm
 
+from ..base_motion import MovingBase
+from ..earth import radii
 from ..estimation.alignment import align
 from ..estimation.bias import estimate_biases
 from ..estimation.moving_align import align_log
@@ -43,8 +45,8 @@ from ..sensor_errors import SensorErrorModel, SensorErrors
 from ..simulate import apply_errors, make_platform, simulate_ideal
 from ..units import ARCSEC
 
-__all__ = ["CALIBRATIONS", "ERROR_SETS", "INITS", "drift_runs",
-           "mujoco_modulation", "scale_misalignment_errors", "summarise"]
+__all__ = ["CALIBRATIONS", "ERROR_SETS", "INITS", "drift_runs", "mujoco_modulation",
+           "navigate_modulation", "scale_misalignment_errors", "summarise"]
 
 #: Bias calibrations before navigating.
 CALIBRATIONS = ("none", "paper", "joint", "encoder", "kf")
@@ -250,8 +252,9 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
     dict
         ``t`` (N,), ``dtheta``, ``dvel`` (N, n) per-sensor increments with ``errors``,
         ``encoder`` (N, 3) rad (the scenario's encoder errors applied), ``C_bn`` (N, 3, 3)
-        the truth, ``q_start`` (3,), ``sites_b``
-        (n, 3) m.
+        the truth, ``q_start`` (3,), ``sites_b`` (n, 3) m; on a moving base also
+        ``position_true_n`` and ``velocity_true_n`` (N, 3), the IMU centre's displacement
+        from its rest position and its velocity at the sample times, ENU, m and m/s.
     """
     sc: Scenario = as_scenario(scenario)
     plat = make_platform(sc, integrator="euler") if platform is None else platform
@@ -283,8 +286,63 @@ def mujoco_modulation(scenario, schedule_name: str, *, duration_s: float, errors
         parts["C_bn"].append(seg.C_bn)
     res = {k: np.concatenate(v) for k, v in parts.items()}
     res["q_start"] = q0
+    motion = plat.base_motion
+    if isinstance(motion, MovingBase):
+        # the IMU centre carried by the base about its rotation centre: p = p_centre + C_nm r
+        # - r, v = v_centre + omega x C_nm r, r the IMU centre from the rotation centre in
+        # the base frame at rest (the gimbal's axes meet there, whatever its angles)
+        import mujoco
+
+        d = mujoco.MjData(plat.model)
+        mujoco.mj_forward(plat.model, d)
+        kin = motion.kinematics(res["t"] + t_start)
+        r_m = d.xpos[plat._imu_body] - motion.centre_m
+        r_n = np.einsum("kij,j->ki", kin.dcm_nm, r_m)
+        res["position_true_n"] = kin.position_n + r_n - r_m
+        res["velocity_true_n"] = kin.velocity_n + np.cross(kin.omega_n, r_n)
     gimbal = sc.gimbal
     radius = gimbal.site_radius_m if gimbal is not None else None
     res["sites_b"] = (site_positions(sc.layout) if radius is None
                       else site_positions(sc.layout, radius))
     return res
+
+
+def navigate_modulation(m: dict, scenario, *, block_s: float = 1.0):
+    """Navigate a :func:`mujoco_modulation` run from its true state at the first sample.
+
+    On a still base the IMU starts at rest at the scenario's site; on a moving base from the
+    true attitude, velocity and displacement of the IMU centre at the first sample, and the
+    error is taken against its true trajectory (``position_true_n``).
+
+    Parameters
+    ----------
+    m : dict
+        The output of :func:`mujoco_modulation`.
+    scenario : Scenario or path
+    block_s : float
+        Navigation block, s (:func:`~rrins_mj.estimation.navigation.navigate`).
+
+    Returns
+    -------
+    solution : NavigationSolution
+        From the end of the first sample.
+    pos_err_n : ndarray, shape (B + 1, 3)
+        (East, North, Up) position error at the block ends, m.
+    """
+    sc: Scenario = as_scenario(scenario)
+    bi = fuse_increments(m["t"], m["dtheta"], m["dvel"], axes=sc.layout, sites_b=m["sites_b"])
+    lat0, h0 = sc.earth.latitude, float(sc.earth.height_m or 0.0)
+    r_n, r_e = radii(lat0)
+    P = m.get("position_true_n")
+    if P is None:
+        P = np.zeros((len(m["t"]), 3))
+    V = m.get("velocity_true_n")
+    v0 = np.zeros(3) if V is None else V[0]
+
+    def geo(p):       # ENU displacement from the site -> latitude, longitude, height
+        return lat0 + p[..., 1] / r_n, p[..., 0] / (r_e * math.cos(lat0)), h0 + p[..., 2]
+
+    sol = navigate(m["t"][1:], bi.dtheta_b[1:], bi.dvel_b[1:], earth=sc.earth,
+                   dcm_bn0=m["C_bn"][0], vel_n0=v0, position0=geo(P[0]), block_s=block_s)
+    truth = geo(P[np.arange(len(sol.t)) * sol.block])
+    return sol, sol.position_error_n(*truth)
