@@ -50,23 +50,17 @@ def _load(name):
 # ------------------------------------------------------------------------------ speed
 def physics_ratio(seconds: float = 20.0) -> dict:
     """Simulated seconds per wall second of a stepped dwell vs a bare mj_step loop."""
-    import mujoco
 
     from rrins_mj.simulate import make_platform
 
     sc = _load("moored-ship")
     p = make_platform(sc)
     p.slew_to(0.0, 0.0, 0.0)
-    m = p.model
-    d = mujoco.MjData(m)
-    d.qpos[:] = p.data.qpos
-    nstep = int(seconds / m.opt.timestep)
+    from benchutil import bare_step_rate
+
     best_bare = best_dwell = 0.0
     for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(nstep):
-            mujoco.mj_step(m, d)
-        best_bare = max(best_bare, seconds / (time.perf_counter() - t0))
+        best_bare = max(best_bare, bare_step_rate(p.model, p.data, seconds))
         t0 = time.perf_counter()
         p.dwell(seconds)
         best_dwell = max(best_dwell, seconds / (time.perf_counter() - t0))
@@ -74,7 +68,7 @@ def physics_ratio(seconds: float = 20.0) -> dict:
             "bare_mj_step_sim_s_per_wall_s": best_bare,
             "dwell_sim_s_per_wall_s": best_dwell, "ratio": best_dwell / best_bare,
             "target_ratio": 0.7, "within_target": best_dwell / best_bare >= 0.7,
-            "us_per_bare_step": 1e6 * m.opt.timestep / best_bare}
+            "us_per_bare_step": 1e6 * p.model.opt.timestep / best_bare}
 
 
 def end_to_end() -> dict:

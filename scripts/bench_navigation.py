@@ -44,7 +44,6 @@ def _stationary(N, rate, rng):
 
 def bench_navigation(quick: bool = False) -> dict:
     """Measure the navigation's speed and the MuJoCo modulation's physics ratio."""
-    import mujoco
 
     from rrins_mj.estimation.navigation import fuse_increments, navigate
     from rrins_mj.gimbal import Platform
@@ -78,15 +77,12 @@ def bench_navigation(quick: bool = False) -> dict:
     h = plat.timestep
     nstep = int(round(sim_s / h))
     model, data = plat.model, plat.data
+    from benchutil import bare_step_rate
+
     bare, mod = [], []
     s_done = 0
     for _ in range(2 if quick else 3):
-        d = mujoco.MjData(model)
-        mujoco.mj_copyData(d, model, data)
-        t0 = time.perf_counter()
-        for _ in range(nstep):
-            mujoco.mj_step(model, d)
-        bare.append(sim_s / (time.perf_counter() - t0))
+        bare.append(bare_step_rate(model, data, sim_s))
         ts = (s_done + np.arange(nstep) + 1) * h
         t0 = time.perf_counter()
         for c0 in range(0, nstep, 10_000):

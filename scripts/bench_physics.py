@@ -18,8 +18,6 @@ import json
 import math
 import time
 
-import mujoco
-
 TAB4_DEG = [[30, 75, 90], [20, -65, 80], [0, 0, 0], [160, 20, 80], [0, 5, 90], [90, 0, 90],
             [20, 80, 80], [0, 0, 90]]
 
@@ -93,15 +91,11 @@ def bench_physics(quick: bool = False) -> dict:
 
     # bare Python loop of mj_step on a copy of the settled state, interleaved with the
     # physics dwell so that a change of machine load hits both alike; best of each
+    from benchutil import bare_step_rate
+
     bare, dwell = [], []
-    nstep = int(round(sim_s / model.opt.timestep))
     for _ in range(repeats):
-        d = mujoco.MjData(model)
-        mujoco.mj_copyData(d, model, data)
-        t0 = time.perf_counter()
-        for _ in range(nstep):
-            mujoco.mj_step(model, d)
-        bare.append(sim_s / (time.perf_counter() - t0))
+        bare.append(bare_step_rate(model, data, sim_s))
         t0 = time.perf_counter()
         platform.dwell(sim_s, mode="physics")
         dwell.append(sim_s / (time.perf_counter() - t0))
