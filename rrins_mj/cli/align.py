@@ -206,9 +206,7 @@ def run(args) -> int:
         out.update({"log": str(args.log), "earth": earth.to_dict(), "trusted": trusted,
                     "bias_std_si": list(bias_std), "bias_std_source": bias_src})
         if recon is not None:
-            out["excluded_sensors"] = recon.excluded_sensors()
-            out["alarm_time_s"] = dict(recon.alarm_time_s)
-            out["fdi"] = recon.to_dict()
+            out.update(recon.result_fields())
         for k in ("bias_history_mps2_radps", "bias_std_history", "dcm_start"):
             out.pop(k, None)
         if truth is not None:
@@ -265,9 +263,7 @@ def _run_stops(args, log, earth, recon) -> int:
                "sensors": [j + 1 for j in kept], "biases": rows,
                "bias_verdict": est.consistency.summary(), "trusted": trusted}
         if recon is not None:
-            res["excluded_sensors"] = recon.excluded_sensors()
-            res["alarm_time_s"] = dict(recon.alarm_time_s)
-            res["fdi"] = recon.to_dict()
+            res.update(recon.result_fields())
         if truth is not None:
             res["truth"] = truth
         write_text_atomic(args.json, json_text(res))

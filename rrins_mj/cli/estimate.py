@@ -81,9 +81,7 @@ def run(args) -> int:
     if recon is not None:
         kept = recon.kept_sensors
         print_reconfiguration(recon)
-        result["excluded_sensors"] = recon.excluded_sensors()
-        result["alarm_time_s"] = dict(recon.alarm_time_s)
-        result["fdi"] = recon.to_dict()
+        result.update(recon.result_fields())
         if not recon.trusted:
             untrusted.append("fdi")
     if np.any(sm.meta["dropped_samples"]):

@@ -324,12 +324,16 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
     b_hat = np.zeros(nb)
     x0 = np.zeros(nx)
     n_pass = passes if use_enc else 1
+
+    def run_pass(C_start, b_hat, x0):
+        return _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends,
+                            tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
+                            None if disturbance is None else sd_given,
+                            q if use_enc else None, encoder_std, moving,
+                            (sv_slew, sr_slew, sth_slew))
+
     for k_pass in range(n_pass):
-        out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0, ends,
-                           tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
-                           None if disturbance is None else sd_given,
-                           q if use_enc else None, encoder_std, moving,
-                           (sv_slew, sr_slew, sth_slew))
+        out = run_pass(C_start, b_hat, x0)
         if k_pass == n_pass - 1:
             break
         # re-linearise: the start and the biases of this pass, the prior about the first start
@@ -347,11 +351,7 @@ def kalman_align(t, dtheta, dvel, *, earth: Earth, axes=None, sites_b=None,
         if use_enc:
             x0[9 + nb:] = x0[0:3]
         if moved < 0.01 * math.pi / 180 / 3600:
-            out = _filter_pass(bi, dtheta, dvel, earth, lay, C_start, b_hat, x0, m, B, s0,
-                               ends, tau_e, measurement, sf, sw, Pb0, cov0, J, bias_walk,
-                               None if disturbance is None else sd_given,
-                               q if use_enc else None, encoder_std, moving,
-                               (sv_slew, sr_slew, sth_slew))
+            out = run_pass(C_start, b_hat, x0)
             k_pass += 1
             break
     X_hist, P_hist, C_nom = out["X"], out["P"], out["C_nom"]
@@ -468,15 +468,7 @@ def _corrected(bi, dtheta, dvel, b_hat, lay):
 def _segment_residual_std(tau, X, degree, still):
     """Pooled RMS of X (M, 3) about a polynomial in tau fitted to each run of still rows."""
     acc, dof = np.zeros(X.shape[1]), 0
-    b = 0
-    M = still.size
-    while b < M:
-        if not still[b]:
-            b += 1
-            continue
-        e = b
-        while e < M and still[e]:
-            e += 1
+    for b, e in _still_runs(~still):
         k = e - b
         if k > degree + 2:
             s = tau[b:e] - tau[b]
@@ -484,7 +476,6 @@ def _segment_residual_std(tau, X, degree, still):
             coef, *_ = np.linalg.lstsq(A, X[b:e], rcond=None)
             acc += np.sum((X[b:e] - A @ coef) ** 2, axis=0)
             dof += k - degree - 1
-        b = e
     if dof == 0:
         return _poly_residual_std(tau, X, degree)
     return np.sqrt(acc / dof)

@@ -139,23 +139,23 @@ def align_log(log, *, earth, method: str = "kf", sites_b=None, bias_std=None, no
     kf_prior = bias_std
     if bias_std is None:
         bias_std = default_bias_std(earth.gravity)
-    gimbal = method in ("static", "inertial") and _moving_encoder(log) is not None
-    if gimbal and method == "static":
-        raise ConfigurationError("the log turns through gimbal stops (its encoder angles "
-                                 "change), and the static alignment assumes one attitude held "
-                                 "through the log: use the kf method, which uses the encoders")
-    if gimbal:
-        res = _static_or_inertial(log, earth, method, sites_b, bias_std)
-        res.extras["gimbal_schedule"] = True
-        res.extras["trusted"] = False
-        warnings.warn(InconsistentEstimateWarning(
-            "the log turns through gimbal stops (its encoder angles change): the inertial-frame "
-            "alignment's 1-sigma does not hold there (on examples/six-stop.toml the "
-            "inertial-frame heading is off by 1.7 deg, 7 times its 1-sigma); "
-            "use method='kf', which uses the encoders"), stacklevel=2)
-        return res
     if method in ("static", "inertial"):
-        return _static_or_inertial(log, earth, method, sites_b, bias_std)
+        gimbal = _moving_encoder(log) is not None
+        if gimbal and method == "static":
+            raise ConfigurationError("the log turns through gimbal stops (its encoder angles "
+                                     "change), and the static alignment assumes one attitude "
+                                     "held through the log: use the kf method, which uses the "
+                                     "encoders")
+        res = _static_or_inertial(log, earth, method, sites_b, bias_std)
+        if gimbal:
+            res.extras["gimbal_schedule"] = True
+            res.extras["trusted"] = False
+            warnings.warn(InconsistentEstimateWarning(
+                "the log turns through gimbal stops (its encoder angles change): the "
+                "inertial-frame alignment's 1-sigma does not hold there (on "
+                "examples/six-stop.toml the inertial-frame heading is off by 1.7 deg, 7 times "
+                "its 1-sigma); use method='kf', which uses the encoders"), stacklevel=2)
+        return res
     sites = log_sites(log, sites_b)
     enc = _moving_encoder(log) if use_encoder in (None, True) else None
     if use_encoder and enc is None:

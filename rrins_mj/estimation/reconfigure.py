@@ -117,6 +117,12 @@ class Reconfiguration:
         """``{"gyro": [2], "accel": []}``: the faulty sensors, 1-based (report numbering)."""
         return {k: [j + 1 for j in self.faulty[k]] for k in _KINDS}
 
+    def result_fields(self) -> dict:
+        """What a command's JSON result carries of it: ``excluded_sensors`` and
+        ``alarm_time_s`` at the top, everything under ``fdi`` (:meth:`to_dict`)."""
+        return {"excluded_sensors": self.excluded_sensors(),
+                "alarm_time_s": dict(self.alarm_time_s), "fdi": self.to_dict()}
+
     def to_dict(self) -> dict:
         """JSON-ready; sensor numbers 1-based, times in s."""
         return {
