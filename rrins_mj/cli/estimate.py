@@ -82,8 +82,6 @@ def run(args) -> int:
         kept = recon.kept_sensors
         print_reconfiguration(recon)
         result.update(recon.result_fields())
-        if not recon.trusted:
-            untrusted.append("fdi")
     if np.any(sm.meta["dropped_samples"]):
         print(f"note: {int(np.sum(sm.meta['dropped_samples']))} non-finite dwell samples "
               "(dropouts) were left out of the stop means, per stop: "
@@ -122,16 +120,14 @@ def run(args) -> int:
     if args.json:
         write_text_atomic(args.json, json_text(result))
         print(f"wrote {args.json}")
+    fdi_failed = recon is not None and not recon.trusted
+    if fdi_failed:
+        print(f"rrins-mj: {recon.reason}; the estimates are not to be trusted: exit status 1",
+              file=sys.stderr)
     if untrusted:
-        if "fdi" in untrusted:
-            print(f"rrins-mj: {recon.reason}; the estimates are not to be trusted: exit "
-                  "status 1", file=sys.stderr)
-            untrusted = [u for u in untrusted if u != "fdi"]
-        if untrusted:
-            print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see "
-                  "the verdict above): exit status 1", file=sys.stderr)
-        return 1
-    return 0
+        print(f"rrins-mj: the estimate of {', '.join(untrusted)} is not to be trusted (see "
+              "the verdict above): exit status 1", file=sys.stderr)
+    return 1 if fdi_failed or untrusted else 0
 
 
 def print_reconfiguration(recon):

@@ -85,10 +85,11 @@ def run(args) -> int:
                     types=types, windows_s=windows, progress=progress)
     bar.close()
     write_text_atomic(out / "fdi_study.csv", study_csv(res))
-    write_text_atomic(out / "fdi_study.json", json_text(res))
+    text = json_text(res)
+    write_text_atomic(out / "fdi_study.json", text)
     plot_study(res, out / "fdi_study.png")
     if args.json:
-        write_text_atomic(args.json, json_text(res))
+        write_text_atomic(args.json, text)
     print_wrapped(f"fault detection, measured: {args.runs} runs per cell, seed {args.seed}, "
                   f"design false alarm {args.false_alarm:g} per window; sizes in noise sigmas "
                   "of the window; P with Wilson 95 % intervals; isolation '-' where the layout "

@@ -110,6 +110,7 @@ import scipy.stats
 from ..earth import Earth
 from ..exceptions import ConfigurationError, RrinsError
 from ..geometry import LAYOUTS, SensorLayout, get_layout
+from ..log import DWELL
 from ..stopmeans import StopMeans
 from .bias import estimate_biases
 from .strapdown import body_increments
@@ -681,7 +682,7 @@ def detect_faults(accel, gyro=None, *, layout=None, noise=None, rate_hz=None,
         if rate_hz is None:
             rate_hz = log.rate_hz
         if mask is None:
-            mask = np.asarray(log.label) == 2
+            mask = np.asarray(log.label) == DWELL
         t0 = float(log.t[0] - 1.0 / rate_hz)
         if noise is None:
             noise, _ = log.white_noise()
@@ -1169,7 +1170,7 @@ def isolate_after_alarm(log, sm, earth, alarm_t, window_s, false_alarm):
     note : str
         What was calibrated and tested, and the outcome, in words.
     """
-    dwell = np.asarray(log.label) == 2
+    dwell = np.asarray(log.label) == DWELL
     stops = np.unique(np.asarray(log.stop_index)[dwell])
     t_end = np.array([log.t[dwell & (log.stop_index == k)][-1] for k in stops])
     before = np.flatnonzero(t_end <= alarm_t - window_s)

@@ -42,9 +42,11 @@ import numpy as np
 
 from ..earth import Earth
 from ..exceptions import ConfigurationError, InconsistentEstimateWarning, RrinsError
+from ..log import DWELL, SETTLE
 from .alignment import align
 from .bias import estimate_biases
 from .fdi import (
+    _KINDS,
     DEFAULT_BASELINE_S,
     DEFAULT_FALSE_ALARM,
     DEFAULT_WINDOW_S,
@@ -59,9 +61,6 @@ from .fdi import (
 
 __all__ = ["Reconfiguration", "fault_onset", "isolate_with_stops", "reconfigure"]
 
-_KINDS = ("accel", "gyro")
-_DWELL = 2           # rrins_mj.log.DWELL (the estimation layer does not import the log module)
-_SETTLE = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,7 +191,7 @@ def _split_log(log, t_cal_end, t_test_start):
     lab = np.asarray(log.label)
     piece = np.full(si.shape, -1)
     pieces, slew, settle = [], [], []
-    dwell = lab == _DWELL
+    dwell = lab == DWELL
     for k in range(log.n_stops):
         here = dwell & (si == k)
         for part, sel in (("cal", here & (t < t_cal_end)), ("test", here & (t >= t_test_start))):
@@ -204,7 +203,7 @@ def _split_log(log, t_cal_end, t_test_start):
     in_piece = piece >= 0
     # the other samples belong to the piece before them (index 0 before the first), not dwell
     new_si = np.maximum(np.maximum.accumulate(piece), 0)
-    new_lab = np.where(in_piece, _DWELL, np.where(dwell, _SETTLE, lab))
+    new_lab = np.where(in_piece, DWELL, np.where(dwell, SETTLE, lab))
     out = replace(log, stop_index=new_si, label=new_lab,
                   slew_time_s=np.asarray(slew, float), settle_time_s=np.asarray(settle, float))
     return out, pieces
@@ -250,7 +249,7 @@ def isolate_with_stops(log, *, earth: Earth, kind: str, alarm_time: float, noise
     layout = _get_layout(log.axes)
     m = np.asarray(getattr(log, kind))
     t = np.asarray(log.t)
-    dwell = (np.asarray(log.label) == _DWELL) & np.all(np.isfinite(m), axis=1)
+    dwell = (np.asarray(log.label) == DWELL) & np.all(np.isfinite(m), axis=1)
     d_idx = np.flatnonzero(dwell)
     n_base = int(round(baseline_s * log.rate_hz))
     start = int(d_idx[min(n_base, d_idx.size - 1)]) if d_idx.size else 0

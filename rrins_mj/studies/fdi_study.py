@@ -328,25 +328,24 @@ def plot_study(result: dict, path) -> None:
     windows = result["settings"]["windows_s"]
     fig, axes = subplots(2, len(layouts), figsize=(5.2 * len(layouts), 7.5), squeeze=False,
                          layout="constrained")
+    w = windows[len(windows) // 2]
     for col, lay in enumerate(layouts):
-        w = windows[len(windows) // 2]
         for i, ftype in enumerate(_SIZED):
-            for ls in ("-",):
-                rows = [r for r in result["rows"] if r["layout"] == lay and r["type"] == ftype
-                        and r["window_s"] == w]
-                if not rows:
-                    continue
-                x = np.array([r["size"] for r in rows])
-                p = np.array([r["p_detect"] for r in rows])
-                lo = np.array([r["p_detect_ci"][0] for r in rows])
-                hi = np.array([r["p_detect_ci"][1] for r in rows])
-                lab = f"{ftype}, {w:g} s"
-                x = x + 0.06 * (i - 1.5)          # side by side, not on top of each other
-                axes[0, col].errorbar(x, p, yerr=[p - lo, hi - p], ls=ls, color=f"C{i}",
-                                      marker="o", ms=3, capsize=2, label=lab)
-                t = np.array([np.nan if r["ttd_mean_s"] is None else r["ttd_mean_s"]
-                              for r in rows])
-                axes[1, col].plot(x, t, ls=ls, color=f"C{i}", marker="o", ms=3, label=lab)
+            rows = [r for r in result["rows"] if r["layout"] == lay and r["type"] == ftype
+                    and r["window_s"] == w]
+            if not rows:
+                continue
+            x = np.array([r["size"] for r in rows])
+            p = np.array([r["p_detect"] for r in rows])
+            lo = np.array([r["p_detect_ci"][0] for r in rows])
+            hi = np.array([r["p_detect_ci"][1] for r in rows])
+            lab = f"{ftype}, {w:g} s"
+            x = x + 0.06 * (i - 1.5)          # side by side, not on top of each other
+            axes[0, col].errorbar(x, p, yerr=[p - lo, hi - p], ls="-", color=f"C{i}",
+                                  marker="o", ms=3, capsize=2, label=lab)
+            t = np.array([np.nan if r["ttd_mean_s"] is None else r["ttd_mean_s"]
+                          for r in rows])
+            axes[1, col].plot(x, t, ls="-", color=f"C{i}", marker="o", ms=3, label=lab)
         axes[0, col].set_title(f"{lay}, {w:g} s window: P(detect) "
                                f"({result['settings']['runs']} runs per point)", fontsize=10)
         axes[0, col].set_ylabel("P(detect)")

@@ -102,6 +102,7 @@ def simulate_reconfiguring(scenario: Scenario, *, rng: np.random.Generator | Non
                          dwell_mode=mode)
         return apply_errors(ideal, copy.deepcopy(rng0)), sc
 
+    last = None
     k = 0
     while k < len(stops):
         stop = stops[k]
@@ -113,8 +114,9 @@ def simulate_reconfiguring(scenario: Scenario, *, rng: np.random.Generator | Non
         segments.append((k, platform.dwell(stop.dwell_s, mode=mode)))
         bar.update()
         if k >= 1 and len(added) < max_extra_stops:
-            log, _ = log_so_far(k)
-            rec, _ = reconfigure(log, earth=scenario.earth)
+            log, sc = log_so_far(k)
+            rec, red = reconfigure(log, earth=scenario.earth)
+            last = (k, log, sc, rec, red)
             # a detected fault with several candidates left: make a stop that separates them
             open_kinds = [kd for kd in ("accel", "gyro")
                           if len(rec.candidates[kd]) > 1 and not rec.faulty[kd]]
@@ -134,7 +136,10 @@ def simulate_reconfiguring(scenario: Scenario, *, rng: np.random.Generator | Non
                 bar.total = len(stops)
         k += 1
     bar.close()
-    log, sc = log_so_far(len(stops) - 1)
-    rec, red = reconfigure(log, earth=scenario.earth)
+    if last is not None and last[0] == len(stops) - 1:   # the last stop was checked as it is
+        _, log, sc, rec, red = last
+    else:
+        log, sc = log_so_far(len(stops) - 1)
+        rec, red = reconfigure(log, earth=scenario.earth)
     return {"log": log, "reconfiguration": rec, "log_reduced": red, "added_stops": added,
             "scenario": sc}
