@@ -50,13 +50,18 @@ def normal_gravity(latitude, height_m=0.0) -> float:
 
 
 def radii(latitude) -> tuple[float, float]:
-    """WGS-84 meridian and transverse (prime-vertical) radii of curvature ``(R_N, R_E)``, m.
+    """WGS-84 meridian and transverse (prime-vertical) radii of curvature ``(R_N, R_E)``, m
+    (floats, or arrays of the shape of an array ``latitude``).
 
     ``R_N = a (1 - e^2) / (1 - e^2 sin^2 L)^1.5``, ``R_E = a / sqrt(1 - e^2 sin^2 L)``
     (``latitude`` L in rad).
     """
-    w = 1.0 - WGS84_E2 * math.sin(latitude) ** 2
-    r_e = WGS84_A / math.sqrt(w)
+    if isinstance(latitude, np.ndarray):       # arrays element-wise; scalars at math speed
+        w = 1.0 - WGS84_E2 * np.sin(latitude) ** 2
+        r_e = WGS84_A / np.sqrt(w)
+    else:
+        w = 1.0 - WGS84_E2 * math.sin(latitude) ** 2
+        r_e = WGS84_A / math.sqrt(w)
     return r_e * (1.0 - WGS84_E2) / w, r_e
 
 

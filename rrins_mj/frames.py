@@ -121,6 +121,20 @@ def gimbal_angles(roll, pitch, heading):
                     axis=-1)
 
 
+#: The gimbal's joints, outermost first (MuJoCo joint names of the model).
+JOINT_NAMES = ("outer", "middle", "inner")
+
+
+def minimum_jerk(s):
+    """The minimum-jerk profile on ``s`` in [0, 1] and its derivative ``dp/ds``.
+
+    ``p = s^3 (10 - 15 s + 6 s^2)``, ``dp/ds = 30 s^2 (1 - s)^2``: rest to rest, zero rate and
+    acceleration at both ends (the gimbal's slews and the modulation schedules' steps).
+    """
+    s = np.asarray(s, float)
+    return s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s**2 * (30.0 + s * (-60.0 + 30.0 * s))
+
+
 def rotate_nb_joints(q, v_n):
     """``C_nb v_n`` for ``C_bn = Rz(q0) Rx(q1) Ry(q2)``, element-wise (no stacks of matrices).
 

@@ -41,12 +41,10 @@ from .exceptions import ConfigurationError, ModelError, SettlingError
 from .geometry import SensorLayout, get_layout, site_positions
 from .gimbal_config import SITE_RADIUS_M, GimbalConfig  # noqa: F401 (re-exported)
 from .gl import offscreen_renderer
+from .log import DWELL, SETTLE, SLEW  # the segment labels (int8), re-exported
 from .resources import MODEL_DIR_ENV, model_dir  # noqa: F401 (re-exported)
 
-#: Segment labels (int8).
-SLEW, SETTLE, DWELL = 0, 1, 2
-
-JOINT_NAMES = ("outer", "middle", "inner")
+JOINT_NAMES = frames.JOINT_NAMES
 ACTUATOR_NAMES = ("servo_outer", "servo_middle", "servo_inner")
 ENCODER_NAMES = ("encoder_outer", "encoder_middle", "encoder_inner")
 IMU_BODY = "imu"
@@ -827,8 +825,8 @@ class Platform:
         nstep = nsamp * self.substeps
         T = nsamp * period
         s = np.minimum(np.arange(1, nstep + 1) * self.timestep / T, 1.0)
-        p = s**3 * (10.0 + s * (-15.0 + 6.0 * s))
-        v = s**2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
+        p, dp = frames.minimum_jerk(s)
+        v = dp / T
         return q0 + p[:, None] * dq, v[:, None] * dq, T
 
     def slew_to(self, roll_deg: float, pitch_deg: float, heading_deg: float) -> Segment:

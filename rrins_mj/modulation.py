@@ -44,7 +44,7 @@ import numpy as np
 
 from .earth import Earth
 from .exceptions import ConfigurationError
-from .frames import attitude_to_dcm, rotate_nb_joints
+from .frames import JOINT_NAMES, attitude_to_dcm, minimum_jerk, rotate_nb_joints
 from .kinematic_log import _GL_W, _GL_X
 from .sensor_errors import SensorErrorModel, SensorErrors
 
@@ -55,7 +55,6 @@ __all__ = ["MODULATIONS", "JOINT_NAMES", "ModulationSchedule", "Step", "get_sche
 MODULATIONS = ("none", "single-axis", "single-axis-reversing", "4-position", "dual-axis-8",
                "dual-axis-16")
 #: Gimbal joints a step can turn (index into (outer, middle, inner)).
-JOINT_NAMES = ("outer", "middle", "inner")
 
 
 @dataclass(frozen=True)
@@ -98,6 +97,21 @@ class ModulationSchedule:
         """The steps as dicts (JSON, README)."""
         return [s.to_dict() for s in self.steps]
 
+    def _phase(self, t):
+        """Where the times ``t`` (M,) fall in the table: the whole periods before them, the
+        step j each is in, the fraction u of that step's rotation (not clipped), the step
+        rotation times (1 where there is no rotation) and the step arrays."""
+        P = self.period_s
+        starts = np.cumsum([0.0] + [s.rotate_s + s.stop_s for s in self.steps])
+        cyc = np.floor(t / P)
+        tm = t - cyc * P
+        j = np.clip(np.searchsorted(starts, tm, side="right") - 1, 0, len(self.steps) - 1)
+        rot = np.array([s.rotate_s for s in self.steps])
+        ang = np.radians([s.angle_deg for s in self.steps])
+        joint = np.array([s.joint for s in self.steps])
+        safe = np.where(rot[j] > 0, rot[j], 1.0)
+        return cyc, j, (tm - starts[j]) / safe, safe, rot, ang, joint
+
     def joint_angles(self, t, q_start) -> np.ndarray:
         """Joint angles at times ``t`` since the start of the schedule.
 
@@ -116,21 +130,14 @@ class ModulationSchedule:
         q = np.broadcast_to(np.asarray(q_start, float), t.shape + (3,)).copy()
         if not self.steps:
             return q
-        P = self.period_s
-        starts = np.cumsum([0.0] + [s.rotate_s + s.stop_s for s in self.steps])
+        cyc, j, u, _, _, ang, joint = self._phase(t)
         offset = np.zeros((len(self.steps) + 1, 3))
-        for j, s in enumerate(self.steps):
-            offset[j + 1] = offset[j]
-            offset[j + 1, s.joint] += math.radians(s.angle_deg)
-        cyc = np.floor(t / P)
-        tm = t - cyc * P
-        j = np.clip(np.searchsorted(starts, tm, side="right") - 1, 0, len(self.steps) - 1)
+        for k, s in enumerate(self.steps):
+            offset[k + 1] = offset[k]
+            offset[k + 1, s.joint] += math.radians(s.angle_deg)
         q += cyc[:, None] * offset[-1] + offset[j]
-        rot = np.array([s.rotate_s for s in self.steps])
-        ang = np.radians([s.angle_deg for s in self.steps])
-        joint = np.array([s.joint for s in self.steps])
-        u = np.clip((tm - starts[j]) / np.where(rot[j] > 0, rot[j], 1.0), 0.0, 1.0)
-        prof = u if self.continuous else u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+        u = np.clip(u, 0.0, 1.0)
+        prof = u if self.continuous else minimum_jerk(u)[0]
         q[np.arange(t.size), joint[j]] += prof * ang[j]
         return q
 
@@ -140,17 +147,9 @@ class ModulationSchedule:
         out = np.zeros(t.shape + (3,))
         if not self.steps:
             return out
-        P = self.period_s
-        starts = np.cumsum([0.0] + [s.rotate_s + s.stop_s for s in self.steps])
-        tm = t - np.floor(t / P) * P
-        j = np.clip(np.searchsorted(starts, tm, side="right") - 1, 0, len(self.steps) - 1)
-        rot = np.array([s.rotate_s for s in self.steps])
-        ang = np.radians([s.angle_deg for s in self.steps])
-        joint = np.array([s.joint for s in self.steps])
-        safe = np.where(rot[j] > 0, rot[j], 1.0)
-        u = (tm - starts[j]) / safe
+        _, j, u, safe, rot, ang, joint = self._phase(t)
         inside = (u >= 0) & (u <= 1) & (rot[j] > 0)
-        du = 1.0 if self.continuous else 30.0 * u**2 * (1.0 - u) ** 2
+        du = 1.0 if self.continuous else minimum_jerk(u)[1]
         out[np.arange(t.size), joint[j]] = np.where(inside, du * ang[j] / safe, 0.0)
         return out
 

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..earth import WGS84_A, WGS84_E2, Earth, dcm_en, normal_gravity, radii
+from ..earth import Earth, dcm_en, normal_gravity, radii
 from ..exceptions import ConfigurationError
 from ..frames import attitude_error, rot_z
 from ..geometry import get_layout
@@ -59,6 +59,7 @@ from .strapdown import (
     _quat_to_dcm,
     _rotvec_to_quat,
     body_increments,
+    coning_rotvec,
     cross3,
     quat_prefix_product,
     sample_intervals,
@@ -157,12 +158,9 @@ def block_increments(dtheta_b, dvel_b, block: int):
         prev = s0 - 1 if s0 > 0 else None
         d = d_all[s0:s1]
         v = v_all[s0:s1]
-        dp = d_all[prev] if prev is not None else np.zeros(3)
-        vp = v_all[prev] if prev is not None else np.zeros(3)
-        phi = d.copy()
-        phi[0] += np.cross(dp, d[0]) / 12.0      # coning (zero before the record)
-        phi[1:] += cross3(d[:-1], d[1:]) / 12.0
-        q = _rotvec_to_quat(phi).reshape(nb, M, 4)
+        dp = d_all[prev] if prev is not None else None
+        vp = v_all[prev] if prev is not None else None
+        q = _rotvec_to_quat(coning_rotvec(d, dp)).reshape(nb, M, 4)
         for m in range(1, M):                     # scan over the block, vectorised over blocks
             q[:, m] = _qmul(q[:, m - 1], q[:, m])
         u = sculling_increments(d, v, dp, vp).reshape(nb, M, 3)
@@ -247,9 +245,7 @@ def position_error_n(lat, lon, h, lat_true, lon_true, h_true) -> np.ndarray:
     lat = np.asarray(lat, float)
     lat_t = np.broadcast_to(np.asarray(lat_true, float), lat.shape)
     h_t = np.broadcast_to(np.asarray(h_true, float), lat.shape)
-    w = 1.0 - WGS84_E2 * np.sin(lat_t) ** 2
-    r_e = WGS84_A / np.sqrt(w)
-    r_n = r_e * (1.0 - WGS84_E2) / w
+    r_n, r_e = radii(np.array(lat_t))
     dlon = np.mod(np.asarray(lon, float) - lon_true + np.pi, 2 * np.pi) - np.pi
     return np.stack([dlon * (r_e + h_t) * np.cos(lat_t), (lat - lat_t) * (r_n + h_t),
                      np.asarray(h, float) - h_t], axis=-1)

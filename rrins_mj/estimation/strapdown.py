@@ -144,10 +144,7 @@ def integrate_attitude(dtheta_b) -> np.ndarray:
     d = np.asarray(dtheta_b, float)
     if d.ndim != 2 or d.shape[1] != 3:
         raise ConfigurationError(f"dtheta_b must have shape (N, 3), got {d.shape}")
-    phi = d.copy()
-    if len(d) > 1:
-        phi[1:] += np.cross(d[:-1], d[1:]) / 12.0
-    Q = quat_prefix_product(_rotvec_to_quat(phi))
+    Q = quat_prefix_product(_rotvec_to_quat(coning_rotvec(d)))
     N = len(Q)
     out = np.empty((N + 1, 3, 3))
     out[0] = np.eye(3)
@@ -173,6 +170,31 @@ def rotate_increments(dcm_start, dtheta_b, dvel_b) -> np.ndarray:
     """
     u = sculling_increments(dtheta_b, dvel_b)
     return np.einsum("nij,nj->ni", np.asarray(dcm_start)[:-1], u)
+
+
+def coning_rotvec(dtheta_b, dtheta_prev=None) -> np.ndarray:
+    """Rotation vector of each interval with the two-sample coning correction.
+
+    Parameters
+    ----------
+    dtheta_b : ndarray, shape (N, 3)
+        Body angle increments, rad.
+    dtheta_prev : ndarray, shape (3,), optional
+        The sample before the first, when the array continues a record.
+
+    Returns
+    -------
+    phi : ndarray, shape (N, 3)
+        ``dtheta_k + dtheta_{k-1} x dtheta_k / 12``, rad (the first term zero without
+        ``dtheta_prev``).
+    """
+    d = np.asarray(dtheta_b, float)
+    phi = d.copy()
+    if len(d) > 1:
+        phi[1:] += cross3(d[:-1], d[1:]) / 12.0
+    if dtheta_prev is not None and len(d):
+        phi[0] += np.cross(dtheta_prev, d[0]) / 12.0
+    return phi
 
 
 def sculling_increments(dtheta_b, dvel_b, dtheta_prev=None, dvel_prev=None) -> np.ndarray:
