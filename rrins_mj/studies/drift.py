@@ -79,31 +79,47 @@ def scale_misalignment_errors(errors: SensorErrors, *, scale_ppm: float = 100.0,
                         gyro_misalignment=m * dirs, accel_misalignment=m * dirs[:, [1, 2, 0]])
 
 
-def _calibrate(log, scenario, method):
-    """Estimated (accel, gyro) biases (n,) each, and the kf alignment when it ran."""
-    n = scenario.layout.n
-    if method == "none":
-        return np.zeros(n), np.zeros(n), None
-    if method == "kf":
-        al = align_log(log, earth=scenario.earth, method="kf")
-        return (np.asarray(al.extras["accel_bias_mps2"], float),
-                np.asarray(al.extras["gyro_bias_radps"], float), al)
-    sm = log.stop_means()
-    est = estimate_biases(sm, earth=scenario.earth, axes=scenario.layout, method=method,
-                          check=False, covariance=False)
-    return np.asarray(est.accel, float), np.asarray(est.gyro, float), None
+class _RunCalibration:
+    """One run's calibration log and what is derived from it once (its stop means, its
+    Kalman alignment), shared by every calibration and initial attitude."""
 
+    def __init__(self, log, scenario):
+        self.log, self.scenario = log, scenario
+        self._sm = self._kf = None
 
-def _initial_dcm(init, log, scenario, ba, bg, kf_alignment):
-    if init == "truth":
-        return np.asarray(log.C_bn[-1], float)
-    if init == "static":
-        sm = log.stop_means()
-        res = align(sm.accel[-1] - ba, sm.gyro[-1] - bg, earth=scenario.earth,
-                    axes=scenario.layout)
-        return np.asarray(res.dcm, float).reshape(3, 3)
-    al = kf_alignment or align_log(log, earth=scenario.earth, method="kf")
-    return np.asarray(al.dcm, float)
+    @property
+    def stop_means(self):
+        if self._sm is None:
+            self._sm = self.log.stop_means()
+        return self._sm
+
+    @property
+    def kf(self):
+        if self._kf is None:
+            self._kf = align_log(self.log, earth=self.scenario.earth, method="kf")
+        return self._kf
+
+    def biases(self, method):
+        """Estimated (accel, gyro) biases, (n,) each."""
+        sc = self.scenario
+        if method == "none":
+            return np.zeros(sc.layout.n), np.zeros(sc.layout.n)
+        if method == "kf":
+            return (np.asarray(self.kf.extras["accel_bias_mps2"], float),
+                    np.asarray(self.kf.extras["gyro_bias_radps"], float))
+        est = estimate_biases(self.stop_means, earth=sc.earth, axes=sc.layout, method=method,
+                              check=False, covariance=False)
+        return np.asarray(est.accel, float), np.asarray(est.gyro, float)
+
+    def initial_dcm(self, init, ba, bg):
+        if init == "truth":
+            return np.asarray(self.log.C_bn[-1], float)
+        if init == "static":
+            sm = self.stop_means
+            res = align(sm.accel[-1] - ba, sm.gyro[-1] - bg, earth=self.scenario.earth,
+                        axes=self.scenario.layout)
+            return np.asarray(res.dcm, float).reshape(3, 3)
+        return np.asarray(self.kf.dcm, float)
 
 
 def _errors_of(sol, q_end, every):
@@ -157,6 +173,7 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
     for m in modulations:
         if m not in MODULATIONS:
             raise ConfigurationError(f"modulation = {m!r}; allowed: {', '.join(MODULATIONS)}")
+    schedules = {m: get_schedule(m) for m in modulations}
     for c in calibrations:
         if c not in CALIBRATIONS:
             raise ConfigurationError(f"calibration = {c!r}; allowed: {', '.join(CALIBRATIONS)}")
@@ -179,7 +196,8 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
     k = math.sqrt(rate / sc.imu_rate_hz)
     nav_errors = errors.with_(accel_noise=errors.accel_noise * k,
                               gyro_noise=errors.gyro_noise * k)
-    every = max(1, int(round(every_s)))               # blocks of 1 s
+    if not (math.isfinite(every_s) and every_s >= 1.0):
+        raise ConfigurationError(f"every_s = {every_s!r}: give at least 1 s")
     out: dict = {}
     seeds = np.random.SeedSequence(int(seed)).spawn(int(runs))
     it = range(int(runs))
@@ -187,22 +205,27 @@ def drift_runs(scenario, *, duration_s: float, modulations=("none",),
         it = tqdm(it, desc=f"navigate {sc.name}", unit="run")
     for r in it:
         cal_rng, nav_rng = (np.random.default_rng(s) for s in seeds[r].spawn(2))
-        log = apply_errors(ideal, cal_rng, errors=errors)
+        run = _RunCalibration(apply_errors(ideal, cal_rng, errors=errors), sc)
         cals = {}
         for c in calibrations:
-            ba, bg, kf_al = _calibrate(log, sc, c)
-            cals[c] = (ba, bg, _initial_dcm(init, log, sc, ba, bg, kf_al))
-        q0 = np.asarray(log.encoder[-1], float)
+            ba, bg = run.biases(c)
+            cals[c] = (ba, bg, run.initial_dcm(init, ba, bg))
+        q0 = np.asarray(run.log.encoder[-1], float)
         mod_seeds = nav_rng.spawn(len(modulations))
         for m, mrng in zip(modulations, mod_seeds, strict=True):
             t, dth, dv, q_end = modulation_increments(
-                get_schedule(m), earth=sc.earth, duration_s=duration_s, rate_hz=rate,
+                schedules[m], earth=sc.earth, duration_s=duration_s, rate_hz=rate,
                 axes=sc.layout.H, errors=nav_errors, rng=mrng, q_start=q0)
             dt = 1.0 / rate
+            # the fusion is linear without lever arms: fuse once, take each calibration's
+            # fused biases out afterwards
+            bi = fuse_increments(t, dth, dv, axes=sc.layout)
+            del dth, dv
             for c in calibrations:
                 ba, bg, C0 = cals[c]
-                bi = fuse_increments(t, dth - bg * dt, dv - ba * dt, axes=sc.layout)
-                sol = navigate(t, bi.dtheta_b, bi.dvel_b, earth=sc.earth, dcm_bn0=C0)
+                sol = navigate(t, bi.dtheta_b - (bi.P @ bg) * dt, bi.dvel_b - (bi.P @ ba) * dt,
+                               earth=sc.earth, dcm_bn0=C0)
+                every = max(1, int(round(every_s / float(sol.t[1] - sol.t[0]))))  # blocks
                 ts, pe, att, vel = _errors_of(sol, q_end, every)
                 d = out.setdefault(f"{m}/{c}", {"pos_err_m": [], "att_err_arcsec": [],
                                                 "vel_err_mps": []})
