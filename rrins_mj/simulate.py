@@ -131,18 +131,35 @@ def simulate_ideal(scenario: Scenario, *, platform=None, dwell_mode: str | None 
 
         iterator = tqdm(iterator, desc=f"simulate {scenario.name}", unit="stop")
     for k in iterator:
-        stop = scenario.stops[k]
-        seg = platform.slew_to(*stop.attitude_deg)
-        slew_t.append(float(seg.slew_time_s))
-        settle_t.append(float(seg.settle_time_s))
-        if len(seg.t):
-            segments.append((k, seg))
-        seg = platform.dwell(stop.dwell_s, mode=mode)
-        if not np.all(np.asarray(seg.label) == DWELL):
-            raise ModelError("Platform.dwell returned samples not labelled as dwell")
-        segments.append((k, seg))
+        run_stop(platform, k, scenario.stops[k], mode, segments, slew_t, settle_t)
     return IdealRun(scenario=scenario, segments=tuple(segments), slew_time_s=np.array(slew_t),
                     settle_time_s=np.array(settle_t), dwell_mode=mode)
+
+
+def run_stop(platform, k, stop, mode, segments, slew_t, settle_t) -> None:
+    """Slew to stop ``k`` and dwell there (what :func:`simulate_ideal` does per stop).
+
+    Parameters
+    ----------
+    platform : Platform
+    k : int
+        The stop's index (0-based).
+    stop : Stop
+    mode : {"closed", "physics"}
+        The dwell mode.
+    segments, slew_t, settle_t : list
+        Appended to: ``(k, Segment)`` of the slew (when it has samples) and of the dwell; the
+        slew and settle times, s.
+    """
+    seg = platform.slew_to(*stop.attitude_deg)
+    slew_t.append(float(seg.slew_time_s))
+    settle_t.append(float(seg.settle_time_s))
+    if len(seg.t):
+        segments.append((k, seg))
+    seg = platform.dwell(stop.dwell_s, mode=mode)
+    if not np.all(np.asarray(seg.label) == DWELL):
+        raise ModelError("Platform.dwell returned samples not labelled as dwell")
+    segments.append((k, seg))
 
 
 @dataclass(frozen=True, eq=False)

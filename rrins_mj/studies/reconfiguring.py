@@ -17,7 +17,15 @@ from ..estimation.reconfigure import reconfigure
 from ..exceptions import ConfigurationError
 from ..frames import attitude_to_dcm
 from ..scenario import Scenario, Stop, as_scenario
-from ..simulate import IdealRun, apply_errors, make_platform, realise_motion, scenario_rng
+from ..simulate import (
+    IdealRun,
+    apply_errors,
+    check_memory,
+    make_platform,
+    realise_motion,
+    run_stop,
+    scenario_rng,
+)
 
 __all__ = ["ISOLATING_HEADINGS_DEG", "ISOLATING_PITCHES_DEG", "ISOLATING_ROLLS_DEG",
            "simulate_reconfiguring"]
@@ -86,6 +94,7 @@ def simulate_reconfiguring(scenario: Scenario, *, rng: np.random.Generator | Non
                                  "attitudes in deg, M >= 1")
     dwell = float(scenario.stops[-1].dwell_s if dwell_s is None else dwell_s)
     mode = "physics" if scenario.moving_base else scenario.dwell_mode
+    check_memory(scenario, dwell_mode=mode)
     platform = make_platform(scenario)
     stops = list(scenario.stops)
     segments, slew_t, settle_t, added = [], [], [], []
@@ -105,13 +114,7 @@ def simulate_reconfiguring(scenario: Scenario, *, rng: np.random.Generator | Non
     last = None
     k = 0
     while k < len(stops):
-        stop = stops[k]
-        seg = platform.slew_to(*stop.attitude_deg)
-        slew_t.append(float(seg.slew_time_s))
-        settle_t.append(float(seg.settle_time_s))
-        if len(seg.t):
-            segments.append((k, seg))
-        segments.append((k, platform.dwell(stop.dwell_s, mode=mode)))
+        run_stop(platform, k, stops[k], mode, segments, slew_t, settle_t)
         bar.update()
         if k >= 1 and len(added) < max_extra_stops:
             log, sc = log_so_far(k)
