@@ -10,7 +10,7 @@ from tqdm.auto import tqdm
 
 from ..exceptions import ConfigurationError
 from ..fileio import output_dir, output_file, write_text_atomic
-from ..studies.fdi_study import STUDY_TYPES, fdi_study, plot_study, study_csv
+from ..studies.fdi_study import FAULT_S, STUDY_TYPES, fdi_study, plot_study, study_csv
 from .common import json_text, print_wrapped
 from .formatting import HelpFormatter
 
@@ -65,9 +65,9 @@ def run(args) -> int:
     except ValueError:
         raise ConfigurationError(f"--windows-s {args.windows_s!r}: give numbers of s, e.g. "
                                  "0.5,1,2") from None
-    if not windows or not all(math.isfinite(w) and 0 < w <= 15.0 for w in windows):
+    if not windows or not all(math.isfinite(w) and 0 < w <= FAULT_S for w in windows):
         raise ConfigurationError(f"--windows-s {args.windows_s!r}: each window must be in "
-                                 "(0, 15] s (the fault's span)")
+                                 f"(0, {FAULT_S:g}] s (the fault's span)")
     if args.json is not None:
         output_file(args.json, option="--json")
     out = output_dir(Path(args.out) if args.out else Path("rrins-results") / time.strftime(

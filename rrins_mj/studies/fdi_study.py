@@ -121,10 +121,14 @@ def _cells(types, sizes_sigma, noise_factors, windows_s):
                 yield ftype, k, w
 
 
+#: Default span of a fault in the study, s (the longest window it can test).
+FAULT_S = 15.0
+
+
 def fdi_study(*, runs: int = 200, seed: int = 0, layouts=("tetrahedron", "dodecahedron"),
               types=STUDY_TYPES, sizes_sigma=(2.0, 4.0, 6.0, 8.0), noise_factors=(2.0, 4.0),
               windows_s=(0.5, 1.0, 2.0), false_alarm: float = 1e-3, rate_hz: float = 100.0,
-              baseline_s: float = 10.0, pre_s: float = 2.0, fault_s: float = 15.0,
+              baseline_s: float = 10.0, pre_s: float = 2.0, fault_s: float = FAULT_S,
               fa_span_s: float = 300.0, progress=None) -> dict:
     """Monte Carlo of detection and isolation per fault type and size (module docstring).
 
@@ -229,7 +233,7 @@ def fdi_study(*, runs: int = 200, seed: int = 0, layouts=("tetrahedron", "dodeca
                 if hit:
                     det += 1
                     ttd.append(t_al - t_on)
-            isolable = (ftype == "dropout") or layout.n - 3 >= 2
+            isolable = (ftype == "dropout") or kr.isolable    # the layout's parity geometry
             p_ci = wilson_interval(det, runs)
             i_ci = wilson_interval(iso, runs)
             ttd = np.asarray(ttd)
