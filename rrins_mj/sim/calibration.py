@@ -168,21 +168,45 @@ def _joint_path(schedule: GimbalCalibSchedule, rate_hz: float) -> tuple[np.ndarr
     return np.concatenate(q), np.concatenate(lab), np.concatenate(stop)
 
 
-def schedule_log(schedule: GimbalCalibSchedule, *, errors: SensorErrors, earth: Earth,
-                 layout: SensorLayout | str | ArrayLike | None = None, rate_hz: float = 100.0,
-                 base_dcm: ArrayLike | None = None, rng: np.random.Generator) -> ImuLog:
-    """A kinematic IMU log of a gimbal calibration schedule (no MuJoCo): every sample.
+def _body_path(schedule: CalibSchedule, rate_hz: float) -> tuple[np.ndarray, ...]:
+    """Attitude relative to the base at every sample end (N, 3, 3), labels (N,), stop indices
+    (N,) of a table of body-axis turns, and the attitude at the start (3, 3)."""
+    E_stop = schedule.stop_dcm()
+    axes, angles = schedule.slew_axes(), schedule.slew_angles()
+    E, lab, stop = [], [], []
+    for k, hold in enumerate(schedule.holds()):
+        if k:
+            N = int(round(schedule.steps[k - 1].rotate_s * rate_hz))
+            p, _ = minimum_jerk(np.arange(1, N + 1) / N)
+            E.append(E_stop[k - 1] @ axis_rotation(axes[k - 1], angles[k - 1] * p))
+            lab.append(np.full(N, SLEW))
+            stop.append(np.full(N, k))
+        N = int(round(hold * rate_hz))
+        E.append(np.repeat(E_stop[k][None], N, axis=0))
+        lab.append(np.full(N, DWELL))
+        stop.append(np.full(N, k))
+    return np.concatenate(E), np.concatenate(lab), np.concatenate(stop), E_stop[0]
 
-    The joints follow the table exactly (holds, then one joint's minimum-jerk turn in
-    ``rotate_s``); each sample's ideal specific force is ``C_nb f_n`` at its midpoint (the IMU
-    at the rotation centre) and its body rate the mean over the interval of the turn's rate
-    and the Earth rate (midpoint rule), corrupted by one
-    :class:`~rrins_mj.sensors.model.SensorErrorModel`; the encoders read the exact joint
-    angles. The slews are labelled ``SLEW`` of the stop they reach, the holds ``DWELL``.
+
+def schedule_log(schedule: GimbalCalibSchedule | CalibSchedule, *, errors: SensorErrors,
+                 earth: Earth, layout: SensorLayout | str | ArrayLike | None = None,
+                 rate_hz: float = 100.0, base_dcm: ArrayLike | None = None,
+                 encoders: bool = True, rng: np.random.Generator) -> ImuLog:
+    """A kinematic IMU log of a calibration schedule (no MuJoCo): every sample.
+
+    A gimbal table's joints follow it exactly (holds, then one joint's minimum-jerk turn in
+    ``rotate_s``); a table of body-axis turns (:class:`CalibSchedule`, e.g. ``19-position``: a
+    lab's turntable) turns about the body axis with the same profile. Each sample's ideal
+    specific force is ``C_nb f_n`` at its midpoint (the IMU at the rotation centre) and its
+    body rate the mean over the interval of the turn's rate and the Earth rate (midpoint
+    rule), corrupted by one :class:`~rrins_mj.sensors.model.SensorErrorModel`. The encoders
+    read the exact joint angles of a gimbal table; a body-axis table's log (or one with
+    ``encoders=False``) has none (NaN): a turntable whose angles are not recorded. The slews
+    are labelled ``SLEW`` of the stop they reach, the holds ``DWELL``.
 
     Parameters
     ----------
-    schedule : GimbalCalibSchedule
+    schedule : GimbalCalibSchedule or CalibSchedule
     errors : SensorErrors
     earth : Earth
     layout : SensorLayout, str or array_like, optional
@@ -191,6 +215,8 @@ def schedule_log(schedule: GimbalCalibSchedule, *, errors: SensorErrors, earth: 
         Sample rate, Hz.
     base_dcm : array_like, shape (3, 3), optional
         ``C_base`` (default identity).
+    encoders : bool
+        Record the encoder angles (a gimbal table only).
     rng : numpy.random.Generator
         The source of every draw.
 
@@ -199,10 +225,16 @@ def schedule_log(schedule: GimbalCalibSchedule, *, errors: SensorErrors, earth: 
     ImuLog
     """
     lay = get_layout(layout)
-    Q, lab, stop = _joint_path(schedule, rate_hz)
+    if isinstance(schedule, GimbalCalibSchedule):
+        Q, lab, stop = _joint_path(schedule, rate_hz)
+        E = rot_z(Q[:, 0]) @ rot_x(Q[:, 1]) @ rot_y(Q[:, 2])
+        E0 = rot_z(Q[0, 0]) @ rot_x(Q[0, 1]) @ rot_y(Q[0, 2])
+        if not encoders:
+            Q = np.full_like(Q, np.nan)
+    else:
+        E, lab, stop, E0 = _body_path(schedule, rate_hz)
+        Q = np.full((len(E), 3), np.nan)
     C_base = np.eye(3) if base_dcm is None else np.asarray(base_dcm, float)
-    E = rot_z(Q[:, 0]) @ rot_x(Q[:, 1]) @ rot_y(Q[:, 2])
-    E0 = rot_z(Q[0, 0]) @ rot_x(Q[0, 1]) @ rot_y(Q[0, 2])
     Eprev = np.concatenate([E0[None], E[:-1]])
     rel = np.swapaxes(Eprev, -1, -2) @ E                       # each sample's turn, body frame
     rv = rotation_vector(rel)
@@ -218,7 +250,7 @@ def schedule_log(schedule: GimbalCalibSchedule, *, errors: SensorErrors, earth: 
     meta = {"imu_rate_hz": rate_hz, "axes": lay.H.tolist(), "layout": lay.name,
             "earth": earth.to_dict(), "errors": errors.to_dict(),
             "calibration_schedule": schedule.name}
-    return ImuLog(t=np.arange(1, len(Q) + 1) * dt, gyro=np.asarray(out.gyro),
+    return ImuLog(t=np.arange(1, len(E) + 1) * dt, gyro=np.asarray(out.gyro),
                   accel=np.asarray(out.accel), dtheta=np.asarray(out.dtheta),
                   dvel=np.asarray(out.dvel), encoder=Q, C_bn=C_base @ E,
                   label=lab.astype(np.int8), stop_index=stop.astype(np.int16),
