@@ -19,25 +19,30 @@ from rrins_mj.cli.common import (
     print_wrapped,
 )
 from rrins_mj.cli.formatting import HelpFormatter
+from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
+from rrins_mj.core.geometry import get_layout
 from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.calib import Calibration, calibrate
 from rrins_mj.estimation.calib.frame import axis_report
+from rrins_mj.estimation.calib.kf import FRAME_KF, KalmanCalibration, calibrate_kf
 from rrins_mj.estimation.calib.log_data import calib_data_from_log
 from rrins_mj.estimation.calib.report import (
     FORWARD_MODEL,
     FRAME,
     MODELS,
+    kalman_model_options,
     model_options,
     sensor_entries,
     truth_z_scores,
 )
 from rrins_mj.io.calibration_file import write_calibration
 from rrins_mj.io.files import output_file, write_text_atomic
+from rrins_mj.io.log import ImuLog
 from rrins_mj.sensors.errors import SensorErrors
 
-#: The calibration methods: the encoder-aided fit is the only one so far.
-METHODS = ("encoder",)
+#: The calibration methods: the encoder-aided fit, the Kalman filter for logs without angles.
+METHODS = ("encoder", "kf")
 
 
 def register(sub: SubParsers) -> None:
@@ -51,21 +56,31 @@ def register(sub: SubParsers) -> None:
                     "factor (ppm), two misalignment angles (arcsec) and the bias (µg, °/h), "
                     "from the stop means and the gyro increments through the slews against "
                     "the encoder angles (docs/method.md §11), each with its 1-sigma (the "
-                    "Cramér-Rao bound); the frame-free angles between the sensing axes; and a "
-                    "verdict: the chi-square of the residuals on both sides of its range.\n\n"
+                    "Cramér-Rao bound); or, with --method kf, for a log without turntable "
+                    "angles, by a Kalman filter on the navigation errors through the holds and "
+                    "turns (its 1-sigma the filter's covariance); the frame-free angles between "
+                    "the sensing axes; and a verdict: the chi-square of the residuals (of the "
+                    "filter's innovations) on both sides of its range.\n\n"
                     f"Forward model, as `simulate` applies it: {FORWARD_MODEL}, with axis the "
                     "unit sensing axis in the body frame (the gimbal's inner frame).\n\n"
                     "Exit status: 0 the calibration is consistent, 1 it is not to be trusted "
                     "(the verdict says why), 2 a user error (bad log or option, a schedule "
                     "that cannot determine the parameters).")
-    c.add_argument("log", help="log.npz of `rrins-mj simulate`, or a recorded .csv/.h5 log with "
-                               "stop, label and encoder columns (with --layout and --kind)")
+    c.add_argument("log", help="log.npz of `rrins-mj simulate`, or a recorded .csv/.h5 log (with "
+                               "--layout and --kind); --method encoder needs its stop, label "
+                               "and encoder columns, --method kf only the readings")
     c.add_argument("--model", choices=tuple(MODELS), default="scale-misalignment",
                    help="what to estimate: " + "; ".join(f"{k}: {v}" for k, v in MODELS.items()))
     c.add_argument("--method", choices=METHODS, default="encoder",
                    help="encoder: the gimbal's encoder angles give every stop's attitude and "
-                        "every slew's rotation (the only method so far; a Kalman filter for "
-                        "logs without turntable angles is not available yet)")
+                        "every slew's rotation (at the Cramér-Rao bound; needs the encoder "
+                        "and stop columns). kf: for a log whose rotation sequence is unknown "
+                        "(a lab's multi-position table, another toolbox's log, no turntable "
+                        "angles): a Kalman filter navigates through the holds and turns it "
+                        "finds in the data, with zero-velocity and zero-rotation observations "
+                        "in the holds and the parity residuals of a redundant layout, iterated "
+                        "until the parameters settle; the body frame is then the "
+                        "accelerometers' (docs/method.md §11.7)")
     c.add_argument("--encoder-sigma-arcsec", type=float, default=0.0, metavar="ARCSEC",
                    help="1-sigma of each stop's encoder attitude error per axis, arcsec (a "
                         "bound: better encoders pass the verdict; default 0, exact encoders)")
@@ -119,6 +134,47 @@ def _truth(meta: dict, result: Calibration, H: np.ndarray) -> dict[str, float]:
     return truth_z_scores(result, errors, H)
 
 
+def _passes(result: Calibration) -> str:
+    if isinstance(result, KalmanCalibration):
+        weak = f", weak: {', '.join(result.weak)}" if result.weak else ""
+        return (f"filter passes (last change {result.last_change:.2g} sigma{weak}; "
+                f"{result.holds} holds found)")
+    return "iterations"
+
+
+def _counts(result: Calibration, what: str) -> dict:
+    """The JSON fields that say what the calibration used."""
+    if isinstance(result, KalmanCalibration):
+        return {"holds": result.holds, "hold_s": result.hold_s, "start_s": result.start_s,
+                "kf": {"last_change_sigma": result.last_change, "weak": list(result.weak),
+                       "unseen": list(result.unseen)}}
+    stops, slews = (int(w.split()[0]) for w in what.split(", "))
+    return {"stops": stops, "slews": slews}
+
+
+def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
+               ) -> tuple[Calibration, np.ndarray, str, str]:
+    """The result of the chosen method, the nominal axes, what it used and the body frame."""
+    if args.method == "kf":
+        if log.moving_base:
+            raise ConfigurationError("the log is of a moving base: the calibration needs the "
+                                     "table on a base at rest")
+        if log.axes is None:
+            raise ConfigurationError("the log states no sensor axes: give --layout")
+        H = np.asarray(log.axes, float)
+        kres = calibrate_kf(log.t, log.dtheta, log.dvel, H, earth=earth,
+                            options=kalman_model_options(args.model))
+        return kres, H, f"{kres.holds} holds found in {float(log.t[-1] - log.t[0]):.0f} s", \
+            FRAME_KF
+    if not np.all(np.isfinite(log.encoder)):
+        raise ConfigurationError(f"{args.log} has no encoder angles: --method encoder needs "
+                                 "them; use --method kf for a log without turntable angles")
+    data = calib_data_from_log(log, earth)
+    res = calibrate(data, model_options(args.model, encoder_sigma=sigma * ARCSEC))
+    return res, data.layout.H, (f"{data.f.shape[-2]} stops, {data.slew_start.size} measured "
+                                "slews"), FRAME
+
+
 def run(args: argparse.Namespace) -> int:
     sigma = args.encoder_sigma_arcsec
     if not (math.isfinite(sigma) and sigma >= 0):
@@ -129,24 +185,23 @@ def run(args: argparse.Namespace) -> int:
             output_file(getattr(args, opt), option=f"--{opt}")
     log = log_from_args(args)
     earth = earth_for_log(args, log)
-    data = calib_data_from_log(log, earth)
-    result = calibrate(data, model_options(args.model, encoder_sigma=sigma * ARCSEC))
-    H = data.layout.H
+    result, H, what, frame = _calibrate(args, log, earth, sigma)
     entries = sensor_entries(result, H)
-    print_wrapped(f"calibration of {args.log}: {data.f.shape[-2]} stops, "
-                  f"{data.slew_start.size} measured slews, {data.layout.n} sensors of each "
-                  f"kind; model {args.model}, method {args.method}; body frame: {FRAME}")
+    print_wrapped(f"calibration of {args.log}: {what}, {H.shape[0]} sensors of each kind; model "
+                  f"{args.model}, method {args.method}; body frame: {frame}")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
-    for line in axis_report(result, H).splitlines():
+    in_frame = ("the accelerometer frame" if isinstance(result, KalmanCalibration)
+                else "the inner frame")
+    for line in axis_report(result, H, in_frame).splitlines():
         print_wrapped(line.strip(), "    " if line.startswith(" ") else "  ")
     trusted = bool(result.ok)
     verdict = (f"chi2 = {float(result.chi2):.4g} on {result.dof} dof, P(upper) = "
                f"{float(result.p_value):.3g}, P(lower) = {float(result.p_lower):.3g} (each "
                f"tail tested at {result.p_min / 2:g}), "
                f"{'converged' if bool(result.converged) else 'not converged'} in "
-               f"{result.iterations} iterations: "
+               f"{result.iterations} {_passes(result)}: "
                + ("trusted" if trusted else "NOT TO BE TRUSTED: " + result.reason()))
     print_wrapped(f"verdict: {verdict}")
     z = _truth(log.meta, result, H)
@@ -155,9 +210,9 @@ def run(args: argparse.Namespace) -> int:
         print_wrapped(f"truth (simulated log): the {len(z)} estimates are within "
                       f"{abs(z[worst]):.2g} sigma of the injected errors (largest: {worst}, "
                       f"{z[worst]:+.2f} sigma)")
-    fields = {"frame": FRAME, "forward_model": FORWARD_MODEL, "model": args.model,
+    fields = {"frame": frame, "forward_model": FORWARD_MODEL, "model": args.model,
               "method": args.method, "trusted": trusted, "time_s": float(log.t[-1]),
-              "layout": str(log.meta.get("layout") or data.layout.name),
+              "layout": str(log.meta.get("layout") or get_layout(H).name),
               "axes_nominal": H.tolist()}
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
@@ -165,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
                "verdict": {"chi2": float(result.chi2), "dof": result.dof,
                            "p_value": float(result.p_value), "p_lower": float(result.p_lower),
                            "converged": bool(result.converged), "reason": result.reason()},
-               "stops": int(data.f.shape[-2]), "slews": int(data.slew_start.size),
+               **_counts(result, what),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",

@@ -99,7 +99,7 @@ def frame_free(result: Calibration, H: np.ndarray) -> list[AxisAngle]:
     return out
 
 
-def axis_report(result: Calibration, H: np.ndarray) -> str:
+def axis_report(result: Calibration, H: np.ndarray, frame: str = "the inner frame") -> str:
     """One data set's calibration as text, per sensor: scale factor and bias (frame-free),
     the misalignment angles (relative to the gimbal's inner frame) and, beside them, the
     frame-free angles to the other axes minus their nominal values, each with its bound.
@@ -109,6 +109,8 @@ def axis_report(result: Calibration, H: np.ndarray) -> str:
     result : Calibration
     H : ndarray, shape (n, 3)
         The nominal axes.
+    frame : str
+        What the misalignment angles are relative to, as the text names it.
 
     Returns
     -------
@@ -127,7 +129,7 @@ def axis_report(result: Calibration, H: np.ndarray) -> str:
                 f"{kind} {i + 1}: scale {x[s] / PPM:+.3f} ± {sd[s] / PPM:.2g} ppm, bias "
                 f"{x[b] / bias_unit:+.4g} ± {sd[b] / bias_unit:.2g} {bias_label}, misalignment "
                 f"(a, c) = ({x[m] / ARCSEC:+.3f}, {x[m + 1] / ARCSEC:+.3f}) ± "
-                f"({sd[m] / ARCSEC:.2g}, {sd[m + 1] / ARCSEC:.2g}) arcsec in the inner frame")
+                f"({sd[m] / ARCSEC:.2g}, {sd[m + 1] / ARCSEC:.2g}) arcsec in {frame}")
             me = f"{kind} {i + 1}"
             near = [(_other(a.label, me), a) for a in angles if me in _pair(a.label)]
             lines.append("    frame-free, angle minus nominal: " + ", ".join(

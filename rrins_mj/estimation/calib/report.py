@@ -20,12 +20,13 @@ import numpy as np
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.units import ARCSEC, DPH, G0, PPM, UG
 from rrins_mj.estimation.calib.estimate import CalibOptions, Calibration
+from rrins_mj.estimation.calib.kf import KalmanCalibOptions, KalmanCalibration, in_accel_frame
 from rrins_mj.estimation.calib.model import CalibParams, true_axes
 from rrins_mj.io.calibration_file import SensorCalibration
 from rrins_mj.sensors.errors import SensorErrors
 
-__all__ = ["FORWARD_MODEL", "FRAME", "MODELS", "model_options", "sensor_calibration",
-           "sensor_entries", "truth_z_scores"]
+__all__ = ["FORWARD_MODEL", "FRAME", "MODELS", "kalman_model_options", "model_options",
+           "sensor_calibration", "sensor_entries", "truth_z_scores"]
 
 #: The models by name: what each estimates (the base attitude always, unless given).
 MODELS = {
@@ -48,6 +49,16 @@ def model_options(model: str, **kw: Any) -> CalibOptions:
                                  f"{', '.join(MODELS)}")
     return CalibOptions(quadratic=model == "full", fixed=_HELD if model == "bias" else (),
                         **kw)
+
+
+def kalman_model_options(model: str, **kw: Any) -> KalmanCalibOptions:
+    """The :class:`~rrins_mj.estimation.calib.kf.KalmanCalibOptions` of a model of
+    :data:`MODELS` (``kw``: further options)."""
+    if model not in MODELS:
+        raise ConfigurationError(f"unknown calibration model {model!r}; known: "
+                                 f"{', '.join(MODELS)}")
+    return KalmanCalibOptions(quadratic=model == "full",
+                              fixed=_HELD if model == "bias" else (), **kw)
 
 
 def sensor_entries(result: Calibration, H: np.ndarray) -> dict[str, list[dict[str, Any]]]:
@@ -152,7 +163,10 @@ def truth_z_scores(result: Calibration, errors: SensorErrors, H: np.ndarray) -> 
         parameters held or not estimated left out.
     """
     lay = result.layout
-    truth = CalibParams.from_sensor_errors(errors, np.asarray(H, float)).vector(lay)
+    params = CalibParams.from_sensor_errors(errors, np.asarray(H, float))
+    if isinstance(result, KalmanCalibration):      # misalignments in the accelerometer frame
+        params = in_accel_frame(params, H)
+    truth = params.vector(lay)
     P = lay.sensor_size
     names = lay.names()[:P]
     sd = result.std[:P]
