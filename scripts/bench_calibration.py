@@ -18,7 +18,19 @@ tetrahedron, triad, dodecahedron), with white noise of 100 µg and 0.002 °/√h
   ``examples/systematic-calibration.toml`` (tetrahedron, 19 positions) simulated through the
   MuJoCo gimbal and calibrated from the log, end to end in one process.
 
-Run: ``python3 scripts/bench_calibration.py [--quick]``.
+- ``kf`` (the Kalman-filter calibration without encoders, ``--method kf``): per layout and
+  body-axis schedule (tetrahedron, triad; 19-position, 12-position) a seeded Monte Carlo of
+  kinematic logs (every sample, white noise of 100 µg and 5.8e-6 rad/s per sample at 100 Hz,
+  one set of injected errors, fresh noise per run; 50 runs, 8 with ``--quick``): per
+  parameter group the RMS error against the truth (misalignments in the accelerometer frame of
+  the filter's convention), the RMS of the error over the filter's own 1-sigma (1 when the
+  filter's covariance is right), and the RMS error over the encoder method's Cramér-Rao bound
+  for the same schedule and noise (exact encoders; its misalignments are in the gimbal frame,
+  so that ratio compares the groups' sizes, not one angle with the same angle); the share of
+  runs trusted, the mean passes and the mean seconds per run; ``speed`` gains the same 1000 s
+  triad log calibrated by the filter (``triad_1000s_kf_calibrate_s``, target 4 s).
+
+Run: ``python3 scripts/bench_calibration.py [--quick] [--part encoder|kf|speed]``.
 """
 
 from __future__ import annotations
@@ -82,12 +94,74 @@ def _case(layout: str, schedule: str, runs: int, seed: int) -> dict:
     return out
 
 
+def _kf_case(layout: str, schedule: str, runs: int, seed: int) -> dict:
+    """The ``kf`` figures of the module docstring for one layout and schedule."""
+    from rrins_mj.estimation.calib.kf import calibrate_kf, in_accel_frame
+    from rrins_mj.sensors.errors import SensorErrors
+
+    H = get_layout(layout).H
+    n = H.shape[0]
+    rng = np.random.default_rng(seed)
+    truth = _truth(n, rng)
+    sch = get_calib_schedule(schedule)
+    noise = CalibNoise(gyro_noise=5.8e-6)
+    errors = truth.sensor_errors(H, accel_noise=np.full(n, noise.accel_noise),
+                                 gyro_noise=np.full(n, noise.gyro_noise))
+    assert isinstance(errors, SensorErrors)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnobservableScheduleWarning)
+        crlb = calibrate(schedule_data(sch, truth=truth, earth=EARTH, layout=layout,
+                                       noise=noise, base_dcm=BASE), CalibOptions())
+    errs, zs, ok, passes, secs = [], [], [], [], []
+    res = None
+    for r in range(runs):
+        log = schedule_log(sch, errors=errors, earth=EARTH, layout=layout, base_dcm=BASE,
+                           rng=np.random.default_rng([seed, r]))
+        t0 = time.perf_counter()
+        res = calibrate_kf(log.t, log.dtheta, log.dvel, H, earth=EARTH)
+        secs.append(time.perf_counter() - t0)
+        ref = in_accel_frame(truth, H).vector(res.layout)
+        e = res.x - ref
+        errs.append(e)
+        zs.append(np.where(res.std > 0, e / np.where(res.std > 0, res.std, 1.0), np.nan))
+        ok.append(bool(res.ok))
+        passes.append(res.iterations)
+    assert res is not None
+    E, Z = np.array(errs), np.array(zs)
+    u = res.layout.edge_units()
+    out: dict = {"runs": runs, "rms_error": {}, "rms_over_filter_sigma": {},
+                 "rms_over_encoder_bound": {}, "filter_sigma": {}}
+    for g, sl in res.layout.slices.items():
+        free = res.std[sl] > 0
+        e = E[:, sl][:, free] / u[sl][free]
+        rms = float(np.sqrt(np.mean(e**2)))
+        out["rms_error"][g] = rms
+        out["filter_sigma"][g] = float(np.sqrt(np.mean((res.std[sl][free] / u[sl][free]) ** 2)))
+        out["rms_over_filter_sigma"][g] = float(np.sqrt(np.nanmean(Z[:, sl][:, free] ** 2)))
+        cs = crlb.layout.slices[g]
+        out["rms_over_encoder_bound"][g] = rms / float(np.sqrt(np.mean(
+            (crlb.std[cs] / u[sl]) ** 2)))
+    out["trusted"] = float(np.mean(ok))
+    out["mean_passes"] = float(np.mean(passes))
+    out["seconds_per_run"] = float(np.mean(secs))
+    return out
+
+
+def bench_kf(quick: bool = False) -> dict:
+    """The ``kf`` part of the module docstring, by ``"layout/schedule"``."""
+    runs = 8 if quick else 50
+    cases = [("tetrahedron", "19-position"), ("triad", "19-position"),
+             ("tetrahedron", "12-position"), ("triad", "12-position")]
+    return {f"{lay}/{sch}": _kf_case(lay, sch, runs, seed=2027) for lay, sch in cases}
+
+
 def bench_speed() -> dict:
     """The end-to-end times of the module docstring's ``speed``, s."""
     import dataclasses
     import tempfile
     from pathlib import Path
 
+    from rrins_mj.estimation.calib.kf import calibrate_kf
     from rrins_mj.estimation.calib.log_data import calib_data_from_log
     from rrins_mj.estimation.calib.report import model_options
     from rrins_mj.io.log import ImuLog
@@ -118,7 +192,12 @@ def bench_speed() -> dict:
         t0 = time.perf_counter()
         res = calibrate(calib_data_from_log(ImuLog.load(path), EARTH), opts)
         out["triad_1000s_calibrate_s"] = time.perf_counter() - t0
-    out["triad_trusted"] = bool(np.all(res.ok))
+        out["triad_trusted"] = bool(np.all(res.ok))
+        t0 = time.perf_counter()
+        kl = ImuLog.load(path)
+        kres = calibrate_kf(kl.t, kl.dtheta, kl.dvel, np.asarray(kl.axes), earth=EARTH)
+        out["triad_1000s_kf_calibrate_s"] = time.perf_counter() - t0
+        out["triad_kf_trusted"] = bool(kres.ok)
     sc = load_scenario(examples_dir() / "systematic-calibration.toml")
     t0 = time.perf_counter()
     mlog = simulate(sc)
@@ -127,27 +206,37 @@ def bench_speed() -> dict:
     t2 = time.perf_counter()
     out.update({"mujoco_19_position_simulate_s": t1 - t0, "mujoco_19_position_calibrate_s": t2 - t1,
                 "mujoco_19_position_total_s": t2 - t0, "mujoco_trusted": bool(np.all(res.ok)),
-                "targets_s": {"triad_1000s_calibrate_s": 4.0, "mujoco_19_position_total_s": 20.0}})
+                "targets_s": {"triad_1000s_calibrate_s": 4.0, "triad_1000s_kf_calibrate_s": 4.0,
+                              "mujoco_19_position_total_s": 20.0}})
     return out
 
 
-def bench_calibration(quick: bool = False) -> dict:
-    """The figures of the module docstring, by ``"layout/schedule"``, and ``speed``."""
+def bench_calibration(quick: bool = False, parts: tuple[str, ...] = ("encoder", "kf", "speed")
+                      ) -> dict:
+    """The figures of the module docstring, by ``"layout/schedule"``, ``kf`` and ``speed``."""
     runs = 50 if quick else 200
     cases = [("tetrahedron", "19-position"), ("triad", "19-position"),
              ("tetrahedron", "12-position")]
     if not quick:
         cases += [("dodecahedron", "19-position"), ("triad", "12-position")]
-    out: dict = {f"{lay}/{sch}": _case(lay, sch, runs, seed=2026) for lay, sch in cases}
-    out["speed"] = bench_speed()
+    out: dict = {}
+    if "encoder" in parts:
+        out.update({f"{lay}/{sch}": _case(lay, sch, runs, seed=2026) for lay, sch in cases})
+    if "kf" in parts:
+        out["kf"] = bench_kf(quick)
+    if "speed" in parts:
+        out["speed"] = bench_speed()
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="50 runs and three cases")
+    ap.add_argument("--quick", action="store_true", help="fewer runs and cases")
+    ap.add_argument("--part", choices=("encoder", "kf", "speed"), action="append",
+                    help="only these parts (repeatable; default all)")
     args = ap.parse_args()
-    print(json.dumps(bench_calibration(args.quick), indent=1))
+    parts = tuple(args.part) if args.part else ("encoder", "kf", "speed")
+    print(json.dumps(bench_calibration(args.quick, parts), indent=1))
 
 
 if __name__ == "__main__":
