@@ -5,6 +5,7 @@ bit-identical reruns; the CLI's JSON; the encoder method's refusal of such a log
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -19,6 +20,8 @@ from rrins_mj.estimation.calib.kf import calibrate_kf, in_accel_frame
 from rrins_mj.estimation.calib.kf_model import detect_holds, frame_constraints
 from rrins_mj.estimation.calib.model import CalibParams
 from rrins_mj.estimation.calib.report import kalman_model_options, sensor_calibration
+from rrins_mj.io.calibration_file import read_calibration
+from rrins_mj.io.imu_files import write_imu_csv
 from rrins_mj.io.log import DWELL
 from rrins_mj.motion.calib_schedule import get_calib_schedule
 from rrins_mj.sensors.errors import SensorErrors
@@ -116,7 +119,17 @@ def test_cli_kf_json_and_encoder_refusal(tetra, tmp_path, capsys):
     assert set(doc["kf"]) == {"last_change_sigma", "weak", "unseen"}
     assert len(doc["gyro"]) == 4 and "scale_ppm_std" in doc["accel"][0]
     assert max(abs(v) for v in doc["truth_z"].values()) < 4.0
-    assert toml.exists()
+    assert read_calibration(toml).meta["method"] == "kf"
+    # a recorded CSV log (no stop, label or encoder columns needed) gives the same estimate
+    bare = dataclasses.replace(log, label=np.full_like(log.label, DWELL),
+                               stop_index=np.zeros_like(log.stop_index),
+                               slew_time_s=np.zeros(1), settle_time_s=np.zeros(1))
+    csv = write_imu_csv(bare, tmp_path / "log.csv")
+    js2 = tmp_path / "cal2.json"
+    assert main(["calibrate", str(csv), "--method", "kf", "--json", str(js2)]) == 0
+    doc2 = json.loads(js2.read_text())
+    assert np.allclose([r["scale_ppm"] for r in doc2["gyro"]],
+                       [r["scale_ppm"] for r in doc["gyro"]], atol=1e-6)
     with pytest.raises(SystemExit) as exc:
         main(["calibrate", str(path)])
     assert exc.value.code == 2

@@ -80,7 +80,7 @@ def register(sub: SubParsers) -> None:
                         "finds in the data, with zero-velocity and zero-rotation observations "
                         "in the holds and the parity residuals of a redundant layout, iterated "
                         "until the parameters settle; the body frame is then the "
-                        "accelerometers' (docs/method.md §11.7)")
+                        "accelerometers' (docs/method.md §11.8)")
     c.add_argument("--encoder-sigma-arcsec", type=float, default=0.0, metavar="ARCSEC",
                    help="1-sigma of each stop's encoder attitude error per axis, arcsec (a "
                         "bound: better encoders pass the verdict; default 0, exact encoders)")

@@ -4,7 +4,7 @@
 table, another toolbox's log: no turntable angles) the way the systematic-calibration
 literature does (e.g. the 19-position method of Xie Bo et al. 2011): the IMU navigates at rest
 between turns, and what the navigation gets wrong tells the sensor errors (docs/method.md
-§11.7). States: attitude error ``phi`` (3), velocity error ``dv`` (3), the initial attitude
+§11.8). States: attitude error ``phi`` (3), velocity error ``dv`` (3), the initial attitude
 error ``phi_0`` (3, constant: the smoothed start, for the next pass) and the per-sensor
 parameters of the model (:class:`~rrins_mj.estimation.calib.model.ParamLayout` without base:
 scale factor, two misalignment angles, bias; the accelerometers' quadratic term). Per filter

@@ -1,7 +1,7 @@
 """The error model of the Kalman-filter calibration: holds, correction, mechanisation, steps.
 
 What :mod:`rrins_mj.estimation.calib.kf` filters, built in NumPy batches over every sample
-(docs/method.md §11.7):
+(docs/method.md §11.8):
 
 * :func:`detect_holds`: the samples at rest, from the data alone (the windowed fused rate
   within a few noise levels of the Earth rate, widened by a margin, holds shorter than a
