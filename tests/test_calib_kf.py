@@ -135,3 +135,23 @@ def test_cli_kf_json_and_encoder_refusal(tetra, tmp_path, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--method kf" in err[0]
+
+
+def test_mujoco_example_without_encoders(tmp_path):
+    """The MuJoCo gimbal's log (its settling after each slew, the accelerometers' lever arms)
+    calibrated without its encoders: trusted, every parameter within 4 sigma."""
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "systematic-calibration.toml"
+    assert main(["simulate", str(example), "--out", str(tmp_path), "--quiet"]) == 0
+    from rrins_mj.io.log import ImuLog
+
+    log = ImuLog.load(tmp_path / "log.npz")
+    H = np.asarray(log.axes)
+    res = calibrate_kf(log.t, log.dtheta, log.dvel, H, earth=Earth.from_dict(log.meta["earth"]),
+                       sites_b=np.asarray(log.meta["sites_m"]))
+    truth = in_accel_frame(CalibParams.from_sensor_errors(
+        SensorErrors.from_dict(log.meta["errors"]), H), H).vector(res.layout)
+    free = res.std > 0
+    assert bool(res.ok), res.reason()
+    assert np.max(np.abs((res.x - truth)[free] / res.std[free])) < 4.0

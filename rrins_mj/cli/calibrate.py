@@ -162,7 +162,9 @@ def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
         if log.axes is None:
             raise ConfigurationError("the log states no sensor axes: give --layout")
         H = np.asarray(log.axes, float)
+        sites = log.meta.get("sites_m")
         kres = calibrate_kf(log.t, log.dtheta, log.dvel, H, earth=earth,
+                            sites_b=None if sites is None else np.asarray(sites, float),
                             options=kalman_model_options(args.model))
         return kres, H, f"{kres.holds} holds found in {float(log.t[-1] - log.t[0]):.0f} s", \
             FRAME_KF

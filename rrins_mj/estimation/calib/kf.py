@@ -55,7 +55,7 @@ from rrins_mj.estimation.calib.kf_model import (
     weighted_pinv,
 )
 from rrins_mj.estimation.calib.model import CalibParams, ParamLayout, misalignment_basis
-from rrins_mj.estimation.nav.strapdown import rotvec_to_dcm
+from rrins_mj.estimation.nav.strapdown import body_increments, rotvec_to_dcm
 
 __all__ = ["KalmanCalibOptions", "KalmanCalibration", "FRAME_KF", "calibrate_kf",
            "in_accel_frame"]
@@ -355,6 +355,7 @@ def _residual_jac(x: np.ndarray, layout: ParamLayout) -> np.ndarray:
 def calibrate_kf(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, H: np.ndarray, *,
                  earth: Earth | None = None, latitude_deg: float | None = None,
                  height_m: float = 0.0, increments: bool = True,
+                 sites_b: np.ndarray | None = None,
                  options: KalmanCalibOptions | None = None) -> KalmanCalibration:
     """Calibrate a log of holds and turns whose sequence is unknown (module docstring).
 
@@ -369,6 +370,10 @@ def calibrate_kf(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, H: np.ndarr
         Nominal unit sensing axes (any layout of n >= 3).
     earth : Earth, optional
         The site; else ``Earth.wgs84(latitude_deg, height_m)``.
+    sites_b : ndarray, shape (n, 3), optional
+        The accelerometers' positions from the IMU's reference point (the table's rotation
+        centre), body frame, m: their lever-arm terms are taken out first
+        (:func:`~rrins_mj.estimation.nav.strapdown.body_increments`).
     options : KalmanCalibOptions, optional
 
     Returns
@@ -391,6 +396,9 @@ def calibrate_kf(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, H: np.ndarr
     dt = np.r_[t[1] - t[0], np.diff(t)]
     ug = gyro / dt[:, None] if increments else gyro
     ua = accel / dt[:, None] if increments else accel
+    if sites_b is not None and np.any(np.asarray(sites_b) != 0):
+        ua = body_increments(t, ug * dt[:, None], ua * dt[:, None], axes=H,
+                             sites_b=np.asarray(sites_b, float)).accel_comp / dt[:, None]
     n = H.shape[0]
     layout = opts.layout(n)
     still = detect_holds(t, ug @ np.linalg.pinv(H).T, earth, window_s=opts.hold_window_s,

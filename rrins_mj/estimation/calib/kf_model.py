@@ -93,14 +93,45 @@ def frame_constraints(H: np.ndarray) -> np.ndarray:
     return B.reshape(2 * n, 3).T
 
 
+def _window_mean(w: np.ndarray, k: int) -> np.ndarray:
+    """Centred moving mean of ``w`` (N, 3) over ``k`` samples (shorter at the ends)."""
+    N = len(w)
+    c = np.concatenate([np.zeros((1, 3)), np.cumsum(w, axis=0)])
+    lo = np.clip(np.arange(N) - k // 2, 0, N)
+    hi = np.clip(lo + k, 0, N)
+    return (c[hi] - c[lo]) / (hi - lo)[:, None]
+
+
+def _widen(moving: np.ndarray, r: int) -> np.ndarray:
+    """Every moving sample marks its ``r`` neighbours either side moving."""
+    if not r or not moving.any():
+        return moving
+    N = moving.size
+    cm = np.concatenate([[0], np.cumsum(moving)])
+    a, b = np.clip(np.arange(N) - r, 0, N), np.clip(np.arange(N) + r + 1, 0, N)
+    return (cm[b] - cm[a]) > 0
+
+
+def _drop_short(still: np.ndarray, t: np.ndarray, min_hold_s: float) -> np.ndarray:
+    first, end = run_bounds(still)
+    short = (t[np.maximum(end - 1, first)] - t[first]) < min_hold_s
+    for a, b in zip(first[short], end[short], strict=True):     # per run, not per sample
+        still[a:b] = False
+    return still
+
+
 def detect_holds(t: np.ndarray, w_b: np.ndarray, earth: Earth, *, window_s: float,
-                 margin_s: float, min_hold_s: float, allowance: float) -> np.ndarray:
+                 margin_s: float, min_hold_s: float, allowance: float,
+                 refine_s: float = 1.0) -> np.ndarray:
     """Which samples are at rest, from the fused body rate alone, bool (N,).
 
     A sample is still when the mean fused rate over a centred window of ``window_s`` differs
     in size from the Earth rate by less than eight noise levels of that mean (the per-sample
     noise from the median absolute change between samples) plus ``allowance`` (rad/s: the
-    gyro biases the prior allows); every moving sample then marks its ``margin_s``
+    gyro biases the prior allows). Then, per hold so found, the samples whose mean rate over
+    ``refine_s`` departs from the hold's median by more than five noise levels of that mean on
+    an axis are moving too (a table still settling: rates far below any bias allowance, but
+    above the noise of the filter's step means). Every moving sample marks its ``margin_s``
     neighbourhood moving, and still runs shorter than ``min_hold_s`` count as moving.
 
     Parameters
@@ -111,27 +142,20 @@ def detect_holds(t: np.ndarray, w_b: np.ndarray, earth: Earth, *, window_s: floa
         Fused body rate of each sample, rad/s.
     """
     dt = float(np.median(np.diff(t)))
-    N = len(t)
     k = max(1, int(round(window_s / dt)))
-    c = np.concatenate([np.zeros((1, 3)), np.cumsum(w_b, axis=0)])
-    lo = np.clip(np.arange(N) - k // 2, 0, N)
-    hi = np.clip(lo + k, 0, N)
-    mean = (c[hi] - c[lo]) / (hi - lo)[:, None]
-    sig = 1.4826 * np.median(np.abs(np.diff(w_b, axis=0) - np.median(
-        np.diff(w_b, axis=0), axis=0)), axis=0) / np.sqrt(2.0)
+    dw = np.diff(w_b, axis=0)
+    sig = 1.4826 * np.median(np.abs(dw - np.median(dw, axis=0)), axis=0) / np.sqrt(2.0)
     thr = 8.0 * float(np.max(sig)) / np.sqrt(k) + allowance
-    moving = np.abs(np.linalg.norm(mean, axis=1) - earth.rate) > thr
+    moving = np.abs(np.linalg.norm(_window_mean(w_b, k), axis=1) - earth.rate) > thr
     r = max(0, int(round(margin_s / dt)))
-    if r and moving.any():
-        cm = np.concatenate([[0], np.cumsum(moving)])
-        a, b = np.clip(np.arange(N) - r, 0, N), np.clip(np.arange(N) + r + 1, 0, N)
-        moving = (cm[b] - cm[a]) > 0
-    still = ~moving
+    still = _drop_short(~_widen(moving, r), t, min_hold_s)
+    k1 = max(1, int(round(refine_s / dt)))
+    m1 = _window_mean(w_b, k1)
     first, end = run_bounds(still)
-    short = (t[np.maximum(end - 1, first)] - t[first]) < min_hold_s
-    for a, b in zip(first[short], end[short], strict=True):     # per run, not per sample
-        still[a:b] = False
-    return still
+    for a, b in zip(first, end, strict=True):                   # per hold, not per sample
+        med = np.median(m1[a:b], axis=0)
+        moving[a:b] |= np.any(np.abs(m1[a:b] - med) > 5.0 * sig / np.sqrt(k1), axis=1)
+    return _drop_short(~_widen(moving | ~still, r), t, min_hold_s)
 
 
 def step_bounds(still: np.ndarray, start: int, m: int) -> tuple[np.ndarray, np.ndarray]:
