@@ -155,3 +155,17 @@ def test_mujoco_example_without_encoders(tmp_path):
     free = res.std > 0
     assert bool(res.ok), res.reason()
     assert np.max(np.abs((res.x - truth)[free] / res.std[free])) < 4.0
+
+
+def test_too_few_turns_leave_parameters_unseen():
+    """Two turns about x cannot show every scale factor: named unseen, not trusted."""
+    from rrins_mj.motion.calib_schedule import CalibSchedule, CalibStep
+
+    sch = CalibSchedule("two-turns", (CalibStep(0, 90.0, 30.0, 9.0), CalibStep(0, 90.0, 20.0,
+                                                                              9.0)), 20.0)
+    rng = np.random.default_rng(8)
+    log = schedule_log(sch, errors=_errors(3, rng), earth=EARTH, layout="triad",
+                       base_dcm=BASE, rng=rng)
+    res = calibrate_kf(log.t, log.dtheta, log.dvel, np.asarray(log.axes), earth=EARTH)
+    assert res.unseen and not bool(res.ok)
+    assert "do not show" in res.reason() and "gyro 2 scale" in res.unseen
