@@ -304,10 +304,30 @@ class StepMatrices:
     count: np.ndarray
 
 
-def _integrand(C_mid, Pf, jac, n_steps_first):
-    """Per-sample ``C_bn P d reading / d theta_kind`` (N, 3, Pk), and its per-step sums."""
-    a = (C_mid @ Pf) @ jac                                       # (N, 3, Pk)
-    return a, np.add.reduceat(a, n_steps_first, axis=0)
+def _integrand(C_mid: np.ndarray, Pf: np.ndarray, inc: np.ndarray, axes: np.ndarray,
+               D: np.ndarray, dt: np.ndarray, quadratic: bool, first: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample ``C_bn P d increment / d theta_kind`` (N, 3, Pk) for body increments ``inc``
+    (N, 3), and its per-step sums (M, 3, Pk); built per column group
+    (:func:`sensor_jacobian`'s order), never as a dense per-sample Jacobian."""
+    n = axes.shape[0]
+    G = C_mid @ Pf                                               # (N, 3, n)
+    proj = inc @ axes.T                                          # (N, n)
+    mis = (inc @ np.transpose(D, (1, 0, 2)).reshape(3, 2 * n)).reshape(-1, n, 2)
+    a = np.empty((len(G), 3, (5 if quadratic else 4) * n))
+    np.multiply(G, proj[:, None, :], out=a[..., :n])
+    np.multiply(G, mis[:, None, :, 0], out=a[..., n:3 * n:2])
+    np.multiply(G, mis[:, None, :, 1], out=a[..., n + 1:3 * n:2])
+    np.multiply(G, dt[:, None, None], out=a[..., 3 * n:4 * n])
+    if quadratic:
+        np.multiply(G, (proj**2 / dt[:, None])[:, None, :], out=a[..., 4 * n:])
+    return a, np.add.reduceat(a, first, axis=0)
+
+
+def _noise_sum(C: np.ndarray, M: np.ndarray, w: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """Per-step sums of ``w_j C_j M C_j^T``, shape (steps, 3, 3)."""
+    q = (C @ M) @ np.swapaxes(C, -1, -2) * w[:, None, None]
+    return np.add.reduceat(q, first, axis=0)
 
 
 def step_matrices(t: np.ndarray, mech: Mechanisation, xg: np.ndarray, xa: np.ndarray,
@@ -324,27 +344,33 @@ def step_matrices(t: np.ndarray, mech: Mechanisation, xg: np.ndarray, xa: np.nda
     Pg_f, Pa_f = fusion
     w_b = xg @ Pg_f.T                                            # fused rates (N, 3)
     f_b = xa @ Pa_f.T
-    Jg_s = sensor_jacobian(w_b * dt[:, None], axes[0], D[0], False, dt)
-    Ja_s = sensor_jacobian(f_b * dt[:, None], axes[1], D[1], layout.quadratic, dt)
-    Jg_s[still] = 0.0                                            # the attitude is held there
-    a_g, A = _integrand(mech.C_mid, Pg_f, Jg_s, first)
-    _, F = _integrand(mech.C_mid, Pa_f, Ja_s, first)
+    _, F = _integrand(mech.C_mid, Pa_f, f_b * dt[:, None], axes[1], D[1], dt,
+                      layout.quadratic, first)
     M = first.size
     cnt = np.diff(np.r_[first, len(t)])
     Delta = np.add.reduceat(dt, first)
-    # B_k = sum_j (A accumulated within the step before j + a_j / 2) dt_j
-    CA = np.cumsum(a_g, axis=0)
-    CA_before = np.concatenate([np.zeros((1,) + CA.shape[1:]), CA])[first]
-    B = (np.add.reduceat(CA * dt[:, None, None], first, axis=0)
-         - CA_before * Delta[:, None, None]
-         - 0.5 * np.add.reduceat(a_g * dt[:, None, None], first, axis=0))
+    hold = still[first]
+    # the gyros enter the attitude in turns only: their sums over the turn samples alone
+    turn = np.flatnonzero(~still)
+    A = np.zeros((M, 3, 4 * n))
+    B = np.zeros((M, 3, 4 * n))
+    if turn.size:
+        ft = np.searchsorted(turn, first[~hold])                 # steps' starts among them
+        dtt = dt[turn]
+        a_g, A[~hold] = _integrand(mech.C_mid[turn], Pg_f, w_b[turn] * dtt[:, None], axes[0],
+                                   D[0], dtt, False, ft)
+        # B_k = sum_j (A accumulated within the step before j + a_j / 2) dt_j
+        CA = np.cumsum(a_g, axis=0)
+        CA_before = np.concatenate([np.zeros((1,) + CA.shape[1:]), CA])[ft]
+        B[~hold] = (np.add.reduceat(CA * dtt[:, None, None], ft, axis=0)
+                    - CA_before * Delta[~hold][:, None, None]
+                    - 0.5 * np.add.reduceat(a_g * dtt[:, None, None], ft, axis=0))
     fx = skew(np.asarray(earth.f_n, float))
     Pa = layout.sensor_size
-    ia = slice(NAV, NAV + layout.slices["accel scale"].start + Ja_s.shape[-1])
+    ia = slice(NAV, NAV + F.shape[-1])
     ig = slice(NAV + layout.slices["gyro scale"].start, NAV + Pa)
     nx = NAV + Pa
     Phi = np.broadcast_to(np.eye(nx), (M, nx, nx)).copy()
-    hold = still[first]
     Wx = skew(np.asarray(earth.omega_ie_n, float))
     Phi[:, 0:3, 0:3] -= np.where(hold[:, None, None], 0.0, Wx * Delta[:, None, None])
     Phi[:, 0:3, ig] = -A
@@ -354,10 +380,8 @@ def step_matrices(t: np.ndarray, mech: Mechanisation, xg: np.ndarray, xa: np.nda
     Mg = Pg_f @ np.diag(sigma[0] ** 2) @ Pg_f.T
     Ma = Pa_f @ np.diag(sigma[1] ** 2) @ Pa_f.T
     dt2 = dt**2
-    Ct = np.swapaxes(mech.C_mid, -1, -2)
-    qg = (mech.C_mid @ Mg) @ Ct * np.where(still, 0.0, dt2)[:, None, None]
-    qa = (mech.C_mid @ Ma) @ Ct * dt2[:, None, None]
-    Qp, Qv = np.add.reduceat(qg, first, axis=0), np.add.reduceat(qa, first, axis=0)
+    Qp = _noise_sum(mech.C_mid, Mg, np.where(still, 0.0, dt2), first)
+    Qv = _noise_sum(mech.C_mid, Ma, dt2, first)
     Q = np.zeros((M, nx, nx))
     D2 = Delta[:, None, None]
     Q[:, 0:3, 0:3] = Qp
