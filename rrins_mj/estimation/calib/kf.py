@@ -42,6 +42,7 @@ from rrins_mj.estimation.bias.verdict import CONSISTENCY_P_MIN, chi2_tails
 from rrins_mj.estimation.calib.estimate import Calibration
 from rrins_mj.estimation.calib.kf_model import (
     NAV,
+    StepMatrices,
     check_inputs,
     correct,
     detect_holds,
@@ -248,7 +249,12 @@ class _Pass:
     rows: int
 
 
-def _measurements(sm, hold, Vg, Va, axes_g, sig, layout, earth, nx):
+_Block = tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray | None]]
+
+
+def _measurements(sm: StepMatrices, hold: np.ndarray, Vg: np.ndarray, Va: np.ndarray,
+                  axes_g: np.ndarray, sig: np.ndarray, layout: ParamLayout, earth: Earth,
+                  nx: int) -> list[_Block]:
     """Per step the stacked measurement ``(z, H, R)`` (lists; empty for a triad's turns)."""
     n = layout.n
     ig = NAV + layout.slices["gyro scale"].start
@@ -256,9 +262,11 @@ def _measurements(sm, hold, Vg, Va, axes_g, sig, layout, earth, nx):
     Wx = skew(np.asarray(earth.omega_ie_n, float))
     w_b = np.einsum("mji,j->mi", sm.C_end, np.asarray(earth.omega_ie_n, float))
     sg2, sa2 = sig[1] ** 2, sig[0] ** 2
-    out = []
+    out: list[_Block] = []
     for k in range(sm.count.size):          # per filter step (1 s), not per sample
-        zs, Hs, Rs = [], [], []
+        zs: list[np.ndarray] = []
+        Hs: list[np.ndarray] = []
+        Rs: list[np.ndarray | None] = []
         c = sm.count[k]
         if hold[k]:
             Hv = np.zeros((3, nx))
@@ -288,7 +296,8 @@ def _measurements(sm, hold, Vg, Va, axes_g, sig, layout, earth, nx):
     return out
 
 
-def _filter(sm, meas, x0, P0, scale, zupt2) -> _Pass:
+def _filter(sm: StepMatrices, meas: list[_Block], x0: np.ndarray, P0: np.ndarray,
+            scale: np.ndarray, zupt2: float) -> _Pass:
     """One forward pass in normalised coordinates (states over ``scale``)."""
     s = scale
     Phi = sm.Phi / s[:, None] * s[None, :]
@@ -470,7 +479,9 @@ def calibrate_kf(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, H: np.ndarr
                    sig)
 
 
-def _result(layout, opts, x, J, res, C0, sd_prior, it, converged, change, holds, sig
+def _result(layout: ParamLayout, opts: KalmanCalibOptions, x: np.ndarray, J: np.ndarray,
+            res: _Pass, C0: np.ndarray, sd_prior: np.ndarray, it: int, converged: bool,
+            change: float, holds: tuple[int, float, float], sig: np.ndarray
             ) -> KalmanCalibration:
     cov = res.P[NAV:, NAV:] * np.outer(J, J)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))

@@ -40,9 +40,9 @@ from rrins_mj.estimation.nav.strapdown import (
     sculling_increments,
 )
 
-__all__ = ["Mechanisation", "StepMatrices", "correct", "detect_holds", "frame_constraints",
-           "mechanise", "parity_matrix", "run_bounds", "step_bounds", "step_matrices",
-           "weighted_pinv"]
+__all__ = ["Mechanisation", "StepMatrices", "check_inputs", "correct", "detect_holds",
+           "frame_constraints", "mechanise", "nominal_jacobians", "parity_matrix", "run_bounds",
+           "sensor_jacobian", "step_bounds", "step_matrices", "weighted_pinv"]
 
 #: The state's navigation part: attitude error (3), velocity error (3), initial attitude (3).
 NAV = 9
@@ -233,7 +233,7 @@ class Mechanisation:
     ----------
     C_mid : ndarray, shape (N, 3, 3)
         ``C_bn`` at each sample's midpoint (mean of its ends).
-    v_n : ndarray, shape (N,)
+    v_n : ndarray, shape (N, 3)
         Velocity at each sample's end, ENU, m/s (zero in truth).
     C_end : ndarray, shape (N, 3, 3)
         ``C_bn`` at each sample's end.
