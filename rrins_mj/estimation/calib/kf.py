@@ -36,6 +36,7 @@ import numpy as np
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import skew
+from rrins_mj.core.geometry import SensorLayout
 from rrins_mj.core.units import DPH
 from rrins_mj.estimation.bias.model import coarse_dcm
 from rrins_mj.estimation.bias.verdict import CONSISTENCY_P_MIN, chi2_tails
@@ -49,7 +50,6 @@ from rrins_mj.estimation.calib.kf_model import (
     frame_constraints,
     mechanise,
     nominal_jacobians,
-    parity_matrix,
     run_bounds,
     step_bounds,
     step_matrices,
@@ -458,8 +458,8 @@ def calibrate_kf(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, H: np.ndarr
         Dg, Da = nominal_jacobians(H, x, layout)
         sm = step_matrices(t, mech, xg, xa, still, steps, (Pg, Pa), (Hg, Ha), (Dg, Da),
                            (sig[1], sig[0]), layout, earth)
-        meas = _measurements(sm, hold, parity_matrix(Hg), parity_matrix(Ha), Hg, sig, layout,
-                             earth, nx)
+        meas = _measurements(sm, hold, SensorLayout(Hg).V, SensorLayout(Ha).V, Hg, sig,
+                             layout, earth, nx)
         J = _residual_jac(x, layout)
         x0 = np.zeros(nx)
         x0[NAV:] = -x / J

@@ -33,7 +33,12 @@ import numpy as np
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import skew
-from rrins_mj.estimation.calib.model import ParamLayout, axis_jacobian, true_axes
+from rrins_mj.estimation.calib.model import (
+    ParamLayout,
+    axis_jacobian,
+    misalignment_basis,
+    true_axes,
+)
 from rrins_mj.estimation.nav.strapdown import (
     earth_turn,
     integrate_attitude,
@@ -41,7 +46,7 @@ from rrins_mj.estimation.nav.strapdown import (
 )
 
 __all__ = ["Mechanisation", "StepMatrices", "check_inputs", "correct", "detect_holds",
-           "frame_constraints", "mechanise", "nominal_jacobians", "parity_matrix", "run_bounds",
+           "frame_constraints", "mechanise", "nominal_jacobians", "run_bounds",
            "sensor_jacobian", "step_bounds", "step_matrices", "weighted_pinv"]
 
 #: The state's navigation part: attitude error (3), velocity error (3), initial attitude (3).
@@ -62,12 +67,6 @@ def weighted_pinv(H: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     return np.linalg.solve(Wt @ H, Wt)
 
 
-def parity_matrix(H: np.ndarray) -> np.ndarray:
-    """Orthonormal rows spanning the left null space of ``H`` (n, 3): shape (n - 3, n)."""
-    U, _, _ = np.linalg.svd(H, full_matrices=True)
-    return U[:, 3:].T
-
-
 def frame_constraints(H: np.ndarray) -> np.ndarray:
     """The three linear constraints on the accelerometers' misalignment angles that fix the
     body frame, shape (3, 2n) (acting on ``(a_1, c_1, a_2, ...)``).
@@ -78,8 +77,6 @@ def frame_constraints(H: np.ndarray) -> np.ndarray:
     ``G`` (2n, 3) the rows ``u_i, w_i`` of :func:`misalignment_basis`: a common rotation
     ``rho`` changes the angles by ``G rho``).
     """
-    from rrins_mj.estimation.calib.model import misalignment_basis
-
     H = np.asarray(H, float)
     n = H.shape[0]
     B = misalignment_basis(H)                                   # (n, 2, 3)
