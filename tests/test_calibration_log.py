@@ -61,8 +61,10 @@ def test_kinematic_log_matches_the_model():
 
 
 def test_mujoco_log_matches_the_model():
-    """Through the MuJoCo gimbal the slews' increments agree with the model to 1e-7 rad
-    (0.02 arcsec; the increments' noise in the example is 1.6e-6 rad). The joints the
+    """Through the MuJoCo gimbal the slews' increments agree with the model to 2e-9 rad
+    (the increments' noise is 6.5e-9 rad at the paper's group-1 gyro noise; with the Earth
+    rate read at each step's start instead of its midpoint the increments were 5e-8 rad off,
+    ``(h / 2) (I - R_end^T) C_nb omega_ie``, and the chi-square rejected the model). The joints the
     servos hold move a little during a turn, so the turns are not quite about a fixed axis:
     the encoders' stop-to-stop rotation vector is off by up to 4e-5 rad, the integrated path
     is not."""
@@ -76,7 +78,7 @@ def test_mujoco_log_matches_the_model():
     d, ra, rg, rs = _residuals(log, sc.earth, quiet)
     assert d.slew_start.tolist() == list(range(10))
     assert ra < 1e-12 and rg < 1e-15
-    assert rs < 1e-7
+    assert rs < 2e-9
     recs = slew_records(log, d.encoder_dcm)
     assert all(r.first > 0 and log.label[r.first - 1] == 2 and log.label[r.last + 1] == 2
                for r in recs)

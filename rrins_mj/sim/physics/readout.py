@@ -12,7 +12,8 @@ rotation to third order in h. MuJoCo's own gyro sensor gives the instantaneous r
 step's start, whose integral misses the rotation of a 90 deg two-axis slew by ~100 arcsec (a
 first-order commutator of the joints' increments, summed over the slew). The accelerometers
 are read at the steps' midpoints too (:func:`sample_means`). The Earth rate is added
-analytically, in the base frame the base had at each step.
+analytically, in the body frame of each step's midpoint (and the base's there, on a moving
+base), as the body rate is.
 """
 
 from __future__ import annotations
@@ -98,14 +99,17 @@ def readout(ix: ModelIndex, state: np.ndarray, sensordata: np.ndarray, *, q_star
     w_ie = omega_ie_n
     moving = base_q_start is not None and ix.st_base_q is not None
     b_seen = b_after = None
-    if moving:   # the Earth rate in the base frame the base had at each step
+    if moving:   # the Earth rate in the base frame the base had at each step's midpoint
         b_after = state[:, ix.st_base_q]
         b_seen = np.empty_like(b_after)
         b_seen[0] = base_q_start
         b_seen[1:] = b_after[:-1]
-        C_nm_seen = base_dcm(b_seen[: N * k])
-        w_ie = np.einsum("tji,j->ti", C_nm_seen, w_ie)
-    earth_b = rotate_nb(q_seen[: N * k], w_ie, axes)
+        C_nm_mid = base_dcm(0.5 * (b_seen[: N * k] + b_after[: N * k]))
+        w_ie = np.einsum("tji,j->ti", C_nm_mid, w_ie)
+    # at the midpoint of each step's joint-linear path, where the body rate is taken: read at
+    # the step's start, the Earth rate lags the rotation by h / 2, and a slew's increments
+    # miss (h / 2) (I - R_end^T) C_nb omega_ie (~5e-8 rad per 90 deg turn at h = 1 ms)
+    earth_b = rotate_nb(0.5 * (q_seen[: N * k] + q_after[: N * k]), w_ie, axes)
     rate_b = path_rate(q_seen[: N * k], q_after[: N * k], timestep, axes,
                        None if b_seen is None else b_seen[: N * k],
                        None if b_after is None else b_after[: N * k])
