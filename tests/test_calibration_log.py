@@ -171,3 +171,53 @@ def test_mujoco_calibration_sits_at_its_bound():
         if group != "base attitude":
             assert 0.8 < np.sqrt(np.mean(Z[:, sl] ** 2)) < 1.2, group
     assert all(ok) and abs(np.mean(chi) - 1) < 0.05
+
+
+def _log_with(log, **fields):
+    """A copy of an ImuLog with some fields replaced."""
+    keys = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index",
+            "slew_time_s", "settle_time_s", "meta")
+    return type(log)(**{**{k: getattr(log, k) for k in keys}, **fields})
+
+
+def test_the_encoder_bound_is_the_logs_stated_encoder_errors():
+    """No scenario (a recorded log): nothing stated; a scenario without encoder errors: 0; a
+    1 arcsec quantum on every joint: q / sqrt(12) on the axes of the stop where the outer and
+    inner axes are 10 deg apart (the middle joint at 80 deg), sqrt(1 + sin 80 deg) of it."""
+    from rrins_mj.estimation.calib.log_data import log_encoder_sigma
+
+    sc = load_scenario(EXAMPLE)
+    log = schedule_log(SCHEDULE, errors=sc.errors, earth=sc.earth, rng=np.random.default_rng(3))
+    assert log_encoder_sigma(log) is None
+    exact = _log_with(log, meta={**log.meta, "scenario": {"name": "x"}})
+    assert log_encoder_sigma(exact) == (0.0, "the log's scenario: exact encoders")
+    quant = _log_with(log, meta={**log.meta, "scenario": {
+        "gimbal": {"encoder_quantum_arcsec": [1.0, 1.0, 1.0]}}})
+    sigma, source = log_encoder_sigma(quant)
+    assert sigma == pytest.approx(ARCSEC / np.sqrt(12) * np.sqrt(1 + np.sin(np.radians(80))),
+                                  rel=1e-9)
+    assert "quantisation" in source
+    # white noise averages over the dwell: 2 arcsec per sample over the 2000 of a 20 s hold
+    noisy = _log_with(log, meta={**log.meta, "scenario": {
+        "gimbal": {"encoder_noise_arcsec": [2.0, 0.0, 0.0]}}})
+    assert log_encoder_sigma(noisy)[0] == pytest.approx(2.0 * ARCSEC / np.sqrt(2000), rel=1e-9)
+
+
+def test_a_dropout_inside_a_slew_is_refused_naming_it():
+    sc = load_scenario(EXAMPLE)
+    log = schedule_log(SCHEDULE, errors=sc.errors, earth=sc.earth, rng=np.random.default_rng(3))
+    rec = slew_records(log, calib_data_from_log(log, sc.earth, slews=False).encoder_dcm)[2]
+    mid = (rec.first + rec.last) // 2
+    dtheta = log.dtheta.copy()
+    dtheta[mid, 1] = np.nan
+    with pytest.raises(ConfigurationError, match=r"slew from stop 3 to 4 .*1 samples without "
+                                                 r"gyro .*--stops-only"):
+        calib_data_from_log(_log_with(log, dtheta=dtheta), sc.earth)
+    keep = np.ones(log.t.size, bool)
+    keep[mid:mid + 5] = False
+    cut = _log_with(log, **{k: getattr(log, k)[keep] for k in (
+        "t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index")})
+    with pytest.raises(ConfigurationError, match=r"slew from stop 3 to 4 .*5 missing samples"):
+        calib_data_from_log(cut, sc.earth)
+    # the stops alone are still there to fit
+    assert calib_data_from_log(cut, sc.earth, slews=False).slew_start.size == 0

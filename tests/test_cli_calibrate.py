@@ -176,3 +176,34 @@ def test_navigate_with_the_calibration_file(cal_log, tmp_path, capsys):
         main(["navigate", str(ROOT / "examples" / "dodecahedron.toml"), "--duration-s", "60",
               "--calibration-file", str(toml)])
     assert exc.value.code == 2
+
+
+def test_the_encoder_bound_comes_from_the_log_unless_given(cal_log, tmp_path, capsys):
+    """The example states exact encoders (no [gimbal] table): the bound is 0 from the log;
+    the option overrides it; a slew with a dropout is refused in one line, exit 2, and the
+    stops alone still calibrate."""
+    out = tmp_path / "c.json"
+    main(["calibrate", str(cal_log), "--json", str(out)])
+    text = capsys.readouterr().out
+    assert "encoder bound: 0 arcsec per stop and axis (the log's scenario: exact encoders" \
+        in " ".join(text.split())
+    doc = json.loads(out.read_text())
+    assert doc["encoder_sigma_arcsec"] == 0.0
+    main(["calibrate", str(cal_log), "--encoder-sigma-arcsec", "0.5"])
+    assert "encoder bound: 0.5 arcsec per stop and axis (--encoder-sigma-arcsec" in \
+        " ".join(capsys.readouterr().out.split())
+    log = ImuLog.load(cal_log)
+    lab, stop = log.label, log.stop_index
+    i = int(np.flatnonzero((lab != 2) & (stop == 5))[100])    # inside the slew to stop 6
+    dtheta = log.dtheta.copy()
+    dtheta[i] = np.nan
+    keys = ("t", "gyro", "accel", "dvel", "encoder", "C_bn", "label", "stop_index",
+            "slew_time_s", "settle_time_s", "meta")
+    bad = ImuLog(dtheta=dtheta, **{k: getattr(log, k) for k in keys}).save(tmp_path / "d.npz")
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(bad)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "slew from stop 5 to 6" in err and "--stops-only" in err
+    assert main(["calibrate", str(bad), "--stops-only"]) == 0
+    assert "19 stops, 0 measured slews" in " ".join(capsys.readouterr().out.split())

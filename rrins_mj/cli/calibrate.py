@@ -23,7 +23,7 @@ from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.calib import Calibration, calibrate
 from rrins_mj.estimation.calib.frame import axis_report
-from rrins_mj.estimation.calib.log_data import calib_data_from_log
+from rrins_mj.estimation.calib.log_data import calib_data_from_log, log_encoder_sigma
 from rrins_mj.estimation.calib.report import (
     FORWARD_MODEL,
     FRAME,
@@ -34,6 +34,7 @@ from rrins_mj.estimation.calib.report import (
 )
 from rrins_mj.io.calibration_file import write_calibration
 from rrins_mj.io.files import output_file, write_text_atomic
+from rrins_mj.io.log import ImuLog
 from rrins_mj.sensors.errors import SensorErrors
 
 #: The calibration methods: the encoder-aided fit is the only one so far.
@@ -66,9 +67,15 @@ def register(sub: SubParsers) -> None:
                    help="encoder: the gimbal's encoder angles give every stop's attitude and "
                         "every slew's rotation (the only method so far; a Kalman filter for "
                         "logs without turntable angles is not available yet)")
-    c.add_argument("--encoder-sigma-arcsec", type=float, default=0.0, metavar="ARCSEC",
+    c.add_argument("--encoder-sigma-arcsec", type=float, default=None, metavar="ARCSEC",
                    help="1-sigma of each stop's encoder attitude error per axis, arcsec (a "
-                        "bound: better encoders pass the verdict; default 0, exact encoders)")
+                        "bound: better encoders pass the verdict); default: from the gimbal "
+                        "encoder noise and quantisation a simulated log states, 0 (exact "
+                        "encoders) for a log that states none")
+    c.add_argument("--stops-only", action="store_true",
+                   help="fit the stop means alone, without the slews' gyro increments (for a "
+                        "log whose slews have dropouts; the gyro scale factors and "
+                        "misalignments are then seen only through the Earth rate)")
     c.add_argument("--json", metavar="FILE", default=None,
                    help="write the calibration per kind and sensor (scale_ppm, "
                         "misalignment_arcsec, bias_ug or bias_dph, axis_b, each with its _std), "
@@ -119,9 +126,20 @@ def _truth(meta: dict, result: Calibration, H: np.ndarray) -> dict[str, float]:
     return truth_z_scores(result, errors, H)
 
 
+def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
+    """The encoder bound (rad) and its source: the option, the log's statement, or 0."""
+    if args.encoder_sigma_arcsec is not None:
+        return args.encoder_sigma_arcsec * ARCSEC, "--encoder-sigma-arcsec"
+    stated = log_encoder_sigma(log)
+    if stated is None:
+        return 0.0, "assumed exact: the log states no encoder errors (give " \
+                    "--encoder-sigma-arcsec)"
+    return stated
+
+
 def run(args: argparse.Namespace) -> int:
     sigma = args.encoder_sigma_arcsec
-    if not (math.isfinite(sigma) and sigma >= 0):
+    if sigma is not None and not (math.isfinite(sigma) and sigma >= 0):
         raise ConfigurationError(f"--encoder-sigma-arcsec {sigma:g}: give the encoders' error, "
                                  "a number of arcsec >= 0")
     for opt in ("json", "out"):
@@ -129,13 +147,16 @@ def run(args: argparse.Namespace) -> int:
             output_file(getattr(args, opt), option=f"--{opt}")
     log = log_from_args(args)
     earth = earth_for_log(args, log)
-    data = calib_data_from_log(log, earth)
-    result = calibrate(data, model_options(args.model, encoder_sigma=sigma * ARCSEC))
+    data = calib_data_from_log(log, earth, slews=not args.stops_only)
+    enc_sigma, enc_source = _encoder_sigma(args, log)
+    result = calibrate(data, model_options(args.model, encoder_sigma=enc_sigma))
     H = data.layout.H
     entries = sensor_entries(result, H)
     print_wrapped(f"calibration of {args.log}: {data.f.shape[-2]} stops, "
                   f"{data.slew_start.size} measured slews, {data.layout.n} sensors of each "
                   f"kind; model {args.model}, method {args.method}; body frame: {FRAME}")
+    print_wrapped(f"encoder bound: {enc_sigma / ARCSEC:.3g} arcsec per stop and axis "
+                  f"({enc_source}; the verdict takes it as a bound)")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
@@ -158,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
     fields = {"frame": FRAME, "forward_model": FORWARD_MODEL, "model": args.model,
               "method": args.method, "trusted": trusted, "time_s": float(log.t[-1]),
               "layout": str(log.meta.get("layout") or data.layout.name),
-              "axes_nominal": H.tolist()}
+              "axes_nominal": H.tolist(), "encoder_sigma_arcsec": enc_sigma / ARCSEC,
+              "encoder_sigma_source": enc_source}
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
                "accel": entries["accel"], "base_dcm": result.C_base.tolist(),

@@ -32,7 +32,7 @@ from rrins_mj.core.geometry import SITE_RADIUS_M, SensorLayout, site_positions
 from rrins_mj.core.textfmt import plain
 from rrins_mj.core.units import ARCSEC
 
-__all__ = ["SITE_RADIUS_M", "GimbalConfig"]
+__all__ = ["SITE_RADIUS_M", "GimbalConfig", "stated_encoder_errors"]
 
 #: Largest tilt, encoder offset, noise or quantum accepted, arcsec (one degree).
 _MAX_ARCSEC = 3600.0
@@ -225,3 +225,31 @@ class GimbalConfig:
         fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                   for k, v in d.items()}
         return cls(**fields)
+
+
+def stated_encoder_errors(meta: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The encoder noise and quantum a simulated log states, per joint, rad, or None.
+
+    A log that ``rrins-mj simulate`` wrote carries its scenario (``meta["scenario"]``): its
+    ``[gimbal]`` table's ``encoder_noise_arcsec`` and ``encoder_quantum_arcsec`` (outer,
+    middle, inner), zero when the table or the key is absent (exact encoders). A log without
+    a scenario (a recorded one) states nothing: None.
+
+    Returns
+    -------
+    (noise (3,), quantum (3,)) or None
+        White-noise std per sample and resolution of each joint's readings, rad.
+    """
+    scenario = meta.get("scenario") if isinstance(meta, dict) else None
+    if not isinstance(scenario, dict):
+        return None
+    gim = scenario.get("gimbal") or {}
+    try:
+        noise = np.broadcast_to(np.asarray(gim.get("encoder_noise_arcsec", 0.0), float), (3,))
+        quantum = np.broadcast_to(np.asarray(gim.get("encoder_quantum_arcsec", 0.0), float),
+                                  (3,))
+    except (AttributeError, TypeError, ValueError):
+        return None
+    if not (np.all(np.isfinite(noise)) and np.all(np.isfinite(quantum))):
+        return None
+    return noise * ARCSEC, quantum * ARCSEC

@@ -41,7 +41,6 @@ from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError, InconsistentEstimateWarning
 from rrins_mj.core.frames import orthonormalize
 from rrins_mj.core.registry import Registry
-from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.align.alignment import align
 from rrins_mj.estimation.align.inertial import bias_limit_covariance, inertial_align
 from rrins_mj.estimation.align.kalman import (
@@ -56,6 +55,7 @@ from rrins_mj.estimation.fdi.reconfigure import calibrate_and_align
 from rrins_mj.estimation.increments import Increments
 from rrins_mj.estimation.nav.strapdown import attitude_std
 from rrins_mj.io.log import ImuLog
+from rrins_mj.sensors.gimbal_config import stated_encoder_errors
 
 __all__ = ["ALIGN_METHODS", "AlignMethod", "AlignRequest", "StopsAlignment", "align_log",
            "align_method", "gimbal_schedule", "log_encoder_std", "log_noise", "mean_attitude",
@@ -194,13 +194,8 @@ def log_encoder_std(log: ImuLog) -> tuple[float, str]:
     """
     q = np.asarray(log.encoder, float)
     out, src = ENCODER_STD, "assumed 1 arcsec"
-    gim = ((log.meta.get("scenario") or {}).get("gimbal") or {})
-    try:
-        noise = np.asarray(gim.get("encoder_noise_arcsec", 0.0), float) * ARCSEC
-        quantum = np.asarray(gim.get("encoder_quantum_arcsec", 0.0), float) * ARCSEC
-        stated = float(np.max(np.sqrt(noise**2 + quantum**2 / 12.0)))
-    except (TypeError, ValueError):
-        stated = 0.0
+    errs = stated_encoder_errors(log.meta)
+    stated = 0.0 if errs is None else float(np.max(np.sqrt(errs[0]**2 + errs[1]**2 / 12.0)))
     if math.isfinite(stated) and stated > out:
         out, src = stated, "the log's stated encoder noise and quantisation"
     if q.ndim == 2 and q.shape[0] > 2 and np.all(np.isfinite(q)):

@@ -30,13 +30,16 @@ import numpy as np
 
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
+from rrins_mj.core.frames import rot_x, rot_y
 from rrins_mj.core.geometry import SensorLayout, get_layout
+from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.bias.model import encoder_dcm
 from rrins_mj.estimation.calib.data import CalibData
 from rrins_mj.estimation.calib.model import rotation_vector
 from rrins_mj.io.log import DWELL, ImuLog
+from rrins_mj.sensors.gimbal_config import stated_encoder_errors
 
-__all__ = ["SlewRecord", "calib_data_from_log", "slew_records"]
+__all__ = ["SlewRecord", "calib_data_from_log", "log_encoder_sigma", "slew_records"]
 
 #: Fewest samples a slew needs between two dwells to count as a measured slew.
 MIN_SLEW_SAMPLES = 2
@@ -88,6 +91,24 @@ def _dwell_bounds(log: ImuLog) -> dict[int, tuple[int, int]]:
     return out
 
 
+def _refuse_dropout(log: ImuLog, k: int, a: int, b: int) -> None:
+    """Refuse the slew from stop k to k + 1 (samples a + 1 .. b - 1 between the dwells' last
+    and first samples a and b) when samples are missing (a gap in the time stamps) or have
+    no gyro or encoder data: its increments would not be the whole turn."""
+    gap = np.round(np.diff(log.t[a:b + 1]) * log.rate_hz) - 1.0
+    missing = int(np.sum(np.maximum(gap, 0.0)))
+    bad = int(np.count_nonzero(~np.all(np.isfinite(log.dtheta[a + 1:b]), axis=1)
+                               | ~np.all(np.isfinite(log.encoder[a + 1:b]), axis=1)))
+    if missing or bad:
+        what = ", ".join(p for p in (f"{missing} missing samples" if missing else "",
+                                     f"{bad} samples without gyro or encoder data" if bad
+                                     else "") if p)
+        raise ConfigurationError(
+            f"the slew from stop {k + 1} to {k + 2} (t = {log.t[a]:.3f} to {log.t[b]:.3f} s) "
+            f"has a dropout ({what}): its gyro increments are not the whole turn; calibrate "
+            "from the stops alone (--stops-only) or record the slew again")
+
+
 def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
     """The measured slews of a log: between every two consecutive stops' dwells.
 
@@ -103,6 +124,12 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
     list of SlewRecord
         One per pair of consecutive stops with at least :data:`MIN_SLEW_SAMPLES` samples
         between their dwells.
+
+    Raises
+    ------
+    ConfigurationError
+        A slew with a dropout: missing samples (a gap in the time stamps) or samples
+        without gyro or encoder data; the message names the slew.
     """
     bounds = _dwell_bounds(log)
     E_all = encoder_dcm(encoder=log.encoder)
@@ -123,10 +150,8 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
         dt = np.diff(log.t[a:last + 1])
         Rt = np.swapaxes(R, -1, -2)
         weight = np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
+        _refuse_dropout(log, k, a, b)
         dtheta = np.sum(log.dtheta[first:last + 1], axis=0)
-        if not np.all(np.isfinite(dtheta)):
-            raise ConfigurationError(f"the slew from stop {k + 1} to {k + 2} has non-finite "
-                                     "gyro increments (a dropout): the calibration needs them")
         out.append(SlewRecord(k, first, last, dtheta, rotvec, weight,
                               float(log.t[last] - log.t[a])))
     return out
@@ -161,12 +186,13 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
     Raises
     ------
     ConfigurationError
-        A moving base, a log without encoders or axes, a sensor without data, no noise.
+        A moving base, a log without encoders (at the dwells) or axes, a sensor without
+        data, no noise, a dropout inside a measured slew (:func:`slew_records`).
     """
     if log.moving_base:
         raise ConfigurationError("the log is of a moving base: the calibration needs the "
                                  "gimbal on a base at rest")
-    if not np.all(np.isfinite(log.encoder)):
+    if not np.all(np.isfinite(log.encoder[log.label == DWELL])):
         raise ConfigurationError("the log has no (or non-finite) encoder angles: the "
                                  "calibration takes each stop's attitude from the gimbal's "
                                  "encoders (columns encoder_outer, encoder_middle, "
@@ -204,3 +230,42 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
         slew_duration=np.array([r.duration for r in recs]),
         slew_std=np.outer(np.sqrt([r.n_samples for r in recs]) / log.rate_hz,
                           sigma_w).reshape(-1, n))
+
+
+def log_encoder_sigma(log: ImuLog) -> tuple[float, str] | None:
+    """The bound on each stop's encoder attitude error the log states, rad, and its source.
+
+    From a simulated log's gimbal encoder errors
+    (:func:`~rrins_mj.sensors.gimbal_config.stated_encoder_errors`): per stop k and joint j
+    the error of the dwell's mean reading, ``s_kj^2 = noise_j^2 / N_k + quantum_j^2 / 12``
+    (white noise averaged over the N_k samples; the rounding of a still joint does not
+    average), turned about the joints' axes ``a_kj`` (body frame), the attitude error's
+    covariance ``sum_j s_kj^2 a_kj a_kj^T``; the bound is the root of its largest eigenvalue
+    over the stops (the calibration takes an isotropic error per stop,
+    :attr:`~rrins_mj.estimation.calib.estimate.CalibOptions.encoder_sigma`). A constant
+    encoder offset is not a random error and is not in it.
+
+    Returns
+    -------
+    (float, str) or None
+        The bound (0 for exact encoders) and a phrase saying where it came from; None when
+        the log states no encoder errors (a recorded log).
+    """
+    errs = stated_encoder_errors(log.meta)
+    if errs is None:
+        return None
+    noise, quantum = errs
+    if not (np.any(noise) or np.any(quantum)):
+        return 0.0, "the log's scenario: exact encoders"
+    sm = log.stop_means()
+    assert sm.encoder is not None
+    q = np.asarray(sm.encoder, float)
+    Rx, Ry = rot_x(q[:, 1]), rot_y(q[:, 2])
+    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    A = np.stack([np.einsum("kji,klj,l->ki", Ry, Rx, z), np.einsum("kji,j->ki", Ry, x),
+                  np.broadcast_to([0.0, 1.0, 0.0], (q.shape[0], 3))], axis=1)   # (K, 3, 3)
+    s2 = noise**2 / np.asarray(sm.count, float)[:, None] + quantum**2 / 12.0      # (K, 3)
+    cov = np.einsum("kj,kji,kjl->kil", s2, A, A)
+    sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov)[:, -1])))
+    return sigma, ("the log's gimbal encoder noise and quantisation (per joint "
+                   f"{np.max(noise) / ARCSEC:g} and {np.max(quantum) / ARCSEC:g} arcsec)")
