@@ -4,6 +4,7 @@ a calibration schedule and corrected in the navigation readings."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -30,7 +31,8 @@ def test_correction_recovers_the_scale_factors_and_inverts_them():
     reading of the true axes is the nominal reading."""
     errors = scale_misalignment_errors(SC.errors)
     log = apply_errors(simulate_ideal(SC), np.random.default_rng(0), errors=errors)
-    with pytest.warns(UserWarning):       # the paper's 5 µg noise: the verdict is strict
+    with warnings.catch_warnings():       # the paper's 5 µg noise: the verdict trusts it
+        warnings.filterwarnings("error", message="the systematic calibration is not to be")
         cal = systematic_correction(log, SC, errors=errors, rng=np.random.default_rng(1))
     np.testing.assert_allclose(cal.gyro_scale, errors.gyro_scale, atol=0.1e-6)
     np.testing.assert_allclose(cal.accel_scale, errors.accel_scale, atol=0.2e-6)
@@ -87,7 +89,8 @@ def test_the_seed_fixes_the_systematic_run():
     from rrins_mj.studies.drift import drift_runs
 
     def once(seed: int) -> np.ndarray:
-        with pytest.warns(UserWarning):
+        with warnings.catch_warnings():
+            warnings.filterwarnings("error", message="the systematic calibration is not to be")
             r = drift_runs(SC, duration_s=20.0, modulations=("4-position",),
                            calibrations=("systematic",), seed=seed,
                            error_set="scale-misalignment", every_s=5.0)
