@@ -11,6 +11,9 @@ tetrahedron, triad, dodecahedron), with white noise of 100 µg and 0.002 °/√h
   (200 runs, 50 with ``--quick``), the RMS error over the bound per group (1 at the bound;
   the sampling spread of one parameter's ratio is 1/sqrt(2 runs), 5 % for 200);
 - ``chi2_per_dof`` (mean) and ``trusted`` (the share of runs the verdict trusts);
+- the case ``tetrahedron/19-position full``: the full model (each accelerometer's quadratic
+  term, 20 µg/g² class, and lever arm, 10 to 50 mm per axis, and a 1 ms time offset of the
+  accelerometers, seen through their increments over each half slew), the same figures;
 - ``seconds``: the wall time of the batched fit (all runs at once);
 - ``speed`` (targets 4 s and 20 s): a 1000 s, 100 Hz triad log of the gimbal's ``gimbal-19``
   table with longer holds (kinematic, every sample), read from its ``.npz`` and calibrated
@@ -24,6 +27,7 @@ Run: ``python3 scripts/bench_calibration.py [--quick]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 import warnings
@@ -34,7 +38,7 @@ from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import UnobservableScheduleWarning
 from rrins_mj.core.frames import attitude_error, attitude_to_dcm
 from rrins_mj.core.geometry import get_layout
-from rrins_mj.core.units import ARCSEC, DPH, PPM, UG
+from rrins_mj.core.units import ARCSEC, DPH, G0, PPM, UG
 from rrins_mj.estimation.calib import CalibOptions, CalibParams, calibrate
 from rrins_mj.motion.calib_schedule import get_calib_schedule
 from rrins_mj.sim.calibration import CalibNoise, schedule_data, schedule_log
@@ -44,26 +48,31 @@ BASE = attitude_to_dcm(np.radians(0.3), np.radians(-0.2), np.radians(30.0))
 NOISE = CalibNoise(encoder_sigma=1.0 * ARCSEC)
 
 
-def _truth(n: int, rng: np.random.Generator) -> CalibParams:
-    return CalibParams(rng.normal(0, 100, n) * PPM, rng.normal(0, 20, (n, 2)) * ARCSEC,
-                       rng.normal(0, 100, n) * UG, rng.normal(0, 100, n) * PPM,
-                       rng.normal(0, 20, (n, 2)) * ARCSEC, rng.normal(0, 0.01, n) * DPH,
-                       np.zeros(n))
+def _truth(n: int, rng: np.random.Generator, full: bool = False) -> CalibParams:
+    """Random sensor errors; ``full``: with quadratic terms, lever arms and a time offset."""
+    base = (rng.normal(0, 100, n) * PPM, rng.normal(0, 20, (n, 2)) * ARCSEC,
+            rng.normal(0, 100, n) * UG, rng.normal(0, 100, n) * PPM,
+            rng.normal(0, 20, (n, 2)) * ARCSEC, rng.normal(0, 0.01, n) * DPH)
+    if not full:
+        return CalibParams(*base, np.zeros(n))
+    arm = rng.uniform(10, 50, (n, 3)) * rng.choice([-1.0, 1.0], (n, 3)) * 1e-3
+    return CalibParams(*base, rng.normal(0, 20, n) * UG / G0**2, arm, 1e-3)
 
 
-def _case(layout: str, schedule: str, runs: int, seed: int) -> dict:
+def _case(layout: str, schedule: str, runs: int, seed: int, full: bool = False) -> dict:
     n = get_layout(layout).n
     rng = np.random.default_rng(seed)
-    truth = _truth(n, rng)
+    truth = _truth(n, rng, full)
     sch = get_calib_schedule(schedule)
-    opts = CalibOptions(encoder_sigma=NOISE.encoder_sigma)
+    opts = CalibOptions(encoder_sigma=NOISE.encoder_sigma, quadratic=full, lever=full)
     out: dict = {"bound": {}}
     for label, slews in (("stops + slews", True), ("stops only", False)):
         one = schedule_data(sch, truth=truth, earth=EARTH, layout=layout, noise=NOISE,
                             base_dcm=BASE, slews=slews)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UnobservableScheduleWarning)
-            res = calibrate(one, opts)
+            # without slews the lever arms and the time offset are not seen (refused)
+            res = calibrate(one, opts if slews else dataclasses.replace(opts, lever=False))
         u = res.layout.edge_units()
         out["bound"][label] = {g: float(np.sqrt(np.mean((res.std[s] / u[s]) ** 2)))
                                for g, s in res.layout.slices.items()}
@@ -84,7 +93,6 @@ def _case(layout: str, schedule: str, runs: int, seed: int) -> dict:
 
 def bench_speed() -> dict:
     """The end-to-end times of the module docstring's ``speed``, s."""
-    import dataclasses
     import tempfile
     from pathlib import Path
 
@@ -139,6 +147,8 @@ def bench_calibration(quick: bool = False) -> dict:
     if not quick:
         cases += [("dodecahedron", "19-position"), ("triad", "12-position")]
     out: dict = {f"{lay}/{sch}": _case(lay, sch, runs, seed=2026) for lay, sch in cases}
+    out["tetrahedron/19-position full"] = _case("tetrahedron", "19-position", runs, seed=2026,
+                                                full=True)
     out["speed"] = bench_speed()
     return out
 

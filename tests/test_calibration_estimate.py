@@ -222,3 +222,43 @@ def test_a_common_turn_of_all_axes_moves_only_the_absolute_misalignments():
     assert np.max(np.abs(res[0].x[mis] - res[1].x[mis])) > 10 * ARCSEC
     text = axis_report(res[0], lay.H)
     assert len(text.splitlines()) == 2 * 2 * lay.n and "frame-free" in text
+
+
+def _full_truth(n, rng):
+    """The full model's truth: _truth with quadratic terms, lever arms of 10 to 50 mm per
+    axis and a 1 ms time offset of the accelerometers."""
+    t = _truth(n, rng, quadratic=20.0)
+    arm = rng.uniform(10, 50, (n, 3)) * rng.choice([-1.0, 1.0], (n, 3)) * 1e-3
+    return CalibParams(t.accel_scale, t.accel_misalignment, t.accel_bias, t.gyro_scale,
+                       t.gyro_misalignment, t.gyro_bias, t.accel_quadratic, arm, 1e-3)
+
+
+def test_the_full_model_sees_the_lever_arms_and_the_time_offset_at_the_bound():
+    """40 runs of the 19-position table (accelerometer increments over each half slew): the
+    lever arms and the time offset at their bound like every other group, the chi-square at
+    its degrees of freedom."""
+    rng = np.random.default_rng(44)
+    truth = _full_truth(4, rng)
+    data = schedule_data(get_calib_schedule("19-position"), truth=truth, earth=EARTH,
+                         noise=NOISE, base_dcm=BASE, runs=40, rng=rng)
+    res = calibrate(data, CalibOptions(quadratic=True, lever=True,
+                                       encoder_sigma=NOISE.encoder_sigma))
+    lay = res.layout
+    err = res.x[:, :lay.sensor_size] - truth.vector(lay)
+    for group, sl in lay.slices.items():
+        if group != "base attitude":
+            ratio = np.sqrt(np.mean((err[:, sl] / res.std[:, sl]) ** 2))
+            assert 0.75 < ratio < 1.3, (group, ratio)
+    assert np.sqrt(np.mean(res.std[0, lay.slices["accel lever arm"]] ** 2)) < 1e-3    # < 1 mm
+    assert res.std[0, lay.slices["time offset"]][0] < 0.05e-3                         # < 50 µs
+    assert abs(np.mean(res.chi2) / res.dof - 1) < 0.05 and np.mean(res.ok) > 0.9
+
+
+def test_the_lever_arms_and_the_time_offset_need_the_slews():
+    data = schedule_data(get_calib_schedule("19-position"), truth=CalibParams.zeros(4),
+                         earth=EARTH, slews=False)
+    with pytest.raises(UnobservableScheduleError) as info:
+        calibrate(data, CalibOptions(quadratic=True, lever=True))
+    msg = str(info.value)
+    assert "accel 1 lever arm x" in msg and "accel time offset" in msg
+    assert "accel 1 scale" not in msg and "slew_dvel" in msg

@@ -211,7 +211,7 @@ def test_a_dropout_inside_a_slew_is_refused_naming_it():
     dtheta = log.dtheta.copy()
     dtheta[mid, 1] = np.nan
     with pytest.raises(ConfigurationError, match=r"slew from stop 3 to 4 .*1 samples without "
-                                                 r"gyro .*--stops-only"):
+                                                 r"sensor .*--stops-only"):
         calib_data_from_log(_log_with(log, dtheta=dtheta), sc.earth)
     keep = np.ones(log.t.size, bool)
     keep[mid:mid + 5] = False

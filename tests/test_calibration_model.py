@@ -104,16 +104,23 @@ def test_a_slews_increments_are_the_simulators_integrated_rates():
     assert np.allclose(out.dtheta.sum(axis=0), data.slew_dtheta[j], rtol=0, atol=1e-11)
 
 
-@pytest.mark.parametrize("quadratic", [False, True])
-def test_the_jacobian_is_the_derivative(quadratic):
+@pytest.mark.parametrize(("quadratic", "lever"), [(False, False), (True, False), (True, True)])
+def test_the_jacobian_is_the_derivative(quadratic, lever):
+    """Central differences of every column, the full model's accelerometer increments over
+    the half slews (lever arms of 10 to 50 mm, a 1 ms time offset) included."""
     lay = get_layout("tetrahedron")
     rng = np.random.default_rng(6)
     truth = CalibParams.from_sensor_errors(_errors(lay.n, rng), lay.H,
-                                           accel_quadratic=rng.normal(0, 20, lay.n) * UG / 96.0)
+                                           accel_quadratic=rng.normal(0, 20, lay.n) * UG / 96.0,
+                                           sites_m=rng.uniform(10, 50, (lay.n, 3)) * 1e-3)
+    truth = CalibParams(*(getattr(truth, f) for f in (
+        "accel_scale", "accel_misalignment", "accel_bias", "gyro_scale", "gyro_misalignment",
+        "gyro_bias", "accel_quadratic", "accel_lever_arm")), time_offset=1e-3)
     data = schedule_data(get_calib_schedule("12-position"), truth=truth, earth=EARTH,
                          layout=lay)
-    geo = data.geometry()
-    pl = ParamLayout(lay.n, quadratic=quadratic, base=True)
+    geo = data.geometry(lever)
+    assert geo.n_readings == 12 * 8 + 11 * 4 + (22 * 4 if lever else 0)
+    pl = ParamLayout(lay.n, quadratic=quadratic, base=True, lever=lever)
     x = np.concatenate([truth.vector(pl), np.zeros(3)])
     J = calib_jacobian(x, BASE, geo, pl)
     num = np.empty_like(J)
@@ -188,7 +195,19 @@ def test_the_parameter_vector_and_its_units():
     assert np.array_equal(back.vector(pl), x)
     assert set(p.to_dict()) == {"accel_scale_ppm", "accel_misalignment_arcsec", "accel_bias_ug",
                                 "accel_quadratic_ug_per_g2", "gyro_scale_ppm",
-                                "gyro_misalignment_arcsec", "gyro_bias_dph"}
+                                "gyro_misalignment_arcsec", "gyro_bias_dph",
+                                "accel_lever_arm_mm", "time_offset_ms"}
+    full = ParamLayout(3, quadratic=True, lever=True)
+    names = full.names()
+    assert full.size == 8 * 3 + 3 + 9 + 1 + 3
+    assert names[full.slices["accel lever arm"].start] == "accel 1 lever arm x"
+    assert names[full.slices["time offset"].start] == "accel time offset"
+    u = full.edge_units()
+    assert u[full.slices["accel lever arm"]][0] == 1e-3 == u[full.slices["time offset"]][0]
+    x = np.arange(full.sensor_size, dtype=float)
+    back = CalibParams.from_vector(x, full)
+    assert back.time_offset == x[full.slices["time offset"]][0]
+    assert np.array_equal(back.vector(full), x)
     with pytest.raises(ConfigurationError, match="gyro_misalignment must be finite with shape"):
         CalibParams(np.zeros(3), np.zeros((3, 2)), np.zeros(3), np.zeros(3), np.zeros(3),
                     np.zeros(3), np.zeros(3))
@@ -197,12 +216,13 @@ def test_the_parameter_vector_and_its_units():
     assert np.array_equal(q.accel_quadratic, np.full(3, 2e-6))   # the simulator takes it
 
 
-def test_the_woodbury_products_are_those_of_the_full_covariance():
+@pytest.mark.parametrize("accel", [False, True])
+def test_the_woodbury_products_are_those_of_the_full_covariance(accel):
     lay = get_layout("tetrahedron")
     truth = CalibParams.from_sensor_errors(_errors(lay.n, np.random.default_rng(14)), lay.H)
     data = schedule_data(get_calib_schedule("12-position"), truth=truth, earth=EARTH,
                          layout=lay, base_dcm=BASE)
-    geo, var = data.geometry(), data.variance()
+    geo, var = data.geometry(accel), data.variance(accel)
     B = np.random.default_rng(15).normal(size=(geo.n_readings, 5))
     S = readings_covariance(geo, BASE, var, ARCSEC)
     dense = B.T @ np.linalg.solve(S, B)

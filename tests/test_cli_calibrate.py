@@ -142,15 +142,27 @@ def test_a_calibration_file_corrects_the_log_for_estimate_and_align(cal_log, tmp
 def test_applying_a_calibration_inverts_the_forward_model(cal_log, tmp_path, capsys):
     from rrins_mj.estimation.calib import calibrate
     from rrins_mj.estimation.calib.log_data import calib_data_from_log
+    from rrins_mj.estimation.calib.report import model_options
     from rrins_mj.io.calibration_file import apply_calibration
 
     toml = tmp_path / "cal.toml"
     assert main(["calibrate", str(cal_log), "--model", "full", "--out", str(toml)]) == 0
     capsys.readouterr()
-    log = apply_calibration(ImuLog.load(cal_log), read_calibration(toml))
-    res = calibrate(calib_data_from_log(log, log.earth))
-    P = res.layout.sensor_size
-    assert np.abs(res.x[:P] / res.std[:P]).max() < 1e-3     # nothing left to calibrate
+    cal = read_calibration(toml)
+    log = apply_calibration(ImuLog.load(cal_log), cal)
+    res = calibrate(calib_data_from_log(log, log.earth), model_options("full"))
+    lay = res.layout
+    z = np.abs(res.x / np.where(res.std > 0, res.std, 1.0))
+    # nothing left to calibrate but the reported terms (which, left in the readings, go
+    # through the inverse forward model too: below 1 % of a bound on the others)
+    for group, sl in lay.slices.items():
+        if group not in ("accel lever arm", "time offset", "base attitude"):
+            assert z[sl].max() < 0.02, group
+    # the lever arms and the time offset are reported, not applied: still there, the same
+    np.testing.assert_allclose(res.x[lay.slices["accel lever arm"]] / 1e-3,
+                               np.ravel(cal.meta["accel_sites_mm"]), atol=0.05)
+    assert abs(res.x[lay.slices["time offset"]][0] / 1e-3
+               - cal.meta["accel_time_offset_ms"]) < 0.01
     wrong = tmp_path / "triad.toml"
     wrong.write_text(toml.read_text().replace("[0.0, 0.0, -1.0]", "[0.0, 0.0, 1.0]"))
     with pytest.raises(SystemExit) as exc:

@@ -30,6 +30,8 @@ from rrins_mj.estimation.calib.report import (
     MODELS,
     model_options,
     sensor_entries,
+    simulator_terms,
+    time_offset_entry,
     truth_z_scores,
 )
 from rrins_mj.io.calibration_file import write_calibration
@@ -103,6 +105,12 @@ def _table(kind: str, rows: list[dict], bias_key: str, bias_unit: str) -> None:
         if quad:
             line += f"  {_pm(r['quadratic_ug_per_g2'], r['quadratic_ug_per_g2_std'], 2):>18}"
         print(line)
+    if "lever_arm_mm" in rows[0]:
+        print("  lever arm from the gyros' centre, body x, y, z, mm (estimate ± 1-sigma)")
+        for r in rows:
+            print(f"  {r['sensor']:<7}" + ", ".join(
+                _pm(v, s, 3) for v, s in zip(r["lever_arm_mm"], r["lever_arm_mm_std"],
+                                             strict=True)))
 
 
 def _pm(value: float, std: float, digits: int) -> str:
@@ -123,7 +131,12 @@ def _truth(meta: dict, result: Calibration, H: np.ndarray) -> dict[str, float]:
         return {}
     if errors.n_sensors != H.shape[0]:
         return {}
-    return truth_z_scores(result, errors, H)
+    sites = meta.get("sites_m")
+    try:
+        sites_m = None if sites is None else np.asarray(sites, float).reshape(H.shape[0], 3)
+    except (TypeError, ValueError):
+        return {}
+    return truth_z_scores(result, errors, H, sites_m)
 
 
 def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
@@ -159,6 +172,10 @@ def run(args: argparse.Namespace) -> int:
                   f"({enc_source}; the verdict takes it as a bound)")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
+    offset = time_offset_entry(result)
+    if offset:
+        print(f"accelerometer time offset (their lag behind the gyros): "
+              f"{_pm(offset['time_offset_ms'], offset['time_offset_ms_std'], 4)} ms")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
     for line in axis_report(result, H).splitlines():
         print_wrapped(line.strip(), "    " if line.startswith(" ") else "  ")
@@ -187,15 +204,17 @@ def run(args: argparse.Namespace) -> int:
                "verdict": {"chi2": float(result.chi2), "dof": result.dof,
                            "p_value": float(result.p_value), "p_lower": float(result.p_lower),
                            "converged": bool(result.converged), "reason": result.reason()},
+               **offset,
                "stops": int(data.f.shape[-2]), "slews": int(data.slew_start.size),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",
-                                                   "quadratic": "µg/g²"}}
+                                                   "quadratic": "µg/g²", "lever arm": "mm",
+                                                   "time offset": "ms"}}
         write_text_atomic(args.json, json_text(out))
         print(f"wrote {args.json}")
     if args.out:
-        write_calibration(args.out, entries, fields)
+        write_calibration(args.out, entries, {**fields, **simulator_terms(entries, offset)})
         print(f"wrote {args.out}")
     if not trusted:
         print_wrapped(f"rrins-mj: the calibration is not to be trusted ({result.reason()}): "

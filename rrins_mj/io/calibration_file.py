@@ -30,6 +30,14 @@ iteration), the projection of the input on the true axis; then the misalignment,
 u + (h - axis) . v`` with ``v = pinv(A) u`` the input from the n true axes ``A``: a correction of
 the size of the misalignment (1e-4), so each sensor keeps its own noise and the parity space
 of a redundant layout is kept.
+
+A calibration of the full model also carries the accelerometers' lever arms (``[accel]
+lever_arm_mm``, and at the top level ``accel_sites_mm``, a scenario's ``[gimbal]
+accel_sites_mm``) and their time offset (``accel_time_offset_ms``, the scenario's ``[errors]``
+key), each with its ``_std``. These are reported, not applied: correcting the size effect
+needs each sample's angular rate and acceleration, the offset a resampling of the
+accelerometer series, and :func:`apply_calibration` leaves both in the readings (a still
+dwell shows neither).
 """
 
 from __future__ import annotations

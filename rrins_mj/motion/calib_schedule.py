@@ -63,7 +63,7 @@ from rrins_mj.core.frames import (
 
 __all__ = ["CALIB_SCHEDULES", "GIMBAL_CALIB_SCHEDULES", "CalibSchedule", "CalibStep",
            "GimbalCalibSchedule", "JointStep", "axis_rotation", "get_calib_schedule",
-           "slew_earth_weight"]
+           "slew_earth_weight", "slew_halves"]
 
 #: Gauss-Legendre nodes of the Earth-rate integral over one rotation (the integrand is smooth;
 #: 32 nodes give it to rounding for turns up to 180 deg).
@@ -203,6 +203,58 @@ def slew_earth_weight(axis: ArrayLike, angle: ArrayLike, duration: ArrayLike) ->
     K = skew(np.asarray(axis, float))
     T = np.asarray(duration, float)[:, None, None]
     return T * (np.eye(3) - s1[:, None, None] * K + s2[:, None, None] * (K @ K))
+
+
+def slew_halves(axis: ArrayLike, angle: ArrayLike, duration: ArrayLike) -> dict[str, np.ndarray]:
+    """What an accelerometer integrates through each half of minimum-jerk slews, (J, 2, ...).
+
+    Through a slew from stop k an accelerometer at ``r`` (body frame) reads the specific force
+    of the centre ``R(t)^T f_k`` plus the centripetal ``[w x]^2 r`` and the tangential
+    ``dw/dt x r``; over each half (split at the peak rate, ``t = T / 2``) these integrate to
+    ``W f_k + L r`` with ``L = integral [w x]^2 dt +- [w_mid x]`` (the tangential part, +
+    in the first half, - in the second), and an output lag ``tau`` takes
+    ``tau (D f_k + O r)`` off, ``D = R_end^T - R_start^T`` and ``O = [w_end x]^2 - [w_start
+    x]^2`` at the half's ends (docs/method.md §11).
+
+    Parameters
+    ----------
+    axis, angle, duration : array_like, shapes (J, 3), (J,), (J,)
+        As :func:`slew_earth_weight`.
+
+    Returns
+    -------
+    dict of ndarray
+        ``weight`` (J, 2, 3, 3) s, ``force_lag`` D (J, 2, 3, 3), ``lever`` L (J, 2, 3, 3)
+        rad^2/s and rad/s, ``lever_lag`` O (J, 2, 3, 3) rad^2/s^2, ``force_weight`` (J, 2, 3,
+        3, 3, 3) s (``M[a, b, c, d] = integral R[c, a] R[d, b] dt``, so that ``integral
+        (R^T f)(R^T f)^T dt = M : f f^T``), ``duration`` (J, 2) s.
+    """
+    a = np.asarray(axis, float)
+    ang = np.asarray(angle, float)
+    T = np.asarray(duration, float)
+    K = skew(a)
+    KK = K @ K
+    x, wq = np.polynomial.legendre.leggauss(_NODES)
+    s = np.concatenate([0.25 * (x + 1.0), 0.5 + 0.25 * (x + 1.0)])     # both halves' nodes
+    p, dp = minimum_jerk(s)
+    R = axis_rotation(a[:, None, :], ang[:, None] * p).reshape(-1, 2, _NODES, 3, 3)
+    w = 0.25 * wq * T[:, None]                                           # (J, Q) per half
+    weight = np.einsum("jq,jhqba->jhab", w, R)
+    force = np.einsum("jq,jhqca,jhqdb->jhabcd", w, R, R)
+    rate2 = (ang[:, None, None] * dp.reshape(2, _NODES) / T[:, None, None]) ** 2  # (J, 2, Q)
+    cent = np.einsum("jq,jhq->jh", w, rate2)[..., None, None] * KK[:, None]
+    w_mid = ang * 1.875 / T                                              # p'(1/2) = 15/8
+    tang = np.stack([w_mid, -w_mid], axis=1)[..., None, None] * K[:, None]
+    R_mid = axis_rotation(a, 0.5 * ang)
+    R_end = axis_rotation(a, ang)
+    I = np.broadcast_to(np.eye(3), R_mid.shape)
+    force_lag = np.stack([np.swapaxes(R_mid, -1, -2) - I,
+                          np.swapaxes(R_end - R_mid, -1, -2)], axis=1)
+    O_mid = (w_mid**2)[:, None, None] * KK
+    lever_lag = np.stack([O_mid, -O_mid], axis=1)
+    return {"weight": weight, "force_lag": force_lag, "lever": cent + tang,
+            "lever_lag": lever_lag, "force_weight": force,
+            "duration": np.stack([0.5 * T, 0.5 * T], axis=1)}
 
 
 def _table(name: str, turns: str, *, first_hold_s: float = 70.0, hold_s: float = 20.0,

@@ -4,7 +4,8 @@
 true sensor parameters (:class:`~rrins_mj.estimation.calib.model.CalibParams`; from the
 simulator's errors with :meth:`CalibParams.from_sensor_errors`) into what the calibration
 estimator takes (:class:`~rrins_mj.estimation.calib.data.CalibData`): the ideal means of
-every hold and the gyro increments through every rotation (the model's readings,
+every hold and the gyro and accelerometer increments through every rotation (the truth's lever
+arms and time offset included; the model's readings,
 :func:`~rrins_mj.estimation.calib.model.calib_readings`, with the exact minimum-jerk Earth-rate
 weights), and, given a generator, M noisy copies drawn at once: white noise of the means
 (per-sample std over sqrt(hold x rate)) and of the increments (per-sample std x sqrt(T / rate)),
@@ -27,6 +28,7 @@ from rrins_mj.core.units import UG
 from rrins_mj.estimation.bias.model import rotvec_to_dcm
 from rrins_mj.estimation.calib.data import CalibData
 from rrins_mj.estimation.calib.model import (
+    AccelSegments,
     CalibGeometry,
     CalibParams,
     ParamLayout,
@@ -39,6 +41,7 @@ from rrins_mj.motion.calib_schedule import (
     GimbalCalibSchedule,
     axis_rotation,
     slew_earth_weight,
+    slew_halves,
 )
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.model import SensorErrorModel
@@ -118,20 +121,23 @@ def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule, *, truth: Calib
     if not slews:
         axes, angles, T = axes[:0], angles[:0], T[:0]
     J = T.size
+    seg = AccelSegments.of_halves(np.arange(J), slew_halves(axes, angles, T))
     geo = CalibGeometry(lay.H, np.asarray(earth.f_n, float), np.asarray(earth.omega_ie_n, float),
                         E, np.arange(J), angles[:, None] * axes,
-                        slew_earth_weight(axes, angles, T), T)
+                        slew_earth_weight(axes, angles, T), T, seg)
     C_base = np.eye(3) if base_dcm is None else np.asarray(base_dcm, float)
-    truth_layout = ParamLayout(n, quadratic=True, base=False)
+    truth_layout = ParamLayout(n, quadratic=True, base=False, lever=True)
     z = calib_readings(truth.vector(truth_layout), C_base, geo, truth_layout)
     N = schedule.holds() * noise.rate_hz
     std = np.concatenate([np.outer(1 / np.sqrt(N), np.full(n, noise.accel_noise)),
                           np.outer(1 / np.sqrt(N), np.full(n, noise.gyro_noise))], axis=1)
     slew_std = np.outer(np.sqrt(T / noise.rate_hz), np.full(n, noise.gyro_noise))
+    dvel_std = np.outer(np.sqrt(seg.duration / noise.rate_hz), np.full(n, noise.accel_noise))
     E_meas, rotvec = E, geo.rotvec
     if rng is not None:
         M = 1 if runs is None else int(runs)
-        var = np.concatenate([std.reshape(-1), slew_std.reshape(-1)]) ** 2
+        var = np.concatenate([std.reshape(-1), slew_std.reshape(-1),
+                              dvel_std.reshape(-1)]) ** 2
         z = z + rng.standard_normal((M, z.size)) * np.sqrt(var)
         eps = rng.standard_normal((M, K, 3)) * noise.encoder_sigma
         E_meas = rotvec_to_dcm(eps) @ E
@@ -139,11 +145,14 @@ def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule, *, truth: Calib
         if runs is None:
             z, E_meas, rotvec = z[0], E_meas[0], rotvec[0]
     stops = z[..., :K * 2 * n].reshape(z.shape[:-1] + (K, 2 * n))
+    a0 = K * 2 * n + J * n
     return CalibData(lay, earth, stops[..., :n], stops[..., n:], std, E_meas,
                      slew_start=np.arange(J),
-                     slew_dtheta=z[..., K * 2 * n:].reshape(z.shape[:-1] + (J, n)),
+                     slew_dtheta=z[..., K * 2 * n:a0].reshape(z.shape[:-1] + (J, n)),
                      slew_rotvec=rotvec, slew_weight=geo.weight, slew_duration=T,
-                     slew_std=slew_std)
+                     slew_std=slew_std, accel_segments=seg,
+                     slew_dvel=z[..., a0:].reshape(z.shape[:-1] + (seg.S, n)),
+                     slew_dvel_std=dvel_std)
 
 
 def _joint_path(schedule: GimbalCalibSchedule, rate_hz: float) -> tuple[np.ndarray, ...]:

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.geometry import SensorLayout, get_layout
-from rrins_mj.estimation.calib.model import CalibGeometry
+from rrins_mj.estimation.calib.model import AccelSegments, CalibGeometry
 
 __all__ = ["CalibData"]
 
@@ -65,6 +65,13 @@ class CalibData:
         s.
     slew_std : array_like, shape (J, n)
         Standard deviation of each increment, rad (white noise: ARW sqrt(T_j)).
+    accel_segments : AccelSegments, optional
+        The half slews the accelerometer increments are read over (S of them; the full
+        model's lever arms and time offset are seen through them). Default: not measured.
+    slew_dvel : array_like, shape (..., S, n)
+        Accelerometer increments through each half slew (the integrated outputs), m/s.
+    slew_dvel_std : array_like, shape (S, n)
+        Standard deviation of each accelerometer increment, m/s.
     """
 
     layout: SensorLayout
@@ -79,6 +86,9 @@ class CalibData:
     slew_weight: np.ndarray = _NONE
     slew_duration: np.ndarray = _NONE
     slew_std: np.ndarray = _NONE
+    accel_segments: AccelSegments | None = None
+    slew_dvel: np.ndarray = _NONE
+    slew_dvel_std: np.ndarray = _NONE
 
     def __post_init__(self) -> None:
         layout = get_layout(self.layout)
@@ -105,34 +115,72 @@ class CalibData:
                 "slew_std": _array(self.slew_std if J else np.ones((0, n)), "slew_std", (J, n))}
         if J and (np.any(vals["slew_std"] <= 0) or np.any(vals["slew_duration"] <= 0)):
             raise ConfigurationError("CalibData.slew_std and slew_duration must be > 0")
+        accel = (self.accel_segments, self.slew_dvel, self.slew_dvel_std)
+        if any(a is not None for a in accel):
+            seg = self.accel_segments
+            if seg is None or self.slew_dvel is None or self.slew_dvel_std is None:
+                raise ConfigurationError("CalibData: give accel_segments, slew_dvel and "
+                                         "slew_dvel_std together")
+            if seg.S and (np.any(seg.start < 0) or np.any(seg.start > K - 2)):
+                raise ConfigurationError("CalibData.accel_segments.start must be stop indices "
+                                         f"0..{K - 2}")
+            vals.update(slew_dvel=_array(self.slew_dvel, "slew_dvel", (seg.S, n)),
+                        slew_dvel_std=_array(self.slew_dvel_std, "slew_dvel_std", (seg.S, n)))
+            if seg.S and np.any(vals["slew_dvel_std"] <= 0):
+                raise ConfigurationError("CalibData.slew_dvel_std must be > 0")
         object.__setattr__(self, "layout", layout)
         for k, v in vals.items():
             object.__setattr__(self, k, v)
+
+    @property
+    def has_accel_slews(self) -> bool:
+        """Whether the accelerometer increments through the slews were measured."""
+        return self.accel_segments is not None
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
         """The leading dimensions (M data sets), () for one."""
         return tuple(np.broadcast_shapes(self.f.shape[:-2], self.w.shape[:-2],
                                          self.encoder_dcm.shape[:-3],
-                                         np.shape(self.slew_dtheta)[:-2]))
+                                         np.shape(self.slew_dtheta)[:-2],
+                                         np.shape(self.slew_dvel)[:-2]
+                                         if self.has_accel_slews else ()))
 
-    def geometry(self) -> CalibGeometry:
-        """The model's inputs besides the parameters (:class:`CalibGeometry`)."""
+    def _accel(self, accel_slews: bool) -> bool:
+        if accel_slews and not self.has_accel_slews:
+            raise ConfigurationError("the lever arms and the time offset are seen through the "
+                                     "accelerometer increments of the slews, and these data "
+                                     "have none (slew_dvel)")
+        return accel_slews
+
+    def geometry(self, accel_slews: bool = False) -> CalibGeometry:
+        """The model's inputs besides the parameters (:class:`CalibGeometry`), with the
+        accelerometer increments' when ``accel_slews``."""
+        use = self._accel(accel_slews)
         return CalibGeometry(self.layout.H, np.asarray(self.earth.f_n, float),
                              np.asarray(self.earth.omega_ie_n, float), self.encoder_dcm,
                              np.asarray(self.slew_start), np.asarray(self.slew_rotvec),
-                             np.asarray(self.slew_weight), np.asarray(self.slew_duration))
+                             np.asarray(self.slew_weight), np.asarray(self.slew_duration),
+                             self.accel_segments if use else None)
 
-    def readings(self) -> np.ndarray:
-        """The reading vector: per stop [f_k, w_k], then the slews' increments, (..., Nz)."""
+    def readings(self, accel_slews: bool = False) -> np.ndarray:
+        """The reading vector: per stop [f_k, w_k], then the slews' gyro increments and
+        (``accel_slews``) their accelerometer increments, (..., Nz)."""
         shape = self.batch_shape
-        n = self.layout.n
+        n, J = self.layout.n, len(self.slew_start)
+        S = 0 if self.accel_segments is None else self.accel_segments.S
         stops = np.concatenate(np.broadcast_arrays(self.f, self.w), axis=-1)
         stops = np.broadcast_to(stops, shape + stops.shape[-2:]).reshape(shape + (-1,))
-        d = np.broadcast_to(np.asarray(self.slew_dtheta), shape + (len(self.slew_start), n))
-        return np.concatenate([stops, d.reshape(shape + (-1,))], axis=-1)
+        parts = [stops, np.broadcast_to(np.asarray(self.slew_dtheta),
+                                        shape + (J, n)).reshape(shape + (-1,))]
+        if self._accel(accel_slews):
+            parts.append(np.broadcast_to(np.asarray(self.slew_dvel),
+                                         shape + (S, n)).reshape(shape + (-1,)))
+        return np.concatenate(parts, axis=-1)
 
-    def variance(self) -> np.ndarray:
+    def variance(self, accel_slews: bool = False) -> np.ndarray:
         """Variance of each reading (white noise), shape (Nz,)."""
-        return np.concatenate([self.std.reshape(-1),
-                               np.asarray(self.slew_std).reshape(-1)]) ** 2
+        parts = [self.std.reshape(-1), np.asarray(self.slew_std).reshape(-1)]
+        if self._accel(accel_slews):
+            parts.append(np.asarray(self.slew_dvel_std).reshape(-1))
+        return np.concatenate(parts) ** 2

@@ -53,6 +53,9 @@ class CalibOptions:
     quadratic : bool
         Estimate the accelerometers' quadratic coefficients (needs three distinct inputs per
         accelerometer).
+    lever : bool
+        Estimate each accelerometer's lever arm and the accelerometers' time offset, from the
+        accelerometer increments through the slews (:attr:`CalibData.slew_dvel`).
     base_dcm : ndarray, shape (3, 3), or None
         The base attitude when it is known (then it is not estimated).
     encoder_sigma : float
@@ -81,6 +84,7 @@ class CalibOptions:
     """
 
     quadratic: bool = False
+    lever: bool = False
     base_dcm: np.ndarray | None = None
     encoder_sigma: float = 0.0
     max_iter: int = 20
@@ -100,7 +104,7 @@ class CalibOptions:
                                      "in (0, 1)")
         if self.base_dcm is not None and np.shape(self.base_dcm) != (3, 3):
             raise ConfigurationError("CalibOptions.base_dcm must be a (3, 3) rotation matrix")
-        groups = ParamLayout(1, quadratic=self.quadratic).slices
+        groups = ParamLayout(1, quadratic=self.quadratic, lever=self.lever).slices
         bad = [g for g in self.fixed if g not in groups or g == "base attitude"]
         if bad:
             raise ConfigurationError(f"CalibOptions.fixed: unknown group(s) {bad}; known: "
@@ -108,7 +112,8 @@ class CalibOptions:
 
     def param_layout(self, n: int) -> ParamLayout:
         """The parameters these options estimate for n sensors of each kind."""
-        return ParamLayout(n, quadratic=self.quadratic, base=self.base_dcm is None)
+        return ParamLayout(n, quadratic=self.quadratic, base=self.base_dcm is None,
+                           lever=self.lever)
 
     def free(self, layout: ParamLayout) -> np.ndarray:
         """Which parameters of ``layout`` are estimated (not :attr:`fixed`), bool (P,)."""
@@ -216,13 +221,14 @@ class Calibration:
         """One line per parameter in edge units: estimate and bound (one data set)."""
         units = self.layout.edge_units()
         label = {"scale": "ppm", "misalignment": "arcsec", "quadratic": "µg/g²",
-                 "attitude": "arcsec"}
+                 "attitude": "arcsec", "arm": "mm", "offset": "ms"}
         lines = [f"chi2 = {float(self.chi2):.4g} on {self.dof} dof, p = "
                  f"{float(self.p_value):.3g}: " + ("consistent" if bool(self.ok) else
                                                     "NOT TO BE TRUSTED: " + self.reason())]
         std = self.std
         for i, name in enumerate(self.layout.names()):
-            what = name.split()[-1] if "misalignment" not in name else "misalignment"
+            what = "misalignment" if "misalignment" in name else "arm" if "lever arm" in name \
+                else name.split()[-1]
             unit = ("µg" if name.startswith("accel") else "°/h") if what == "bias" else \
                 label.get(what, "arcsec")
             lines.append(f"{name:28s} {self.x[i] / units[i]:12.4f} ± {std[i] / units[i]:.3g} "
@@ -275,7 +281,8 @@ def _warn_weak(std: np.ndarray, layout: ParamLayout, data: CalibData) -> None:
     if not weak:
         return
     units = layout.edge_units()
-    label = {"scale": " ppm", "misalignment": " arcsec", "quadratic": " µg/g²"}
+    label = {"scale": " ppm", "misalignment": " arcsec", "quadratic": " µg/g²", "arm": " mm",
+             "offset": " ms"}
     parts = []
     for group, worst, typical in weak:
         u = units[layout.slices[group].start]
@@ -291,7 +298,8 @@ def _warn_weak(std: np.ndarray, layout: ParamLayout, data: CalibData) -> None:
                   UnobservableScheduleWarning, stacklevel=3)
 
 
-def _chunk_geometry(geo: CalibGeometry, M: int, sl: slice) -> CalibGeometry:
+def _chunk_geometry(geo: CalibGeometry, M: int, sl: slice | int) -> CalibGeometry:
+    """Data sets ``sl`` of the geometry (an int: one, without leading dimensions)."""
     def part(a: np.ndarray, tail: int) -> np.ndarray:
         return np.broadcast_to(a, (M,) + a.shape[a.ndim - tail:])[sl]
     return dataclasses.replace(geo, E=part(geo.E, 3), rotvec=part(geo.rotvec, 2),
@@ -300,10 +308,7 @@ def _chunk_geometry(geo: CalibGeometry, M: int, sl: slice) -> CalibGeometry:
 
 def _one(geo: CalibGeometry, M: int, i: int) -> CalibGeometry:
     """Data set i's geometry, without leading dimensions."""
-    def part(a: np.ndarray, tail: int) -> np.ndarray:
-        return np.broadcast_to(a, (M,) + a.shape[a.ndim - tail:])[i]
-    return dataclasses.replace(geo, E=part(geo.E, 3), rotvec=part(geo.rotvec, 2),
-                               weight=part(geo.weight, 3))
+    return _chunk_geometry(geo, M, i)
 
 
 def _exact_encoder_lower_tail(chi2, x, C_base, geo, var, layout, sigma, free) -> np.ndarray:
@@ -350,9 +355,14 @@ def calibrate(data: CalibData, options: CalibOptions | None = None) -> Calibrati
     layout = opts.param_layout(data.layout.n)
     shape = data.batch_shape
     M = int(np.prod(shape)) if shape else 1
-    z = data.readings().reshape(M, -1)
-    var = data.variance()
-    geo = data.geometry()
+    accel = layout.lever and data.slew_start.size > 0
+    if accel and not data.has_accel_slews:
+        raise ConfigurationError("the lever arms and the time offset are seen through the "
+                                 "accelerometer increments of the slews, and these data have "
+                                 "none (slew_dvel): fit a model without them")
+    z = data.readings(accel).reshape(M, -1)
+    var = data.variance(accel)
+    geo = data.geometry(accel)
     if opts.base_dcm is not None:
         C0 = np.broadcast_to(np.asarray(opts.base_dcm, float), (M, 3, 3))
     else:
@@ -360,7 +370,7 @@ def calibrate(data: CalibData, options: CalibOptions | None = None) -> Calibrati
     free = opts.free(layout)
     if opts.check:
         check_calibration(data, layout, C0[0], encoder_sigma=opts.encoder_sigma,
-                          null_tol=opts.null_tol, free=free)
+                          null_tol=opts.null_tol, free=free, accel_slews=accel)
     parts = []
     for a in range(0, M, opts.chunk):
         sl = slice(a, min(a + opts.chunk, M))

@@ -30,10 +30,11 @@ import numpy as np
 
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
-from rrins_mj.core.frames import rot_x, rot_y
+from rrins_mj.core.frames import rot_x, rot_y, skew
 from rrins_mj.core.geometry import SensorLayout, get_layout
 from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.bias.model import encoder_dcm
+from rrins_mj.estimation.calib.accel_slew import AccelSegments
 from rrins_mj.estimation.calib.data import CalibData
 from rrins_mj.estimation.calib.model import rotation_vector
 from rrins_mj.io.log import DWELL, ImuLog
@@ -63,6 +64,15 @@ class SlewRecord:
         ``W = integral R(t)^T dt``, s.
     duration : float
         s.
+    dvel : ndarray, shape (2, n)
+        Each accelerometer's summed velocity increments over the two halves of the slew (cut
+        at the sample end where the encoders' rate peaks), m/s.
+    halves : dict of ndarray
+        The halves' matrices, as :func:`~rrins_mj.motion.calib_schedule.slew_halves` gives
+        them for one slew (``weight``, ``force_lag``, ``lever``, ``lever_lag``,
+        ``force_weight``, ``duration``; leading dimension 2), from the encoder samples.
+    half_samples : tuple of int
+        Samples summed in each half.
     """
 
     start: int
@@ -72,6 +82,9 @@ class SlewRecord:
     rotvec: np.ndarray
     weight: np.ndarray
     duration: float
+    dvel: np.ndarray
+    halves: dict[str, np.ndarray]
+    half_samples: tuple[int, int]
 
     @property
     def n_samples(self) -> int:
@@ -98,14 +111,15 @@ def _refuse_dropout(log: ImuLog, k: int, a: int, b: int) -> None:
     gap = np.round(np.diff(log.t[a:b + 1]) * log.rate_hz) - 1.0
     missing = int(np.sum(np.maximum(gap, 0.0)))
     bad = int(np.count_nonzero(~np.all(np.isfinite(log.dtheta[a + 1:b]), axis=1)
+                               | ~np.all(np.isfinite(log.dvel[a + 1:b]), axis=1)
                                | ~np.all(np.isfinite(log.encoder[a + 1:b]), axis=1)))
     if missing or bad:
         what = ", ".join(p for p in (f"{missing} missing samples" if missing else "",
-                                     f"{bad} samples without gyro or encoder data" if bad
+                                     f"{bad} samples without sensor or encoder data" if bad
                                      else "") if p)
         raise ConfigurationError(
             f"the slew from stop {k + 1} to {k + 2} (t = {log.t[a]:.3f} to {log.t[b]:.3f} s) "
-            f"has a dropout ({what}): its gyro increments are not the whole turn; calibrate "
+            f"has a dropout ({what}): its increments are not the whole turn; calibrate "
             "from the stops alone (--stops-only) or record the slew again")
 
 
@@ -152,9 +166,51 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
         weight = np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
         _refuse_dropout(log, k, a, b)
         dtheta = np.sum(log.dtheta[first:last + 1], axis=0)
+        m, halves = _halves(R, rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:]), dt,
+                            log.t[a:last + 1] - log.t[a])
+        dvel = np.stack([np.sum(log.dvel[first:a + m + 1], axis=0),
+                         np.sum(log.dvel[a + m + 1:last + 1], axis=0)])
         out.append(SlewRecord(k, first, last, dtheta, rotvec, weight,
-                              float(log.t[last] - log.t[a])))
+                              float(log.t[last] - log.t[a]), dvel, halves,
+                              (m, last - a - m)))
     return out
+
+
+def _halves(R: np.ndarray, rv: np.ndarray, dt: np.ndarray,
+            t: np.ndarray) -> tuple[int, dict[str, np.ndarray]]:
+    """One slew's two halves (:class:`~rrins_mj.estimation.calib.accel_slew.AccelSegments`
+    terms) from its attitudes ``R`` (N + 1, 3, 3) relative to the start at the sample ends,
+    the steps' rotation vectors ``rv`` (N, 3) and lengths ``dt`` (N,), and the ends' times
+    ``t`` (N + 1,) from the start: the cut at the sample end m where the rate peaks, then per
+    half the trapezoid sums (``W`` with its end correction ``- dt^2 / 12 (g'(b) - g'(a))``,
+    ``g' = -[w x] R^T`` at the cut: the trapezoid's error there is ~1e-4 m/s at 1 g and
+    1 rad/s), the centripetal sum of the steps' mean rates and the tangential ``+-[w_m x]``."""
+    N = rv.shape[0]
+    w = rv / dt[:, None]                                         # steps' mean body rates
+    w_end = 0.5 * (w[:-1] + w[1:])                               # at the inner sample ends
+    m = int(np.argmax(np.linalg.norm(w_end, axis=-1))) + 1 if N > 1 else 1
+    Wm = skew(w_end[m - 1]) if N > 1 else np.zeros((3, 3))
+    Rt = np.swapaxes(R, -1, -2)
+    I = np.eye(3)
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("weight", "force_lag", "lever",
+                                                       "lever_lag", "force_weight",
+                                                       "duration")}
+    h2 = (0.5 * (dt[m - 1] + dt[min(m, N - 1)])) ** 2 / 12.0
+    slope = -Wm @ Rt[m]                                          # d R^T / dt at the cut
+    for sign, sl in ((1.0, slice(0, m)), (-1.0, slice(m, N))):
+        d = dt[sl]
+        Ra, Rb = Rt[sl.start:sl.stop], Rt[sl.start + 1:sl.stop + 1]
+        out["weight"].append(np.einsum("t,tij->ij", d, 0.5 * (Ra + Rb)) - sign * h2 * slope)
+        Ma = np.einsum("tca,tdb->tabcd", R[sl.start:sl.stop], R[sl.start:sl.stop])
+        Mb = np.einsum("tca,tdb->tabcd", R[sl.start + 1:sl.stop + 1],
+                       R[sl.start + 1:sl.stop + 1])
+        out["force_weight"].append(np.einsum("t,tabcd->abcd", d, 0.5 * (Ma + Mb)))
+        Ws = skew(w[sl])
+        out["lever"].append(np.einsum("t,tij->ij", d, Ws @ Ws) + sign * Wm)
+        out["lever_lag"].append(sign * (Wm @ Wm))
+        out["force_lag"].append(Rt[sl.stop] - (I if sl.start == 0 else Rt[sl.start]))
+        out["duration"].append(np.asarray(t[sl.stop] - t[sl.start]))
+    return m, {k: np.stack(v) for k, v in out.items()}
 
 
 def calib_data_from_log(log: ImuLog, earth: Earth,
@@ -229,7 +285,22 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
         slew_weight=np.array([r.weight for r in recs]).reshape(-1, 3, 3),
         slew_duration=np.array([r.duration for r in recs]),
         slew_std=np.outer(np.sqrt([r.n_samples for r in recs]) / log.rate_hz,
-                          sigma_w).reshape(-1, n))
+                          sigma_w).reshape(-1, n),
+        accel_segments=_segments(recs),
+        slew_dvel=np.array([r.dvel for r in recs]).reshape(-1, n),
+        slew_dvel_std=np.outer(np.sqrt([h for r in recs for h in r.half_samples])
+                               / log.rate_hz, sf).reshape(-1, n))
+
+
+def _segments(recs: list[SlewRecord]) -> AccelSegments:
+    """The half slews of the records, in order (two per slew)."""
+    if not recs:
+        z = np.zeros((0, 3, 3))
+        return AccelSegments(np.zeros(0, int), z, z, z, z, np.zeros((0, 3, 3, 3, 3)),
+                             np.zeros(0))
+    keys = ("weight", "force_lag", "lever", "lever_lag", "force_weight", "duration")
+    return AccelSegments.of_halves(np.array([r.start for r in recs]),
+                                   {k: np.stack([r.halves[k] for r in recs]) for k in keys})
 
 
 def log_encoder_sigma(log: ImuLog) -> tuple[float, str] | None:

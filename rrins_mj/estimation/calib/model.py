@@ -20,8 +20,12 @@ means of the 2n outputs, and per measured slew j (from stop k to k + 1) the gyro
     dtheta_ij = (1 + s_i) h'_i . (r_j + W_j E_k^T C_base^T omega_ie_n) + b_i T_j,
 
 ``r_j`` the rotation vector of the slew from the encoders (body frame), ``W_j`` its Earth-rate
-weight (:func:`rrins_mj.motion.calib_schedule.slew_earth_weight`), ``T_j`` its duration.
-The unknown base attitude is the small angle ``phi`` of ``C_base <- Rot(-phi) C_base``.
+weight (:func:`rrins_mj.motion.calib_schedule.slew_earth_weight`), ``T_j`` its duration; and,
+with the lever arms and the time offset estimated (``ParamLayout.lever``, the full model),
+the accelerometer increments through each slew (:mod:`rrins_mj.estimation.calib.accel_slew`),
+which see each accelerometer's position ``r_i`` (centripetal) and the accelerometers' time
+offset ``tau``. The unknown base attitude is the small angle ``phi`` of
+``C_base <- Rot(-phi) C_base``.
 """
 
 from __future__ import annotations
@@ -34,10 +38,15 @@ import numpy as np
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import skew
 from rrins_mj.core.units import ARCSEC, DPH, G0, PPM, UG
+from rrins_mj.estimation.calib.accel_slew import (
+    AccelSegments,
+    accel_slew_jacobian,
+    accel_slew_readings,
+)
 from rrins_mj.sensors.errors import SensorErrors, rotate_axes
 
-__all__ = ["CalibGeometry", "CalibParams", "ParamLayout", "axis_jacobian", "calib_jacobian",
-           "calib_readings", "misalignment_basis", "rotation_vector", "true_axes"]
+__all__ = ["AccelSegments", "CalibGeometry", "CalibParams", "ParamLayout", "axis_jacobian",
+           "calib_jacobian", "calib_readings", "misalignment_basis", "rotation_vector", "true_axes"]
 
 #: The parameter groups of one sensor kind, in the order of the parameter vector.
 _KINDS = ("accel", "gyro")
@@ -109,14 +118,16 @@ class ParamLayout:
     """Which parameters are estimated and where each sits in the parameter vector.
 
     Order: accelerometers (scale n, misalignment 2n as (a_1, c_1, a_2, ...), bias n, then
-    quadratic n when ``quadratic``), gyros (scale n, misalignment 2n, bias n), then the base
-    attitude (3, when ``base``). SI: scale dimensionless, angles rad, biases m/s^2 and rad/s,
-    quadratic s^2/m.
+    quadratic n when ``quadratic``, then the lever arms 3n as (x_1, y_1, z_1, x_2, ...) when
+    ``lever``), gyros (scale n, misalignment 2n, bias n), the accelerometers' time offset (1,
+    when ``lever``), then the base attitude (3, when ``base``). SI: scale dimensionless, angles
+    rad, biases m/s^2 and rad/s, quadratic s^2/m, lever arms m, time offset s.
     """
 
     n: int
     quadratic: bool = False
     base: bool = True
+    lever: bool = False
     slices: dict[str, slice] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -124,7 +135,11 @@ class ParamLayout:
         sizes = [("accel scale", n), ("accel misalignment", 2 * n), ("accel bias", n)]
         if self.quadratic:
             sizes.append(("accel quadratic", n))
+        if self.lever:
+            sizes.append(("accel lever arm", 3 * n))
         sizes += [("gyro scale", n), ("gyro misalignment", 2 * n), ("gyro bias", n)]
+        if self.lever:
+            sizes.append(("time offset", 1))
         if self.base:
             sizes.append(("base attitude", 3))
         for name, size in sizes:
@@ -151,15 +166,20 @@ class ParamLayout:
             elif group.endswith("misalignment"):
                 kind = group.split()[0]
                 out += [f"{kind} {i + 1} misalignment {ab}" for i in range(self.n) for ab in "ac"]
+            elif group == "accel lever arm":
+                out += [f"accel {i + 1} lever arm {c}" for i in range(self.n) for c in "xyz"]
+            elif group == "time offset":
+                out.append("accel time offset")
             else:
                 kind, what = group.split(" ", 1)
                 out += [f"{kind} {i + 1} {what}" for i in range(sl.stop - sl.start)]
         return out
 
     def edge_units(self) -> np.ndarray:
-        """SI value of one edge unit per parameter (ppm, arcsec, µg, °/h, µg/g^2, arcsec)."""
+        """SI value of one edge unit per parameter (ppm, arcsec, µg, °/h, µg/g^2, mm, ms,
+        arcsec)."""
         unit = {"scale": PPM, "misalignment": ARCSEC, "quadratic": UG / G0**2,
-                "attitude": ARCSEC}
+                "attitude": ARCSEC, "arm": 1e-3, "offset": 1e-3}
         out = np.empty(self.size)
         for group, sl in self.slices.items():
             what = group.split()[-1]
@@ -183,6 +203,11 @@ class CalibParams:
         rad/s.
     accel_quadratic : ndarray, shape (n,)
         ``k2``, s^2/m (output += k2 (a . h')^2).
+    accel_lever_arm : ndarray, shape (n, 3), optional
+        Each accelerometer's position from the gyros' centre, body frame, m (default 0).
+    time_offset : float
+        The accelerometers' lag behind the gyros, s (they report the specific force of
+        ``time_offset`` earlier; default 0).
     """
 
     accel_scale: np.ndarray
@@ -192,17 +217,23 @@ class CalibParams:
     gyro_misalignment: np.ndarray
     gyro_bias: np.ndarray
     accel_quadratic: np.ndarray
+    accel_lever_arm: np.ndarray = None  # type: ignore[assignment]  # None: zeros
+    time_offset: float = 0.0
 
     def __post_init__(self) -> None:
         n = np.shape(self.accel_scale)[0] if np.ndim(self.accel_scale) == 1 else -1
+        if self.accel_lever_arm is None:
+            object.__setattr__(self, "accel_lever_arm", np.zeros((max(n, 0), 3)))
+        shapes = {"accel_misalignment": (n, 2), "gyro_misalignment": (n, 2),
+                  "accel_lever_arm": (n, 3), "time_offset": ()}
         for f in dataclasses.fields(self):
             a = np.array(getattr(self, f.name), dtype=float)
-            want = (n, 2) if f.name.endswith("misalignment") else (n,)
+            want = shapes.get(f.name, (n,))
             if n < 1 or a.shape != want or not np.all(np.isfinite(a)):
                 raise ConfigurationError(
                     f"CalibParams.{f.name} must be finite with shape {want} (n = "
                     f"{max(n, 0)} sensors, from accel_scale), got shape {a.shape}")
-            object.__setattr__(self, f.name, a)
+            object.__setattr__(self, f.name, float(a) if f.name == "time_offset" else a)
 
     @classmethod
     def zeros(cls, n: int) -> CalibParams:
@@ -212,9 +243,12 @@ class CalibParams:
 
     @classmethod
     def from_sensor_errors(cls, errors: SensorErrors, H: np.ndarray,
-                           accel_quadratic: np.ndarray | None = None) -> CalibParams:
+                           accel_quadratic: np.ndarray | None = None,
+                           sites_m: np.ndarray | None = None) -> CalibParams:
         """The simulator's constant errors in this model's terms (the misalignment 3-vector's
-        components on :func:`misalignment_basis`; the component along the axis is dropped).
+        components on :func:`misalignment_basis`; the component along the axis is dropped;
+        the time offset ``errors.accel_time_offset_s``; the lever arms ``sites_m`` (n, 3), m,
+        the simulator's accelerometer sites, default 0).
         """
         B = misalignment_basis(np.asarray(H, float))
         q = np.zeros(errors.n_sensors) if accel_quadratic is None else accel_quadratic
@@ -222,7 +256,10 @@ class CalibParams:
                                                            errors.accel_misalignment, B),
                    np.array(errors.accel_bias), np.array(errors.gyro_scale),
                    np.einsum("nj,nlj->nl", errors.gyro_misalignment, B),
-                   np.array(errors.gyro_bias), np.asarray(q, float))
+                   np.array(errors.gyro_bias), np.asarray(q, float),
+                   np.zeros((errors.n_sensors, 3)) if sites_m is None
+                   else np.asarray(sites_m, float),
+                   float(errors.accel_time_offset_s))
 
     def sensor_errors(self, H: np.ndarray, **other: object) -> SensorErrors:
         """The simulator's :class:`SensorErrors` with these constant errors (and ``other``
@@ -246,6 +283,9 @@ class CalibParams:
             x[sl[f"{kind} bias"]] = getattr(self, f"{kind}_bias")
         if layout.quadratic:
             x[sl["accel quadratic"]] = self.accel_quadratic
+        if layout.lever:
+            x[sl["accel lever arm"]] = self.accel_lever_arm.reshape(-1)
+            x[sl["time offset"]] = self.time_offset
         return x[:layout.sensor_size]
 
     @classmethod
@@ -254,9 +294,11 @@ class CalibParams:
         x = np.asarray(x, dtype=float)
         sl, n = layout.slices, layout.n
         q = x[sl["accel quadratic"]] if layout.quadratic else np.zeros(n)
+        arm = x[sl["accel lever arm"]].reshape(n, 3) if layout.lever else np.zeros((n, 3))
+        tau = float(x[sl["time offset"]][0]) if layout.lever else 0.0
         return cls(x[sl["accel scale"]], x[sl["accel misalignment"]].reshape(n, 2),
                    x[sl["accel bias"]], x[sl["gyro scale"]],
-                   x[sl["gyro misalignment"]].reshape(n, 2), x[sl["gyro bias"]], q)
+                   x[sl["gyro misalignment"]].reshape(n, 2), x[sl["gyro bias"]], q, arm, tau)
 
     def to_dict(self) -> dict[str, list]:
         """The parameters in edge units: ppm, arcsec, µg, °/h and µg/g^2 (JSON-ready)."""
@@ -266,7 +308,9 @@ class CalibParams:
                 "accel_quadratic_ug_per_g2": (self.accel_quadratic * G0**2 / UG).tolist(),
                 "gyro_scale_ppm": (self.gyro_scale / PPM).tolist(),
                 "gyro_misalignment_arcsec": (self.gyro_misalignment / ARCSEC).tolist(),
-                "gyro_bias_dph": (self.gyro_bias / DPH).tolist()}
+                "gyro_bias_dph": (self.gyro_bias / DPH).tolist(),
+                "accel_lever_arm_mm": (self.accel_lever_arm / 1e-3).tolist(),
+                "time_offset_ms": self.time_offset / 1e-3}
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,6 +334,9 @@ class CalibGeometry:
     duration : ndarray, shape (..., J)
         Each slew's duration, s (leading dimensions: one schedule per candidate, as
         :func:`weighted_gram`'s variances).
+    accel : AccelSegments or None
+        The half slews whose accelerometer increments are readings (after the gyros'; None:
+        not read).
     """
 
     H: np.ndarray
@@ -300,6 +347,7 @@ class CalibGeometry:
     rotvec: np.ndarray
     weight: np.ndarray
     duration: np.ndarray
+    accel: AccelSegments | None = None
 
     @property
     def K(self) -> int:
@@ -313,9 +361,10 @@ class CalibGeometry:
 
     @property
     def n_readings(self) -> int:
-        """Length of the reading vector: K 2n stop means, then J n slew increments."""
+        """Length of the reading vector: K 2n stop means, J n gyro increments, then (with
+        ``accel``) S n accelerometer increments."""
         n = self.H.shape[0]
-        return self.K * 2 * n + self.J * n
+        return self.K * 2 * n + self.J * n + (0 if self.accel is None else self.accel.S * n)
 
 
 def _unpack(x: np.ndarray, layout: ParamLayout) -> dict[str, np.ndarray]:
@@ -326,6 +375,12 @@ def _unpack(x: np.ndarray, layout: ParamLayout) -> dict[str, np.ndarray]:
             x.shape[:-1] + (n, 2))
     if not layout.quadratic:
         out["accel quadratic"] = np.zeros(x.shape[:-1] + (n,))
+    if layout.lever:
+        out["accel lever arm"] = x[..., sl["accel lever arm"]].reshape(x.shape[:-1] + (n, 3))
+        out["time offset"] = x[..., sl["time offset"]][..., 0]
+    else:
+        out["accel lever arm"] = np.zeros(x.shape[:-1] + (n, 3))
+        out["time offset"] = np.zeros(x.shape[:-1])
     return out
 
 
@@ -357,7 +412,7 @@ def calib_readings(x: np.ndarray, C_base: np.ndarray, geo: CalibGeometry,
     -------
     ndarray, shape (..., K 2n + J n)
         Per stop ``[f_k (n), w_k (n)]`` (m/s^2, rad/s), then per slew the n gyro increments
-        (rad).
+        (rad), then (``geo.accel``) per half slew the n accelerometer increments (m/s).
     """
     p = _unpack(x, layout)
     Ha = true_axes(geo.H, p["accel misalignment"])
@@ -371,8 +426,12 @@ def calib_readings(x: np.ndarray, C_base: np.ndarray, geo: CalibGeometry,
     d = gs * np.einsum("...ni,...ji->...jn", Hg, rho) \
         + p["gyro bias"][..., None, :] * geo.duration[..., None]
     stops = np.concatenate([f, w], axis=-1)
-    return np.concatenate([stops.reshape(stops.shape[:-2] + (-1,)),
-                           d.reshape(d.shape[:-2] + (-1,))], axis=-1)
+    parts = [stops.reshape(stops.shape[:-2] + (-1,)), d.reshape(d.shape[:-2] + (-1,))]
+    if geo.accel is not None:
+        a = accel_slew_readings(p, Ha, vf, geo.accel)
+        parts.append(a.reshape(a.shape[:-2] + (-1,)))
+    batch = np.broadcast_shapes(*(q.shape[:-1] for q in parts))
+    return np.concatenate([np.broadcast_to(q, batch + q.shape[-1:]) for q in parts], axis=-1)
 
 
 def calib_jacobian(x: np.ndarray, C_base: np.ndarray, geo: CalibGeometry,
@@ -431,4 +490,31 @@ def calib_jacobian(x: np.ndarray, C_base: np.ndarray, geo: CalibGeometry,
             Ms = geo.weight @ Mw[..., geo.start, :, :]           # (..., J, 3, 3)
             Jac[..., isl[:, :, None], cb] = gs[..., None, :, None] * np.einsum(
                 "...ni,...jik->...jnk", Hg, Ms)
+    if geo.accel is not None and geo.accel.S:
+        Mf_k = None
+        if layout.base:
+            Et = np.swapaxes(geo.E, -1, -2)
+            Mf_k = -Et @ np.swapaxes(C_base, -1, -2)[..., None, :, :] @ skew(geo.f_n)
+        rows = K * 2 * n + Jn * n + np.arange(geo.accel.S)[:, None] * n + np.arange(n)
+        _accel_slew_columns(Jac, accel_slew_jacobian(p, Ha, Da, vf, Mf_k, geo.accel),
+                            rows, cols, layout)
     return Jac
+
+
+def _accel_slew_columns(Jac: np.ndarray, blocks: dict[str, np.ndarray], rows: np.ndarray,
+                        cols: dict[str, np.ndarray], layout: ParamLayout) -> None:
+    """Put the accelerometer-increment blocks (:func:`accel_slew_jacobian`) in their rows
+    (S, n) and columns of the Jacobian, in place."""
+    n = layout.n
+    for g in ("accel scale", "accel bias"):
+        Jac[..., rows, cols[g]] = blocks[g]
+    if layout.quadratic:
+        Jac[..., rows, cols["accel quadratic"]] = blocks["accel quadratic"]
+    Jac[..., rows[:, :, None], cols["accel misalignment"].reshape(n, 2)[None]] = \
+        blocks["accel misalignment"]
+    if layout.lever:
+        Jac[..., rows[:, :, None], cols["accel lever arm"].reshape(n, 3)[None]] = \
+            blocks["accel lever arm"]
+        Jac[..., rows, cols["time offset"][0]] = blocks["time offset"]
+    if layout.base:
+        Jac[..., rows[:, :, None], cols["base attitude"]] = blocks["base attitude"]

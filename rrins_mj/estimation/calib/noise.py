@@ -8,8 +8,13 @@ eps_k`` (the gyros' with ``omega_ie_n``), and the rotation vector of the slew fr
 taken from the two encoder attitudes, by ``J_r^-1(r) E_{k+1}^T (eps_{k+1} - eps_k)`` (``J_r``
 the right Jacobian of SO(3)), which correlates a slew's increments with its two stops. The
 Earth-rate part of a slew's increment moves by ``omega_ie T eps`` (below 1e-8 rad) and is left
-out. :func:`readings_covariance` is the full covariance; :func:`weighted_gram` the products
-``B^T Sigma^-1 B`` the estimator needs, through the Woodbury identity.
+out. An accelerometer increment through a slew (the full model) moves with its start stop's
+``eps_k`` as ``-H W_j E_k^T [(C_base^T f_n) x] eps_k`` (the stop-k specific force it
+integrates, turned through the slew), its time-offset term by ``tau g eps`` (below 1e-7 m/s)
+is left out; the encoder samples inside a slew enter through ``W_s`` and the centripetal
+matrix and are taken as exact. :func:`readings_covariance` is the full covariance;
+:func:`weighted_gram` the products ``B^T Sigma^-1 B`` the estimator needs, through the
+Woodbury identity.
 
 ``sigma`` is a bound on the encoder errors, not a measurement of them: encoders better than
 it (the simulator's joint angles are exact unless its gimbal table adds errors) leave the
@@ -40,10 +45,12 @@ def jr_inverse(r: np.ndarray) -> np.ndarray:
     return np.eye(3) + 0.5 * R + c * (R @ R)
 
 
-def _encoder_blocks(geo: CalibGeometry, C_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _encoder_blocks(geo: CalibGeometry,
+                    C_base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The non-zero blocks of :func:`encoder_factor`: per stop its 2n readings' sensitivity
     to its own ``eps_k`` (..., K, 2n, 3), per slew ``Q_j`` (..., J, n, 3), which enters with
-    + at its start stop's ``eps`` and - at the next one's."""
+    + at its start stop's ``eps`` and - at the next one's, and (``geo.accel``) per half slew
+    its accelerometer increments' sensitivity to its start stop's ``eps`` (..., S, n, 3)."""
     H, J = geo.H, geo.J
     Et = np.swapaxes(geo.E, -1, -2)
     fb = np.einsum("...ji,j->...i", C_base, geo.f_n)
@@ -53,7 +60,11 @@ def _encoder_blocks(geo: CalibGeometry, C_base: np.ndarray) -> tuple[np.ndarray,
                         axis=-2)
     Q = np.einsum("ni,...jil->...jnl", H, jr_inverse(geo.rotvec) @ Et[..., geo.start + 1, :, :]) \
         if J else np.zeros(geo.rotvec.shape[:-2] + (0, H.shape[0], 3))
-    return S, Q
+    A = None
+    if geo.accel is not None:
+        A = -np.einsum("ni,...sil->...snl", H, geo.accel.weight @ (
+            Et[..., geo.accel.start, :, :] @ skew(fb)[..., None, :, :]))
+    return S, Q, A
 
 
 def encoder_factor(geo: CalibGeometry, C_base: np.ndarray) -> np.ndarray:
@@ -66,8 +77,8 @@ def encoder_factor(geo: CalibGeometry, C_base: np.ndarray) -> np.ndarray:
     C_base : ndarray, shape (..., 3, 3)
     """
     n, K, J = geo.H.shape[0], geo.K, geo.J
-    S, Q = _encoder_blocks(geo, C_base)
-    G = np.zeros(S.shape[:-3] + (geo.n_readings, 3 * K))
+    S, Q, A = _encoder_blocks(geo, C_base)
+    G = np.zeros(np.broadcast_shapes(S.shape[:-3], Q.shape[:-3]) + (geo.n_readings, 3 * K))
     rows = np.arange(K)[:, None] * 2 * n + np.arange(2 * n)
     ck = 3 * np.arange(K)[:, None] + np.arange(3)
     G[..., rows[:, :, None], ck[:, None, :]] = S
@@ -75,6 +86,9 @@ def encoder_factor(geo: CalibGeometry, C_base: np.ndarray) -> np.ndarray:
         isl = K * 2 * n + np.arange(J)[:, None] * n + np.arange(n)
         G[..., isl[:, :, None], ck[geo.start + 1][:, None, :]] = -Q
         G[..., isl[:, :, None], ck[geo.start][:, None, :]] = Q
+    if A is not None and geo.accel is not None:
+        ia = K * 2 * n + J * n + np.arange(geo.accel.S)[:, None] * n + np.arange(n)
+        G[..., ia[:, :, None], ck[geo.accel.start][:, None, :]] = A
     return G
 
 
@@ -133,7 +147,7 @@ def _woodbury_terms(geo: CalibGeometry, C_base: np.ndarray, var: np.ndarray,
     """``G^T D^-1 G`` (..., 3K, 3K) and ``G^T Bd`` (..., 3K, m), block by block: a stop's
     readings touch only its own eps, a slew's only its two stops' (block tridiagonal)."""
     n, K = geo.H.shape[0], geo.K
-    S, Q = _encoder_blocks(geo, C_base)
+    S, Q, A = _encoder_blocks(geo, C_base)
     batch = np.broadcast_shapes(S.shape[:-3], Q.shape[:-3], var.shape[:-1], Bd.shape[:-2])
     m = Bd.shape[-1]
     C = np.zeros(batch + (K, 3, K, 3))
@@ -145,10 +159,10 @@ def _woodbury_terms(geo: CalibGeometry, C_base: np.ndarray, var: np.ndarray,
     for k in range(K):
         C[..., k, :, k, :] = Cs[..., k, :, :]
     if geo.J:
-        u = 1.0 / var[..., K * 2 * n:].reshape(var.shape[:-1] + (geo.J, n))
+        u = 1.0 / var[..., K * 2 * n:(K * 2 + geo.J) * n].reshape(var.shape[:-1] + (geo.J, n))
         Qt = np.swapaxes(Q, -1, -2)                                # (..., J, 3, n)
         M = (Qt * u[..., None, :]) @ Q
-        Z = Qt @ Bd[..., K * 2 * n:, :].reshape(Bd.shape[:-2] + (geo.J, n, m))
+        Z = Qt @ Bd[..., K * 2 * n:(K * 2 + geo.J) * n, :].reshape(Bd.shape[:-2] + (geo.J, n, m))
         for j, a in enumerate(geo.start):
             b = a + 1
             C[..., a, :, a, :] += M[..., j, :, :]
@@ -157,6 +171,15 @@ def _woodbury_terms(geo: CalibGeometry, C_base: np.ndarray, var: np.ndarray,
             C[..., b, :, a, :] -= M[..., j, :, :]
             Y[..., a, :, :] += Z[..., j, :, :]
             Y[..., b, :, :] -= Z[..., j, :, :]
+    if A is not None and geo.accel is not None and geo.accel.S:
+        off, ns = K * 2 * n + geo.J * n, geo.accel.S
+        u = 1.0 / var[..., off:].reshape(var.shape[:-1] + (ns, n))
+        At = np.swapaxes(A, -1, -2)                                # (..., S, 3, n)
+        MA = (At * u[..., None, :]) @ A
+        ZA = At @ Bd[..., off:, :].reshape(Bd.shape[:-2] + (ns, n, m))
+        for j, a in enumerate(geo.accel.start):
+            C[..., a, :, a, :] += MA[..., j, :, :]
+            Y[..., a, :, :] += ZA[..., j, :, :]
     return C.reshape(batch + (3 * K, 3 * K)), Y.reshape(batch + (3 * K, m))
 
 

@@ -19,10 +19,11 @@ import numpy as np
 
 from rrins_mj.core.exceptions import UnobservableScheduleError
 from rrins_mj.core.units import ARCSEC, DPH, G0, PPM, UG
+from rrins_mj.estimation.calib.accel_slew import AccelSegments
 from rrins_mj.estimation.calib.data import CalibData
 from rrins_mj.estimation.calib.model import CalibGeometry, ParamLayout, calib_jacobian
 from rrins_mj.estimation.calib.noise import weighted_gram
-from rrins_mj.motion.calib_schedule import axis_rotation, slew_earth_weight
+from rrins_mj.motion.calib_schedule import axis_rotation, slew_earth_weight, slew_halves
 
 __all__ = ["TYPICAL", "check_calibration", "fisher_information", "suggest_rotation",
            "undetermined", "weak_groups"]
@@ -33,6 +34,7 @@ _SHARE = 1e-6
 #: a bound above it means the schedule cannot tell the parameter from zero.
 TYPICAL = {"accel scale": 100 * PPM, "accel misalignment": 20 * ARCSEC,
            "accel bias": 100 * UG, "accel quadratic": 10 * UG / G0**2,
+           "accel lever arm": 10e-3, "time offset": 1e-3,
            "gyro scale": 100 * PPM, "gyro misalignment": 20 * ARCSEC, "gyro bias": 0.01 * DPH}
 
 
@@ -108,18 +110,23 @@ def _extended(geo: CalibGeometry, var: np.ndarray, n: int, axis: int, sign: floa
     R = axis_rotation(a, sign * np.pi / 2)
     K, J = geo.K, geo.J
     out = dataclasses.replace(geo, E=np.concatenate([E, (E[-1] @ R)[None]]))
-    stops, slews = var[:K * 2 * n], var[K * 2 * n:]
+    stops, slews = var[:K * 2 * n], var[K * 2 * n:K * 2 * n + J * n]
+    accel = var[K * 2 * n + J * n:]
     stops = np.concatenate([stops, stops[-2 * n:]])
     if J:
         T = float(geo.duration[-1])
+        args = (a[None], np.array([sign * np.pi / 2]), np.array([T]))
         out = dataclasses.replace(
             out, start=np.append(geo.start, K - 1),
             rotvec=np.concatenate([geo.rotvec, sign * np.pi / 2 * a[None]]),
-            weight=np.concatenate([geo.weight, slew_earth_weight(
-                a[None], np.array([sign * np.pi / 2]), np.array([T]))]),
+            weight=np.concatenate([geo.weight, slew_earth_weight(*args)]),
             duration=np.append(geo.duration, T))
         slews = np.concatenate([slews, slews[-n:]])
-    return out, np.concatenate([stops, slews])
+        if geo.accel is not None:
+            more = AccelSegments.of_halves(np.array([K - 1]), slew_halves(*args))
+            out = dataclasses.replace(out, accel=geo.accel.concat(more))
+            accel = np.concatenate([accel, accel[-2 * n:]])
+    return out, np.concatenate([stops, slews, accel])
 
 
 def suggest_rotation(geo: CalibGeometry, var: np.ndarray, layout: ParamLayout,
@@ -164,7 +171,7 @@ def suggest_rotation(geo: CalibGeometry, var: np.ndarray, layout: ParamLayout,
 
 def check_calibration(data: CalibData, layout: ParamLayout, C_base: np.ndarray, *,
                       encoder_sigma: float = 0.0, null_tol: float = 1e-10,
-                      free: np.ndarray | None = None) -> None:
+                      free: np.ndarray | None = None, accel_slews: bool = False) -> None:
     """Refuse a schedule that leaves calibration parameters undetermined.
 
     Parameters
@@ -179,27 +186,34 @@ def check_calibration(data: CalibData, layout: ParamLayout, C_base: np.ndarray, 
         As in :class:`~rrins_mj.estimation.calib.estimate.CalibOptions`.
     free : ndarray of bool, shape (P,), optional
         The parameters estimated (default all); the others are held and not checked.
+    accel_slews : bool
+        Whether the accelerometer increments of the slews are readings.
 
     Raises
     ------
     UnobservableScheduleError
         Naming the undetermined parameters and the rotation that would show them.
     """
-    geo = data.geometry()
+    geo = data.geometry(accel_slews)
+    var = data.variance(accel_slews)
     geo1 = dataclasses.replace(geo, E=_first(geo.E, 3), rotvec=_first(geo.rotvec, 2),
                                weight=_first(geo.weight, 3))
-    F = fisher_information(geo1, C_base, data.variance(), layout, encoder_sigma)
+    F = fisher_information(geo1, C_base, var, layout, encoder_sigma)
     keep = np.ones(layout.size, bool) if free is None else np.asarray(free, bool)
     names = [m for m, k in zip(layout.names(), keep, strict=True) if k]
     missing = undetermined(F[np.ix_(keep, keep)], names, null_tol)
     if not missing:
         return
-    turn, left = suggest_rotation(geo1, data.variance(), layout, C_base,
+    turn, left = suggest_rotation(geo1, var, layout, C_base,
                                   encoder_sigma=encoder_sigma, null_tol=null_tol)
     shows = "all of them" if left == 0 else f"all but {left} of them"
     hint = "" if geo.J or not any(m.startswith("gyro") for m in missing) else (
         "; gyro scale factors and misalignments are seen mainly through slews: give the "
         "gyro increments of the rotations (slew_dtheta)")
+    if not geo.J and any("lever arm" in m or "time offset" in m for m in missing):
+        hint += ("; the accelerometers' lever arms and time offset are seen only through the "
+                 "slews: give the accelerometer increments of the rotations (slew_dvel), or "
+                 "fit a model without them")
     raise UnobservableScheduleError(
         f"these {geo.K} stops and {geo.J} measured slew(s) ({data.layout.n} sensors of each "
         f"kind) cannot determine {len(missing)} calibration parameter(s): "

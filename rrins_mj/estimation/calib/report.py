@@ -25,13 +25,15 @@ from rrins_mj.io.calibration_file import SensorCalibration
 from rrins_mj.sensors.errors import SensorErrors
 
 __all__ = ["FORWARD_MODEL", "FRAME", "MODELS", "model_options", "sensor_calibration",
-           "sensor_entries", "truth_z_scores"]
+           "sensor_entries", "simulator_terms", "time_offset_entry", "truth_z_scores"]
 
 #: The models by name: what each estimates (the base attitude always, unless given).
 MODELS = {
     "bias": "the biases only (scale factors and misalignments held at zero)",
     "scale-misalignment": "per sensor scale factor, two misalignment angles and bias",
-    "full": "scale-misalignment and each accelerometer's quadratic term",
+    "full": "scale-misalignment, each accelerometer's quadratic term and lever arm (its "
+            "position from the gyros' centre, mm) and the accelerometers' time offset (ms), "
+            "the last two from the accelerometer increments through the slews",
 }
 #: The body frame the axes and misalignments refer to.
 FRAME = "gimbal inner frame (body x right, y forward, z up at zero joint angles)"
@@ -46,8 +48,8 @@ def model_options(model: str, **kw: Any) -> CalibOptions:
     if model not in MODELS:
         raise ConfigurationError(f"unknown calibration model {model!r}; known: "
                                  f"{', '.join(MODELS)}")
-    return CalibOptions(quadratic=model == "full", fixed=_HELD if model == "bias" else (),
-                        **kw)
+    return CalibOptions(quadratic=model == "full", lever=model == "full",
+                        fixed=_HELD if model == "bias" else (), **kw)
 
 
 def sensor_entries(result: Calibration, H: np.ndarray) -> dict[str, list[dict[str, Any]]]:
@@ -65,9 +67,9 @@ def sensor_entries(result: Calibration, H: np.ndarray) -> dict[str, list[dict[st
     dict
         ``{"gyro": [...], "accel": [...]}``, one entry per sensor: ``sensor`` (1-based),
         ``scale_ppm``, ``misalignment_arcsec`` (a, c), ``bias_dph`` (gyros) or ``bias_ug``
-        (accelerometers), ``quadratic_ug_per_g2`` (accelerometers, when fitted), each with
-        its ``_std`` (0 for a parameter held), and ``axis_b`` the true unit sensing axis in
-        the body frame.
+        (accelerometers), ``quadratic_ug_per_g2`` and ``lever_arm_mm`` (x, y, z, body frame;
+        accelerometers, when fitted), each with its ``_std`` (0 for a parameter held), and
+        ``axis_b`` the true unit sensing axis in the body frame.
     """
     if result.x.ndim != 1:
         raise ConfigurationError("sensor_entries is for one data set")
@@ -93,9 +95,39 @@ def sensor_entries(result: Calibration, H: np.ndarray) -> dict[str, list[dict[st
                 u = UG / G0**2
                 row["quadratic_ug_per_g2"] = float(x[q] / u)
                 row["quadratic_ug_per_g2_std"] = float(sd[q] / u)
+            if kind == "accel" and lay.lever:
+                arm = sl["accel lever arm"]
+                row["lever_arm_mm"] = (x[arm].reshape(lay.n, 3)[i] / 1e-3).tolist()
+                row["lever_arm_mm_std"] = (sd[arm].reshape(lay.n, 3)[i] / 1e-3).tolist()
             rows.append(row)
         out[kind] = rows
     return out
+
+
+def time_offset_entry(result: Calibration) -> dict[str, float]:
+    """``{"time_offset_ms": ..., "time_offset_ms_std": ...}`` of one data set's result (the
+    accelerometers' lag behind the gyros), or {} when it was not estimated."""
+    lay = result.layout
+    if not lay.lever:
+        return {}
+    i = lay.slices["time offset"].start
+    return {"time_offset_ms": float(result.x[i] / 1e-3),
+            "time_offset_ms_std": float(result.std[i] / 1e-3)}
+
+
+def simulator_terms(entries: dict[str, list[dict[str, Any]]],
+                    offset: dict[str, float]) -> dict[str, Any]:
+    """The full model's lever arms and time offset under the simulator's names and units:
+    ``accel_sites_mm`` (n, 3; a scenario's ``[gimbal] accel_sites_mm``) and
+    ``accel_time_offset_ms`` (``[errors] accel_time_offset_ms``), each with its ``_std``;
+    {} for a model without them."""
+    rows = entries["accel"]
+    if not offset or "lever_arm_mm" not in rows[0]:
+        return {}
+    return {"accel_sites_mm": [r["lever_arm_mm"] for r in rows],
+            "accel_sites_mm_std": [r["lever_arm_mm_std"] for r in rows],
+            "accel_time_offset_ms": offset["time_offset_ms"],
+            "accel_time_offset_ms_std": offset["time_offset_ms_std"]}
 
 
 def sensor_calibration(result: Calibration, H: np.ndarray,
@@ -133,7 +165,8 @@ def sensor_calibration(result: Calibration, H: np.ndarray,
         axes_nominal=H, meta=dict(meta or {}))
 
 
-def truth_z_scores(result: Calibration, errors: SensorErrors, H: np.ndarray) -> dict[str, float]:
+def truth_z_scores(result: Calibration, errors: SensorErrors, H: np.ndarray,
+                   sites_m: np.ndarray | None = None) -> dict[str, float]:
     """Each estimated parameter's error against a simulation's truth, in bounds.
 
     Parameters
@@ -141,9 +174,11 @@ def truth_z_scores(result: Calibration, errors: SensorErrors, H: np.ndarray) -> 
     result : Calibration
         One data set's result.
     errors : SensorErrors
-        The simulator's errors (their constant scale factors, misalignments and biases; the
-        simulator has no quadratic term).
+        The simulator's errors (their constant scale factors, misalignments, biases,
+        quadratic terms and time offset).
     H : ndarray, shape (n, 3)
+    sites_m : ndarray, shape (n, 3), optional
+        The simulator's accelerometer sites, m (the true lever arms; default 0).
 
     Returns
     -------
@@ -152,7 +187,9 @@ def truth_z_scores(result: Calibration, errors: SensorErrors, H: np.ndarray) -> 
         parameters held or not estimated left out.
     """
     lay = result.layout
-    truth = CalibParams.from_sensor_errors(errors, np.asarray(H, float)).vector(lay)
+    truth = CalibParams.from_sensor_errors(errors, np.asarray(H, float),
+                                           np.asarray(errors.accel_quadratic, float),
+                                           sites_m).vector(lay)
     P = lay.sensor_size
     names = lay.names()[:P]
     sd = result.std[:P]
