@@ -2,6 +2,8 @@
 and of a MuJoCo log agree with the calibration model at the encoders' attitudes; the gimbal
 schedule stays within the gimbal's joints and sees every parameter."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -221,3 +223,26 @@ def test_a_dropout_inside_a_slew_is_refused_naming_it():
         calib_data_from_log(cut, sc.earth)
     # the stops alone are still there to fit
     assert calib_data_from_log(cut, sc.earth, slews=False).slew_start.size == 0
+
+
+def test_the_full_model_finds_the_mujoco_lever_arms_and_time_offset():
+    """On the MuJoCo gimbal (semi-implicit Euler: under implicitfast the accelerometers read an
+    acceleration that does not integrate to the motion, docs/method.md §11.3), sites 10 mm off
+    the centre and across the sensing axes, a 1 ms accelerometer lag, the example's noise and
+    2 s dwells: every estimate of the full model within 4 sigma of the truth, trusted."""
+    from rrins_mj.estimation.calib.report import model_options, truth_z_scores
+    from rrins_mj.sensors.gimbal_config import GimbalConfig
+    from rrins_mj.sim.simulate import simulate
+
+    sc = load_scenario(EXAMPLE)
+    sites = ((10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0), (-6.0, 6.0, 6.0))
+    errors = dataclasses.replace(sc.errors, accel_time_offset_s=1e-3)
+    short = sc.replace(errors=errors, integrator="euler",
+                       gimbal=GimbalConfig(accel_sites_mm=sites),
+                       stops=tuple(Stop(*s.attitude_deg, dwell_s=2.0) for s in sc.stops))
+    log = simulate(short)
+    d = calib_data_from_log(log, sc.earth)
+    res = calibrate(d, model_options("full"))
+    z = truth_z_scores(res, errors, d.layout.H, np.asarray(log.meta["sites_m"]))
+    assert len(z) == 49 and max(abs(v) for v in z.values()) < 4.0, z
+    assert bool(res.ok)
