@@ -2,6 +2,8 @@
 and of a MuJoCo log agree with the calibration model at the encoders' attitudes; the gimbal
 schedule stays within the gimbal's joints and sees every parameter."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -61,8 +63,10 @@ def test_kinematic_log_matches_the_model():
 
 
 def test_mujoco_log_matches_the_model():
-    """Through the MuJoCo gimbal the slews' increments agree with the model to 1e-7 rad
-    (0.02 arcsec; the increments' noise in the example is 1.6e-6 rad). The joints the
+    """Through the MuJoCo gimbal the slews' increments agree with the model to 2e-9 rad
+    (the increments' noise is 6.5e-9 rad at the paper's group-1 gyro noise; with the Earth
+    rate read at each step's start instead of its midpoint the increments were 5e-8 rad off,
+    ``(h / 2) (I - R_end^T) C_nb omega_ie``, and the chi-square rejected the model). The joints the
     servos hold move a little during a turn, so the turns are not quite about a fixed axis:
     the encoders' stop-to-stop rotation vector is off by up to 4e-5 rad, the integrated path
     is not."""
@@ -76,7 +80,7 @@ def test_mujoco_log_matches_the_model():
     d, ra, rg, rs = _residuals(log, sc.earth, quiet)
     assert d.slew_start.tolist() == list(range(10))
     assert ra < 1e-12 and rg < 1e-15
-    assert rs < 1e-7
+    assert rs < 2e-9
     recs = slew_records(log, d.encoder_dcm)
     assert all(r.first > 0 and log.label[r.first - 1] == 2 and log.label[r.last + 1] == 2
                for r in recs)
@@ -169,3 +173,76 @@ def test_mujoco_calibration_sits_at_its_bound():
         if group != "base attitude":
             assert 0.8 < np.sqrt(np.mean(Z[:, sl] ** 2)) < 1.2, group
     assert all(ok) and abs(np.mean(chi) - 1) < 0.05
+
+
+def _log_with(log, **fields):
+    """A copy of an ImuLog with some fields replaced."""
+    keys = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index",
+            "slew_time_s", "settle_time_s", "meta")
+    return type(log)(**{**{k: getattr(log, k) for k in keys}, **fields})
+
+
+def test_the_encoder_bound_is_the_logs_stated_encoder_errors():
+    """No scenario (a recorded log): nothing stated; a scenario without encoder errors: 0; a
+    1 arcsec quantum on every joint: q / sqrt(12) on the axes of the stop where the outer and
+    inner axes are 10 deg apart (the middle joint at 80 deg), sqrt(1 + sin 80 deg) of it."""
+    from rrins_mj.estimation.calib.log_data import log_encoder_sigma
+
+    sc = load_scenario(EXAMPLE)
+    log = schedule_log(SCHEDULE, errors=sc.errors, earth=sc.earth, rng=np.random.default_rng(3))
+    assert log_encoder_sigma(log) is None
+    exact = _log_with(log, meta={**log.meta, "scenario": {"name": "x"}})
+    assert log_encoder_sigma(exact) == (0.0, "the log's scenario: exact encoders")
+    quant = _log_with(log, meta={**log.meta, "scenario": {
+        "gimbal": {"encoder_quantum_arcsec": [1.0, 1.0, 1.0]}}})
+    sigma, source = log_encoder_sigma(quant)
+    assert sigma == pytest.approx(ARCSEC / np.sqrt(12) * np.sqrt(1 + np.sin(np.radians(80))),
+                                  rel=1e-9)
+    assert "quantisation" in source
+    # white noise averages over the dwell: 2 arcsec per sample over the 2000 of a 20 s hold
+    noisy = _log_with(log, meta={**log.meta, "scenario": {
+        "gimbal": {"encoder_noise_arcsec": [2.0, 0.0, 0.0]}}})
+    assert log_encoder_sigma(noisy)[0] == pytest.approx(2.0 * ARCSEC / np.sqrt(2000), rel=1e-9)
+
+
+def test_a_dropout_inside_a_slew_is_refused_naming_it():
+    sc = load_scenario(EXAMPLE)
+    log = schedule_log(SCHEDULE, errors=sc.errors, earth=sc.earth, rng=np.random.default_rng(3))
+    rec = slew_records(log, calib_data_from_log(log, sc.earth, slews=False).encoder_dcm)[2]
+    mid = (rec.first + rec.last) // 2
+    dtheta = log.dtheta.copy()
+    dtheta[mid, 1] = np.nan
+    with pytest.raises(ConfigurationError, match=r"slew from stop 3 to 4 .*1 samples without "
+                                                 r"sensor .*--stops-only"):
+        calib_data_from_log(_log_with(log, dtheta=dtheta), sc.earth)
+    keep = np.ones(log.t.size, bool)
+    keep[mid:mid + 5] = False
+    cut = _log_with(log, **{k: getattr(log, k)[keep] for k in (
+        "t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index")})
+    with pytest.raises(ConfigurationError, match=r"slew from stop 3 to 4 .*5 missing samples"):
+        calib_data_from_log(cut, sc.earth)
+    # the stops alone are still there to fit
+    assert calib_data_from_log(cut, sc.earth, slews=False).slew_start.size == 0
+
+
+def test_the_full_model_finds_the_mujoco_lever_arms_and_time_offset():
+    """On the MuJoCo gimbal (semi-implicit Euler: under implicitfast the accelerometers read an
+    acceleration that does not integrate to the motion, docs/method.md §11.3), sites 10 mm off
+    the centre and across the sensing axes, a 1 ms accelerometer lag, the example's noise and
+    2 s dwells: every estimate of the full model within 4 sigma of the truth, trusted."""
+    from rrins_mj.estimation.calib.report import model_options, truth_z_scores
+    from rrins_mj.sensors.gimbal_config import GimbalConfig
+    from rrins_mj.sim.simulate import simulate
+
+    sc = load_scenario(EXAMPLE)
+    sites = ((10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0), (-6.0, 6.0, 6.0))
+    errors = dataclasses.replace(sc.errors, accel_time_offset_s=1e-3)
+    short = sc.replace(errors=errors, integrator="euler",
+                       gimbal=GimbalConfig(accel_sites_mm=sites),
+                       stops=tuple(Stop(*s.attitude_deg, dwell_s=2.0) for s in sc.stops))
+    log = simulate(short)
+    d = calib_data_from_log(log, sc.earth)
+    res = calibrate(d, model_options("full"))
+    z = truth_z_scores(res, errors, d.layout.H, np.asarray(log.meta["sites_m"]))
+    assert len(z) == 49 and max(abs(v) for v in z.values()) < 4.0, z
+    assert bool(res.ok)

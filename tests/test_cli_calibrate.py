@@ -142,15 +142,27 @@ def test_a_calibration_file_corrects_the_log_for_estimate_and_align(cal_log, tmp
 def test_applying_a_calibration_inverts_the_forward_model(cal_log, tmp_path, capsys):
     from rrins_mj.estimation.calib import calibrate
     from rrins_mj.estimation.calib.log_data import calib_data_from_log
+    from rrins_mj.estimation.calib.report import model_options
     from rrins_mj.io.calibration_file import apply_calibration
 
     toml = tmp_path / "cal.toml"
     assert main(["calibrate", str(cal_log), "--model", "full", "--out", str(toml)]) == 0
     capsys.readouterr()
-    log = apply_calibration(ImuLog.load(cal_log), read_calibration(toml))
-    res = calibrate(calib_data_from_log(log, log.earth))
-    P = res.layout.sensor_size
-    assert np.abs(res.x[:P] / res.std[:P]).max() < 1e-3     # nothing left to calibrate
+    cal = read_calibration(toml)
+    log = apply_calibration(ImuLog.load(cal_log), cal)
+    res = calibrate(calib_data_from_log(log, log.earth), model_options("full"))
+    lay = res.layout
+    z = np.abs(res.x / np.where(res.std > 0, res.std, 1.0))
+    # nothing left to calibrate but the reported terms (which, left in the readings, go
+    # through the inverse forward model too: below 1 % of a bound on the others)
+    for group, sl in lay.slices.items():
+        if group not in ("accel lever arm", "time offset", "base attitude"):
+            assert z[sl].max() < 0.02, group
+    # the lever arms and the time offset are reported, not applied: still there, the same
+    np.testing.assert_allclose(res.x[lay.slices["accel lever arm"]] / 1e-3,
+                               np.ravel(cal.meta["accel_sites_mm"]), atol=0.05)
+    assert abs(res.x[lay.slices["time offset"]][0] / 1e-3
+               - cal.meta["accel_time_offset_ms"]) < 0.01
     wrong = tmp_path / "triad.toml"
     wrong.write_text(toml.read_text().replace("[0.0, 0.0, -1.0]", "[0.0, 0.0, 1.0]"))
     with pytest.raises(SystemExit) as exc:
@@ -176,3 +188,34 @@ def test_navigate_with_the_calibration_file(cal_log, tmp_path, capsys):
         main(["navigate", str(ROOT / "examples" / "dodecahedron.toml"), "--duration-s", "60",
               "--calibration-file", str(toml)])
     assert exc.value.code == 2
+
+
+def test_the_encoder_bound_comes_from_the_log_unless_given(cal_log, tmp_path, capsys):
+    """The example states exact encoders (no [gimbal] table): the bound is 0 from the log;
+    the option overrides it; a slew with a dropout is refused in one line, exit 2, and the
+    stops alone still calibrate."""
+    out = tmp_path / "c.json"
+    main(["calibrate", str(cal_log), "--json", str(out)])
+    text = capsys.readouterr().out
+    assert "encoder bound: 0 arcsec per stop and axis (the log's scenario: exact encoders" \
+        in " ".join(text.split())
+    doc = json.loads(out.read_text())
+    assert doc["encoder_sigma_arcsec"] == 0.0
+    main(["calibrate", str(cal_log), "--encoder-sigma-arcsec", "0.5"])
+    assert "encoder bound: 0.5 arcsec per stop and axis (--encoder-sigma-arcsec" in \
+        " ".join(capsys.readouterr().out.split())
+    log = ImuLog.load(cal_log)
+    lab, stop = log.label, log.stop_index
+    i = int(np.flatnonzero((lab != 2) & (stop == 5))[100])    # inside the slew to stop 6
+    dtheta = log.dtheta.copy()
+    dtheta[i] = np.nan
+    keys = ("t", "gyro", "accel", "dvel", "encoder", "C_bn", "label", "stop_index",
+            "slew_time_s", "settle_time_s", "meta")
+    bad = ImuLog(dtheta=dtheta, **{k: getattr(log, k) for k in keys}).save(tmp_path / "d.npz")
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(bad)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "slew from stop 5 to 6" in err and "--stops-only" in err
+    assert main(["calibrate", str(bad), "--stops-only"]) == 0
+    assert "19 stops, 0 measured slews" in " ".join(capsys.readouterr().out.split())

@@ -26,7 +26,7 @@ from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.calib import Calibration, calibrate
 from rrins_mj.estimation.calib.frame import axis_report
 from rrins_mj.estimation.calib.kf import FRAME_KF, KalmanCalibration, calibrate_kf
-from rrins_mj.estimation.calib.log_data import calib_data_from_log
+from rrins_mj.estimation.calib.log_data import calib_data_from_log, log_encoder_sigma
 from rrins_mj.estimation.calib.report import (
     FORWARD_MODEL,
     FRAME,
@@ -34,6 +34,8 @@ from rrins_mj.estimation.calib.report import (
     kalman_model_options,
     model_options,
     sensor_entries,
+    simulator_terms,
+    time_offset_entry,
     truth_z_scores,
 )
 from rrins_mj.io.calibration_file import write_calibration
@@ -81,9 +83,15 @@ def register(sub: SubParsers) -> None:
                         "in the holds and the parity residuals of a redundant layout, iterated "
                         "until the parameters settle; the body frame is then the "
                         "accelerometers' (docs/method.md §11.8)")
-    c.add_argument("--encoder-sigma-arcsec", type=float, default=0.0, metavar="ARCSEC",
+    c.add_argument("--encoder-sigma-arcsec", type=float, default=None, metavar="ARCSEC",
                    help="1-sigma of each stop's encoder attitude error per axis, arcsec (a "
-                        "bound: better encoders pass the verdict; default 0, exact encoders)")
+                        "bound: better encoders pass the verdict); default: from the gimbal "
+                        "encoder noise and quantisation a simulated log states, 0 (exact "
+                        "encoders) for a log that states none")
+    c.add_argument("--stops-only", action="store_true",
+                   help="fit the stop means alone, without the slews' gyro increments (for a "
+                        "log whose slews have dropouts; the gyro scale factors and "
+                        "misalignments are then seen only through the Earth rate)")
     c.add_argument("--json", metavar="FILE", default=None,
                    help="write the calibration per kind and sensor (scale_ppm, "
                         "misalignment_arcsec, bias_ug or bias_dph, axis_b, each with its _std), "
@@ -111,6 +119,12 @@ def _table(kind: str, rows: list[dict], bias_key: str, bias_unit: str) -> None:
         if quad:
             line += f"  {_pm(r['quadratic_ug_per_g2'], r['quadratic_ug_per_g2_std'], 2):>18}"
         print(line)
+    if "lever_arm_mm" in rows[0]:
+        print("  lever arm from the gyros' centre, body x, y, z, mm (estimate ± 1-sigma)")
+        for r in rows:
+            print(f"  {r['sensor']:<7}" + ", ".join(
+                _pm(v, s, 3) for v, s in zip(r["lever_arm_mm"], r["lever_arm_mm_std"],
+                                             strict=True)))
 
 
 def _pm(value: float, std: float, digits: int) -> str:
@@ -131,7 +145,23 @@ def _truth(meta: dict, result: Calibration, H: np.ndarray) -> dict[str, float]:
         return {}
     if errors.n_sensors != H.shape[0]:
         return {}
-    return truth_z_scores(result, errors, H)
+    sites = meta.get("sites_m")
+    try:
+        sites_m = None if sites is None else np.asarray(sites, float).reshape(H.shape[0], 3)
+    except (TypeError, ValueError):
+        return {}
+    return truth_z_scores(result, errors, H, sites_m)
+
+
+def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
+    """The encoder bound (rad) and its source: the option, the log's statement, or 0."""
+    if args.encoder_sigma_arcsec is not None:
+        return args.encoder_sigma_arcsec * ARCSEC, "--encoder-sigma-arcsec"
+    stated = log_encoder_sigma(log)
+    if stated is None:
+        return 0.0, "assumed exact: the log states no encoder errors (give " \
+                    "--encoder-sigma-arcsec)"
+    return stated
 
 
 def _passes(result: Calibration) -> str:
@@ -154,7 +184,8 @@ def _counts(result: Calibration, what: str) -> dict:
 
 def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
                ) -> tuple[Calibration, np.ndarray, str, str]:
-    """The result of the chosen method, the nominal axes, what it used and the body frame."""
+    """The result of the chosen method, the nominal axes, what it used and the body frame
+    (``sigma``: the encoder bound, rad)."""
     if args.method == "kf":
         if log.moving_base:
             raise ConfigurationError("the log is of a moving base: the calibration needs the "
@@ -168,18 +199,18 @@ def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
                             options=kalman_model_options(args.model))
         return kres, H, f"{kres.holds} holds found in {float(log.t[-1] - log.t[0]):.0f} s", \
             FRAME_KF
-    if not np.all(np.isfinite(log.encoder)):
+    if not np.any(np.isfinite(log.encoder)):
         raise ConfigurationError(f"{args.log} has no encoder angles: --method encoder needs "
                                  "them; use --method kf for a log without turntable angles")
-    data = calib_data_from_log(log, earth)
-    res = calibrate(data, model_options(args.model, encoder_sigma=sigma * ARCSEC))
+    data = calib_data_from_log(log, earth, slews=not args.stops_only)
+    res = calibrate(data, model_options(args.model, encoder_sigma=sigma))
     return res, data.layout.H, (f"{data.f.shape[-2]} stops, {data.slew_start.size} measured "
                                 "slews"), FRAME
 
 
 def run(args: argparse.Namespace) -> int:
     sigma = args.encoder_sigma_arcsec
-    if not (math.isfinite(sigma) and sigma >= 0):
+    if sigma is not None and not (math.isfinite(sigma) and sigma >= 0):
         raise ConfigurationError(f"--encoder-sigma-arcsec {sigma:g}: give the encoders' error, "
                                  "a number of arcsec >= 0")
     for opt in ("json", "out"):
@@ -187,12 +218,20 @@ def run(args: argparse.Namespace) -> int:
             output_file(getattr(args, opt), option=f"--{opt}")
     log = log_from_args(args)
     earth = earth_for_log(args, log)
-    result, H, what, frame = _calibrate(args, log, earth, sigma)
+    enc_sigma, enc_source = _encoder_sigma(args, log)
+    result, H, what, frame = _calibrate(args, log, earth, enc_sigma)
     entries = sensor_entries(result, H)
     print_wrapped(f"calibration of {args.log}: {what}, {H.shape[0]} sensors of each kind; model "
                   f"{args.model}, method {args.method}; body frame: {frame}")
+    if args.method == "encoder":
+        print_wrapped(f"encoder bound: {enc_sigma / ARCSEC:.3g} arcsec per stop and axis "
+                      f"({enc_source}; the verdict takes it as a bound)")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
+    offset = time_offset_entry(result)
+    if offset:
+        print(f"accelerometer time offset (their lag behind the gyros): "
+              f"{_pm(offset['time_offset_ms'], offset['time_offset_ms_std'], 4)} ms")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
     in_frame = ("the accelerometer frame" if isinstance(result, KalmanCalibration)
                 else "the inner frame")
@@ -216,21 +255,25 @@ def run(args: argparse.Namespace) -> int:
               "method": args.method, "trusted": trusted, "time_s": float(log.t[-1]),
               "layout": str(log.meta.get("layout") or get_layout(H).name),
               "axes_nominal": H.tolist()}
+    if args.method == "encoder":
+        fields.update({"encoder_sigma_arcsec": enc_sigma / ARCSEC,
+                       "encoder_sigma_source": enc_source})
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
                "accel": entries["accel"], "base_dcm": result.C_base.tolist(),
                "verdict": {"chi2": float(result.chi2), "dof": result.dof,
                            "p_value": float(result.p_value), "p_lower": float(result.p_lower),
                            "converged": bool(result.converged), "reason": result.reason()},
-               **_counts(result, what),
+               **offset, **_counts(result, what),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",
-                                                   "quadratic": "µg/g²"}}
+                                                   "quadratic": "µg/g²", "lever arm": "mm",
+                                                   "time offset": "ms"}}
         write_text_atomic(args.json, json_text(out))
         print(f"wrote {args.json}")
     if args.out:
-        write_calibration(args.out, entries, fields)
+        write_calibration(args.out, entries, {**fields, **simulator_terms(entries, offset)})
         print(f"wrote {args.out}")
     if not trusted:
         print_wrapped(f"rrins-mj: the calibration is not to be trusted ({result.reason()}): "
