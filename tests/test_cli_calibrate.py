@@ -57,6 +57,10 @@ def test_mujoco_calibration_is_within_5_sigma_and_trusted(cal_log, tmp_path, cap
     doc = json.loads(js.read_text())
     assert doc["trusted"] is True and doc["method"] == "encoder" and "inner frame" in doc["frame"]
     assert doc["time_s"] > 400 and len(doc["gyro"]) == 4 and doc["gyro"][0]["sensor"] == 1
+    # every file has the same fields: the full model's terms null where not fitted
+    assert doc["time_offset_ms"] is None and doc["time_offset_ms_std"] is None
+    assert all(r["lever_arm_mm"] is None and r["quadratic_ug_per_g2"] is None
+               for r in doc["accel"])
     log = ImuLog.load(cal_log)
     z = _z_scores(doc, _truth(log))
     assert z.size == 2 * 4 * 4 and np.abs(z).max() < 5, z

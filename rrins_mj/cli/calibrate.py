@@ -94,8 +94,10 @@ def register(sub: SubParsers) -> None:
                         "misalignments are then seen only through the Earth rate)")
     c.add_argument("--json", metavar="FILE", default=None,
                    help="write the calibration per kind and sensor (scale_ppm, "
-                        "misalignment_arcsec, bias_ug or bias_dph, axis_b, each with its _std), "
-                        "frame, method, trusted and time_s as JSON")
+                        "misalignment_arcsec, bias_ug or bias_dph, axis_b; accelerometers also "
+                        "quadratic_ug_per_g2 and lever_arm_mm; each with its _std), "
+                        "time_offset_ms, frame, method, trusted and time_s as JSON (the full "
+                        "model's terms null where --model does not fit them)")
     c.add_argument("--out", metavar="FILE", default=None,
                    help="write the calibration as TOML (edge units), to be applied later")
     add_earth_options(c)
@@ -162,6 +164,14 @@ def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
         return 0.0, "assumed exact: the log states no encoder errors (give " \
                     "--encoder-sigma-arcsec)"
     return stated
+
+
+def _with_unfitted(rows: list[dict]) -> list[dict]:
+    """The accelerometer rows with the full model's terms as null where the model did not
+    fit them, so that every JSON file has the same fields."""
+    keys = ("quadratic_ug_per_g2", "quadratic_ug_per_g2_std", "lever_arm_mm",
+            "lever_arm_mm_std")
+    return [{**row, **{k: None for k in keys if k not in row}} for row in rows]
 
 
 def _passes(result: Calibration) -> str:
@@ -260,11 +270,13 @@ def run(args: argparse.Namespace) -> int:
                        "encoder_sigma_source": enc_source})
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
-               "accel": entries["accel"], "base_dcm": result.C_base.tolist(),
+               "accel": _with_unfitted(entries["accel"]), "base_dcm": result.C_base.tolist(),
                "verdict": {"chi2": float(result.chi2), "dof": result.dof,
                            "p_value": float(result.p_value), "p_lower": float(result.p_lower),
                            "converged": bool(result.converged), "reason": result.reason()},
-               **offset, **_counts(result, what),
+               "time_offset_ms": offset.get("time_offset_ms"),
+               "time_offset_ms_std": offset.get("time_offset_ms_std"),
+               **_counts(result, what),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",
