@@ -96,6 +96,8 @@ def test_the_full_model_fits_a_quadratic_and_the_bias_model_is_untrusted(cal_log
                                                                          capsys):
     js = tmp_path / "full.json"
     assert main(["calibrate", str(cal_log), "--model", "full", "--json", str(js)]) == 0
+    # simulated under implicitfast: the lever arms carry a caution
+    assert "implicitfast integrator" in capsys.readouterr().out
     doc = json.loads(js.read_text())
     q = np.array([[r["quadratic_ug_per_g2"], r["quadratic_ug_per_g2_std"]] for r in doc["accel"]])
     assert np.all(np.abs(q[:, 0]) < 5 * q[:, 1])         # the simulator has no such term

@@ -26,7 +26,11 @@ from rrins_mj.core.units import ARCSEC
 from rrins_mj.estimation.calib import Calibration, calibrate
 from rrins_mj.estimation.calib.frame import axis_report
 from rrins_mj.estimation.calib.kf import FRAME_KF, KalmanCalibration, calibrate_kf
-from rrins_mj.estimation.calib.log_data import calib_data_from_log, log_encoder_sigma
+from rrins_mj.estimation.calib.log_data import (
+    calib_data_from_log,
+    lever_arm_caution,
+    log_encoder_sigma,
+)
 from rrins_mj.estimation.calib.report import (
     FORWARD_MODEL,
     FRAME,
@@ -242,6 +246,9 @@ def run(args: argparse.Namespace) -> int:
     if offset:
         print(f"accelerometer time offset (their lag behind the gyros): "
               f"{_pm(offset['time_offset_ms'], offset['time_offset_ms_std'], 4)} ms")
+        caution = lever_arm_caution(log)
+        if caution:
+            print_wrapped(f"note: {caution}")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
     in_frame = ("the accelerometer frame" if isinstance(result, KalmanCalibration)
                 else "the inner frame")

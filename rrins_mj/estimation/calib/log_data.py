@@ -40,7 +40,8 @@ from rrins_mj.estimation.calib.model import rotation_vector
 from rrins_mj.io.log import DWELL, ImuLog
 from rrins_mj.sensors.gimbal_config import stated_encoder_errors
 
-__all__ = ["SlewRecord", "calib_data_from_log", "log_encoder_sigma", "slew_records"]
+__all__ = ["SlewRecord", "calib_data_from_log", "lever_arm_caution", "log_encoder_sigma",
+           "slew_records"]
 
 #: Fewest samples a slew needs between two dwells to count as a measured slew.
 MIN_SLEW_SAMPLES = 2
@@ -301,6 +302,28 @@ def _segments(recs: list[SlewRecord]) -> AccelSegments:
     keys = ("weight", "force_lag", "lever", "lever_lag", "force_weight", "duration")
     return AccelSegments.of_halves(np.array([r.start for r in recs]),
                                    {k: np.stack([r.halves[k] for r in recs]) for k in keys})
+
+
+def lever_arm_caution(log: ImuLog) -> str | None:
+    """Why the lever arms fitted to this log may be off, or None.
+
+    A log the MuJoCo gimbal simulated under the ``implicitfast`` integrator (the still base's
+    default, :data:`rrins_mj.sim.physics.model.INTEGRATORS`) has accelerometer readings whose
+    tangential part through a slew is ~11 % off the simulated motion, so the off-axis lever
+    arms come out ~10 % long (docs/method.md §11.3); ``[platform] integrator = "euler"`` keeps
+    them consistent. None for recorded logs, moving bases (``euler`` already) and ``euler``.
+    """
+    scenario = log.meta.get("scenario")
+    if not isinstance(scenario, dict) or log.moving_base:
+        return None
+    platform = scenario.get("platform")
+    integrator = platform.get("integrator") if isinstance(platform, dict) else None
+    if integrator not in (None, "implicitfast"):
+        return None
+    return ("the log was simulated under MuJoCo's implicitfast integrator, whose "
+            "accelerometers read the slews' tangential acceleration ~11 % off: off-axis lever "
+            "arms may come out ~10 % long; simulate with [platform] integrator = \"euler\" "
+            "for the full model")
 
 
 def log_encoder_sigma(log: ImuLog) -> tuple[float, str] | None:
