@@ -47,12 +47,14 @@ def register(sub: SubParsers) -> None:
         help="calibrate scale factors, misalignments and biases from a gimbal log",
         description="The systematic calibration of a log that turns the IMU through a "
                     "multi-position schedule on the gimbal (e.g. `rrins-mj simulate "
-                    "examples/systematic-calibration.toml`): per sensor and kind the scale "
-                    "factor (ppm), two misalignment angles (arcsec) and the bias (µg, °/h), "
-                    "from the stop means and the gyro increments through the slews against "
-                    "the encoder angles (docs/method.md §11), each with its 1-sigma (the "
-                    "Cramér-Rao bound); the frame-free angles between the sensing axes; and a "
-                    "verdict: the chi-square of the residuals on both sides of its range.\n\n"
+                    "examples/systematic-calibration.toml`; a log of a moving base is "
+                    "calibrated as if the base stood still, for the verdict to judge): per "
+                    "sensor and kind the scale factor (ppm), two misalignment angles "
+                    "(arcsec) and the bias (µg, °/h), from the stop means and the gyro "
+                    "increments through the slews against the encoder angles (docs/method.md "
+                    "§11), each with its 1-sigma (the Cramér-Rao bound); the frame-free "
+                    "angles between the sensing axes; and a verdict: the chi-square of the "
+                    "residuals on both sides of its range.\n\n"
                     f"Forward model, as `simulate` applies it: {FORWARD_MODEL}, with axis the "
                     "unit sensing axis in the body frame (the gimbal's inner frame).\n\n"
                     "Exit status: 0 the calibration is consistent, 1 it is not to be trusted "
@@ -129,13 +131,17 @@ def run(args: argparse.Namespace) -> int:
             output_file(getattr(args, opt), option=f"--{opt}")
     log = log_from_args(args)
     earth = earth_for_log(args, log)
-    data = calib_data_from_log(log, earth)
+    data = calib_data_from_log(log, earth, moving_base=True)
     result = calibrate(data, model_options(args.model, encoder_sigma=sigma * ARCSEC))
     H = data.layout.H
     entries = sensor_entries(result, H)
     print_wrapped(f"calibration of {args.log}: {data.f.shape[-2]} stops, "
                   f"{data.slew_start.size} measured slews, {data.layout.n} sensors of each "
                   f"kind; model {args.model}, method {args.method}; body frame: {FRAME}")
+    if log.moving_base:
+        print_wrapped("the base moved during the log: calibrated as if it stood still (the "
+                      "model's assumption); the verdict judges what the motion leaves in the "
+                      "residuals")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
@@ -166,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
                            "p_value": float(result.p_value), "p_lower": float(result.p_lower),
                            "converged": bool(result.converged), "reason": result.reason()},
                "stops": int(data.f.shape[-2]), "slews": int(data.slew_start.size),
+               "moving_base": bool(log.moving_base),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",

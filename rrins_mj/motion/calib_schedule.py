@@ -62,8 +62,8 @@ from rrins_mj.core.frames import (
 )
 
 __all__ = ["CALIB_SCHEDULES", "GIMBAL_CALIB_SCHEDULES", "CalibSchedule", "CalibStep",
-           "GimbalCalibSchedule", "JointStep", "axis_rotation", "get_calib_schedule",
-           "slew_earth_weight"]
+           "GimbalCalibSchedule", "JointStep", "TurnCalibSchedule", "axis_rotation",
+           "get_calib_schedule", "slew_earth_weight"]
 
 #: Gauss-Legendre nodes of the Earth-rate integral over one rotation (the integrand is smooth;
 #: 32 nodes give it to rounding for turns up to 180 deg).
@@ -368,3 +368,108 @@ GIMBAL_CALIB_SCHEDULES: dict[str, GimbalCalibSchedule] = {
         "I+90 I+90 I+90 O+90 I+90 O+90 M+80 I+90 O+90 M-160 I-90 O-90 M+80 O-90 I-90 O-90 "
         "I-90 I-90"),
 }
+
+
+# ------------------------------------------------------------------ schedules of given turns
+@dataclass(frozen=True, eq=False)
+class TurnCalibSchedule:
+    """A calibration schedule given by its positions and turns: what the schedule search
+    returns (:meth:`rrins_mj.studies.optimize_calibration.CalibScheduleResult.schedule`).
+
+    Each turn is a fixed-axis rotation ``E_{k+1} = E_k Rot(axis_k, angle_k)`` of up to
+    180 deg in size (about a body axis or the base's vertical). It has the interface of
+    :class:`CalibSchedule` that :func:`rrins_mj.sim.calibration.schedule_data` reads, and the
+    positions as the scenario's stops (:meth:`stop_attitudes_deg`) for the MuJoCo gimbal, which
+    moves between them by its own joint paths.
+
+    Attributes
+    ----------
+    name : str
+    E : ndarray, shape (K, 3, 3)
+        Every position relative to the base.
+    axes : ndarray, shape (K - 1, 3)
+        Unit rotation axis of each turn in the body frame of its start.
+    angles_rad : ndarray, shape (K - 1,)
+        Rotation angles, rad (0 < |angle| <= pi).
+    durations_s : ndarray, shape (K - 1,)
+        Duration of each turn, s (> 0).
+    holds_s : ndarray, shape (K,)
+        Hold of each position, s (> 0).
+    """
+
+    name: str
+    E: np.ndarray
+    axes: np.ndarray
+    angles_rad: np.ndarray
+    durations_s: np.ndarray
+    holds_s: np.ndarray
+
+    def __post_init__(self) -> None:
+        E, axes = np.asarray(self.E, float), np.asarray(self.axes, float)
+        ang, T = np.asarray(self.angles_rad, float), np.asarray(self.durations_s, float)
+        holds = np.asarray(self.holds_s, float)
+        K = E.shape[0] if E.ndim == 3 else 0
+        if E.shape != (K, 3, 3) or K < 2 or axes.shape != (K - 1, 3) or \
+                ang.shape != (K - 1,) or T.shape != (K - 1,) or holds.shape != (K,):
+            raise ConfigurationError(f"{self.name}: give K >= 2 positions (K, 3, 3), K - 1 "
+                                     "axes (3,), angles and durations, and K holds")
+        if not (np.all(np.isfinite(ang)) and np.all(np.abs(ang) > 0)
+                and np.all(np.abs(ang) <= np.pi + 1e-12)):
+            raise ConfigurationError(f"{self.name}: every turn angle must satisfy "
+                                     "0 < |angle| <= 180 deg")
+        if not (np.all(T > 0) and np.all(holds > 0)):
+            raise ConfigurationError(f"{self.name}: turn durations and holds must be > 0 s")
+        if not np.allclose(E[:-1] @ axis_rotation(axes, ang), E[1:], atol=1e-9):
+            raise ConfigurationError(f"{self.name}: the turns do not lead from each position "
+                                     "to the next")
+        for name, a in (("E", E), ("axes", axes), ("angles_rad", ang), ("durations_s", T),
+                        ("holds_s", holds)):
+            object.__setattr__(self, name, a)
+
+    @property
+    def n_positions(self) -> int:
+        """Number of positions (stops) K."""
+        return int(self.E.shape[0])
+
+    def holds(self) -> np.ndarray:
+        """Hold time of each position, s, shape (K,)."""
+        return self.holds_s.copy()
+
+    def stop_dcm(self, start: ArrayLike | None = None) -> np.ndarray:
+        """``E_k`` of every position, shape (K, 3, 3) (``start`` must be None: the table's)."""
+        if start is not None:
+            raise ConfigurationError(f"{self.name}: the schedule starts at its own first "
+                                     "position")
+        return self.E.copy()
+
+    def slew_axes(self) -> np.ndarray:
+        """Unit rotation axis of each slew in the body frame of its start, shape (J, 3)."""
+        return self.axes.copy()
+
+    def slew_angles(self) -> np.ndarray:
+        """Rotation angle of each slew, rad, shape (J,)."""
+        return self.angles_rad.copy()
+
+    def slew_durations(self) -> np.ndarray:
+        """Duration of each slew, s, shape (J,)."""
+        return self.durations_s.copy()
+
+    def duration_s(self) -> float:
+        """Total time: holds and rotations, s."""
+        return float(self.holds_s.sum() + self.durations_s.sum())
+
+    def stop_attitudes_deg(self, pitch_limit_deg: float | None = MIDDLE_LIMIT_DEG
+                           ) -> np.ndarray:
+        """Each position as the scenario's (roll, pitch, heading), deg, shape (K, 3).
+
+        Raises
+        ------
+        ConfigurationError
+            A position whose pitch (the middle joint) is beyond ``pitch_limit_deg``.
+        """
+        roll, pitch, heading = (np.degrees(a) for a in dcm_to_attitude(self.E))
+        if pitch_limit_deg is not None and np.any(np.abs(pitch) > pitch_limit_deg + 1e-9):
+            k = int(np.argmax(np.abs(pitch) > pitch_limit_deg + 1e-9))
+            raise ConfigurationError(f"{self.name}: position {k + 1} has pitch {pitch[k]:.6g} "
+                                     f"deg, beyond the gimbal's +-{pitch_limit_deg:g} deg")
+        return np.stack([np.mod(roll, 360.0), pitch, np.mod(heading, 360.0)], axis=1)

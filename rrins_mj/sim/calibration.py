@@ -37,6 +37,7 @@ from rrins_mj.io.log import DWELL, SLEW, ImuLog
 from rrins_mj.motion.calib_schedule import (
     CalibSchedule,
     GimbalCalibSchedule,
+    TurnCalibSchedule,
     axis_rotation,
     slew_earth_weight,
 )
@@ -76,8 +77,8 @@ class CalibNoise:
                                      "> 0 and encoder_sigma >= 0")
 
 
-def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule, *, truth: CalibParams,
-                  earth: Earth,
+def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule | TurnCalibSchedule, *,
+                  truth: CalibParams, earth: Earth,
                   layout: SensorLayout | str | ArrayLike | None = None,
                   noise: CalibNoise | None = None, start: ArrayLike | None = None,
                   base_dcm: ArrayLike | None = None, slews: bool = True,
@@ -86,7 +87,8 @@ def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule, *, truth: Calib
 
     Parameters
     ----------
-    schedule : CalibSchedule or GimbalCalibSchedule
+    schedule : CalibSchedule, GimbalCalibSchedule or TurnCalibSchedule
+        Turns of up to 180 deg.
     truth : CalibParams
         The sensors' true parameters (n of each kind).
     earth : Earth
@@ -135,7 +137,7 @@ def schedule_data(schedule: CalibSchedule | GimbalCalibSchedule, *, truth: Calib
         z = z + rng.standard_normal((M, z.size)) * np.sqrt(var)
         eps = rng.standard_normal((M, K, 3)) * noise.encoder_sigma
         E_meas = rotvec_to_dcm(eps) @ E
-        rotvec = rotation_vector(np.swapaxes(E_meas[:, :-1], -1, -2) @ E_meas[:, 1:])[:, :J]
+        rotvec = _measured_turns(E_meas, geo.rotvec, J)
         if runs is None:
             z, E_meas, rotvec = z[0], E_meas[0], rotvec[0]
     stops = z[..., :K * 2 * n].reshape(z.shape[:-1] + (K, 2 * n))
@@ -224,6 +226,23 @@ def schedule_log(schedule: GimbalCalibSchedule, *, errors: SensorErrors, earth: 
                   label=lab.astype(np.int8), stop_index=stop.astype(np.int16),
                   slew_time_s=np.array([0.0] + [s.rotate_s for s in schedule.steps]),
                   settle_time_s=np.zeros(K), meta=meta)
+
+
+def _measured_turns(E_meas: np.ndarray, rotvec: np.ndarray, J: int) -> np.ndarray:
+    """The rotation vectors (M, J, 3) of the turns between measured positions (M, K, 3, 3),
+    nominally ``rotvec`` (J, 3): from the relative rotation where the turn is below 179 deg,
+    else (where the rotation vector of a matrix is ill-defined) the nominal one plus that of
+    the measured rotation relative to the nominal one."""
+    rel = np.swapaxes(E_meas[:, :-1], -1, -2) @ E_meas[:, 1:]
+    rel = rel[:, :J]
+    angle = np.linalg.norm(rotvec, axis=-1)
+    near = angle > np.radians(179.0)
+    if not np.any(near):
+        return rotation_vector(rel)
+    R_nom = rotvec_to_dcm(rotvec)
+    safe = np.where(near[:, None, None], np.swapaxes(R_nom, -1, -2) @ rel, rel)
+    rv = rotation_vector(safe)
+    return np.where(near[:, None], rotvec + rv, rv)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

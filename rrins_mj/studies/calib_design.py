@@ -5,7 +5,10 @@ minimum-jerk rotation (the calibration model's slew, docs/method.md §11.2) foll
 
 * about a body axis (``x``, ``y``, ``z`` of the inner frame) or about the gimbal's ``outer``
   axis (the base's vertical; its inner axis is body ``y``), by +90, -90 or 180 degrees
-  (:data:`TURNS`);
+  (:data:`TURNS`); and, where the design lists them (``middle_turns_deg``), turns of the
+  gimbal's middle joint (about ``Ry(q2)^T x``, q2 the inner joint's angle), which with a
+  pitch limit reach the tilted positions the MuJoCo gimbal can hold (its middle joint stops
+  at +-85 deg, so body y is never vertical);
 * in the time the slew-time model (:class:`~rrins_mj.motion.slewtime.SlewTimeModel`, fitted on
   the MuJoCo gimbal) gives for the joint change between the two positions, or more slowly at a
   chosen mean rate; the settling that follows costs time and gives no data;
@@ -38,17 +41,23 @@ import numpy as np
 
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
-from rrins_mj.core.frames import dcm_to_attitude, gimbal_angles
+from rrins_mj.core.frames import dcm_to_attitude, gimbal_angles, rot_y
 from rrins_mj.core.geometry import SensorLayout, get_layout
 from rrins_mj.estimation.calib.model import CalibGeometry, ParamLayout
 from rrins_mj.estimation.calib.observability import TYPICAL, fisher_information
 from rrins_mj.estimation.information import sym_inverse
-from rrins_mj.motion.calib_schedule import CalibSchedule, axis_rotation, slew_earth_weight
+from rrins_mj.motion.calib_schedule import (
+    CalibSchedule,
+    TurnCalibSchedule,
+    axis_rotation,
+    slew_earth_weight,
+)
 from rrins_mj.motion.slewtime import SlewTimeModel, joint_delta
 from rrins_mj.sim.calibration import CalibNoise
 
 __all__ = ["CRITERIA", "TURNS", "CalibDesign", "DesignEval", "capped", "criterion_value",
-           "evaluate_table", "evaluate_turns", "group_bounds", "split_holds", "turn_label"]
+           "evaluate_table", "evaluate_turns", "group_bounds", "split_holds", "turn_label",
+           "turn_schedule"]
 
 #: How the groups' normalised bounds combine (module docstring).
 CRITERIA = ("geomean", "max", "mean")
@@ -56,7 +65,9 @@ CRITERIA = ("geomean", "max", "mean")
 #: outer axis (the base's vertical).
 TURNS: tuple[tuple[int, float], ...] = tuple((a, ang) for a in range(4)
                                              for ang in (90.0, -90.0, 180.0))
-AXIS_NAMES = ("body x", "body y", "body z", "outer")
+AXIS_NAMES = ("body x", "body y", "body z", "outer", "middle")
+#: The axis code of a middle-joint turn (:attr:`CalibDesign.middle_turns_deg`).
+MIDDLE_AXIS = 4
 #: Candidates evaluated together (bounds the memory: ~0.3 MB each for 19 positions).
 CHUNK = 128
 
@@ -95,6 +106,14 @@ class CalibDesign:
         Largest RMS bound allowed per group, SI (e.g. a table's, so that no group ends up
         worse than it): a candidate above a cap has its criterion multiplied by
         ``1 + 100 * sum(excess)``, the excess relative to the cap (:func:`capped`).
+    middle_turns_deg : tuple of float
+        Turns of the gimbal's middle joint a schedule may use besides :data:`TURNS`, deg
+        (e.g. ``(80, -80, 160, -160)``, with ``pitch_limit_deg`` so that the joint stays in
+        its range); empty: none (the default search).
+    turn_axes : tuple of int
+        The axes of :data:`TURNS` a schedule may turn about (0-2 body x, y, z, 3 outer; default
+        all). ``(1, 3)`` with middle turns: only turns the gimbal makes with a single joint
+        (inner, outer, middle), each about a fixed axis in its joint path too.
     """
 
     layout: SensorLayout | str = "tetrahedron"
@@ -109,6 +128,8 @@ class CalibDesign:
     rates_dps: tuple[float, ...] = ()
     pitch_limit_deg: float | None = None
     caps: tuple[tuple[str, float], ...] = ()
+    middle_turns_deg: tuple[float, ...] = ()
+    turn_axes: tuple[int, ...] = (0, 1, 2, 3)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "layout", get_layout(self.layout))
@@ -116,6 +137,12 @@ class CalibDesign:
             raise ConfigurationError(f"criterion={self.criterion!r} is not one of {CRITERIA}")
         if not (np.isfinite(self.min_hold_s) and self.min_hold_s > 0):
             raise ConfigurationError(f"min_hold_s={self.min_hold_s!r} must be a time > 0 s")
+        if any(not (np.isfinite(a) and 0 < abs(a) <= 180) for a in self.middle_turns_deg):
+            raise ConfigurationError(f"middle_turns_deg={self.middle_turns_deg!r} must be "
+                                     "angles with 0 < |angle| <= 180 deg")
+        if not self.turn_axes or any(a not in (0, 1, 2, 3) for a in self.turn_axes):
+            raise ConfigurationError(f"turn_axes={self.turn_axes!r}: give axes of 0 (body x), "
+                                     "1 (y), 2 (z), 3 (outer)")
         if any(not (np.isfinite(r) and r > 0) for r in self.rates_dps):
             raise ConfigurationError(f"rates_dps={self.rates_dps!r} must be rates > 0 deg/s")
         known = set(TYPICAL)
@@ -139,9 +166,16 @@ class CalibDesign:
         return ParamLayout(self.sensors.n, quadratic=self.quadratic, base=True)
 
     @property
+    def turns(self) -> tuple[tuple[int, float], ...]:
+        """The turns a schedule is made of: :data:`TURNS` about ``turn_axes``, then the
+        middle joint's."""
+        return tuple(t for t in TURNS if t[0] in self.turn_axes) + tuple(
+            (MIDDLE_AXIS, float(a)) for a in self.middle_turns_deg)
+
+    @property
     def n_codes(self) -> int:
         """Number of step codes: turns times rate choices (the gimbal's own time first)."""
-        return len(TURNS) * (1 + len(self.rates_dps))
+        return len(self.turns) * (1 + len(self.rates_dps))
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,7 +214,7 @@ class DesignEval:
 def turn_label(code: int, design: CalibDesign) -> tuple[str, float, float | None]:
     """(axis name, angle deg, rate deg/s or None for the gimbal's own) of a step code."""
     turn, rate = divmod(int(code), 1 + len(design.rates_dps))
-    axis, angle = TURNS[turn]
+    axis, angle = design.turns[turn]
     return AXIS_NAMES[axis], angle, (None if rate == 0 else design.rates_dps[rate - 1])
 
 
@@ -254,26 +288,59 @@ def _turn_paths(design: CalibDesign, codes: np.ndarray) -> tuple[np.ndarray, ...
     P, J = codes.shape
     nr = 1 + len(design.rates_dps)
     turn, rate_i = np.divmod(codes, nr)
-    tab = np.array(TURNS)
+    tab = np.array(design.turns)
     axis_i, angle = tab[turn, 0].astype(int), np.radians(tab[turn, 1])
     rates = np.radians(np.r_[np.inf, np.asarray(design.rates_dps, float)])
     E = np.empty((P, J + 1, 3, 3))
     E[:, 0] = design.start
     axes = np.empty((P, J, 3))
     up = np.eye(3)
+    beyond = np.zeros(P, dtype=bool)
+    middle_limit = np.radians(90.0 if design.pitch_limit_deg is None
+                              else design.pitch_limit_deg) + 1e-9
     for j in range(J):
         body = up[np.minimum(axis_i[:, j], 2)]
         vertical = E[:, j, 2, :]                      # E_k^T e_z: the base's up in the body
         axes[:, j] = np.where((axis_i[:, j] == 3)[:, None], vertical, body)
+        middle = axis_i[:, j] == MIDDLE_AXIS
+        if np.any(middle):                            # Ry(q2)^T e_x, q2 the inner joint
+            q_m = gimbal_angles(*dcm_to_attitude(E[middle, j]))
+            axes[middle, j] = rot_y(q_m[..., 2])[..., 0, :]
+            # the joint itself must reach q1 + angle (beyond 90 deg the attitude is the same
+            # as another one's at a smaller pitch, which the gimbal reaches by other joints)
+            beyond[middle] |= np.abs(q_m[..., 1] + angle[middle, j]) > middle_limit
         E[:, j + 1] = E[:, j] @ axis_rotation(axes[:, j], angle[:, j])
     q = gimbal_angles(*dcm_to_attitude(E))                          # (P, K, 3)
     motion = design.slew.motion_delta(joint_delta(q[:, :-1], q[:, 1:]))
     T = np.maximum(motion, np.abs(angle) / rates[rate_i])
     cost = T + design.slew.settle_s
+    cost = np.where(beyond[:, None], np.inf, cost)
     if design.pitch_limit_deg is not None:
         high = np.any(np.abs(q[..., 1]) > np.radians(design.pitch_limit_deg) + 1e-9, axis=-1)
         cost = np.where(high[:, None], np.inf, cost)
     return E, angle[..., None] * axes, axes, angle, T, cost
+
+
+def turn_schedule(design: CalibDesign, codes: np.ndarray, holds_s: np.ndarray,
+                  name: str = "optimised") -> TurnCalibSchedule:
+    """One schedule of step codes as a runnable table: its positions, turns and holds.
+
+    Parameters
+    ----------
+    design : CalibDesign
+    codes : ndarray of int, shape (J,)
+        Step codes (:func:`turn_label`).
+    holds_s : ndarray, shape (J + 1,)
+        Hold of each position, s.
+    name : str
+
+    Returns
+    -------
+    TurnCalibSchedule
+        The turns in the slew-time model's time (the settling after them is not a turn).
+    """
+    E, _, axes, angle, T, _ = _turn_paths(design, np.asarray(codes, int)[None])
+    return TurnCalibSchedule(name, E[0], axes[0], angle[0], T[0], np.asarray(holds_s, float))
 
 
 def _bound(design: CalibDesign, E: np.ndarray, rotvec: np.ndarray, axes: np.ndarray,

@@ -33,9 +33,8 @@ from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.progress import progress_bar
 from rrins_mj.core.units import ARCSEC, DPH, G0, PPM, UG
 from rrins_mj.estimation.calib.observability import TYPICAL
-from rrins_mj.motion.calib_schedule import CALIB_SCHEDULES, CalibSchedule
+from rrins_mj.motion.calib_schedule import CALIB_SCHEDULES, CalibSchedule, TurnCalibSchedule
 from rrins_mj.studies.calib_design import (
-    TURNS,
     CalibDesign,
     DesignEval,
     criterion_value,
@@ -43,6 +42,7 @@ from rrins_mj.studies.calib_design import (
     evaluate_turns,
     group_bounds,
     turn_label,
+    turn_schedule,
 )
 
 __all__ = ["CalibSearch", "CalibScheduleResult", "GROUP_UNITS", "compare_tables", "edge_groups",
@@ -153,6 +153,12 @@ class CalibScheduleResult:
                         "hold_s": float(ev.holds[0, j + 1])})
         return out
 
+    def schedule(self, name: str = "optimised") -> TurnCalibSchedule:
+        """The schedule as a table :func:`rrins_mj.sim.calibration.schedule_data` and the
+        MuJoCo gimbal run (its positions as stops: search with ``design.pitch_limit_deg``
+        at the gimbal's 85 deg for every position to be reachable)."""
+        return turn_schedule(self.design, self.codes, self.evaluation.holds[0], name)
+
     @property
     def first_hold_s(self) -> float:
         """The hold at the start position, s."""
@@ -183,9 +189,9 @@ def table_codes(schedule: CalibSchedule, design: CalibDesign) -> np.ndarray | No
     out = []
     for s in schedule.steps:
         key = (s.axis, float(s.angle_deg))
-        if key not in TURNS:
+        if key not in design.turns:
             return None
-        out.append(TURNS.index(key) * nr)
+        out.append(design.turns.index(key) * nr)
     return np.array(out, dtype=int)
 
 
@@ -215,12 +221,13 @@ def minimum_budget(design: CalibDesign, samples: int = 20000) -> tuple[float, np
     nr = 1 + len(design.rates_dps)
     J0 = _fewest_turns(design)
     rng = np.random.default_rng(0)
+    nt = len(design.turns)
     for J in (J0, J0 + 1, J0 + 2):
-        if len(TURNS) ** J <= samples:
-            grids = np.meshgrid(*[np.arange(len(TURNS))] * J, indexing="ij")
+        if nt ** J <= samples:
+            grids = np.meshgrid(*[np.arange(nt)] * J, indexing="ij")
             turns = np.stack([g.ravel() for g in grids], axis=-1)
         else:
-            turns = rng.integers(0, len(TURNS), (samples, J))
+            turns = rng.integers(0, nt, (samples, J))
         codes = turns * nr
         ev = evaluate_turns(design, codes, 1e7)
         t = np.where(np.isfinite(ev.value), ev.cost_s.sum(-1) + (J + 1) * design.min_hold_s,

@@ -135,7 +135,8 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
 def calib_data_from_log(log: ImuLog, earth: Earth,
                         layout: SensorLayout | str | np.ndarray | None = None, *,
                         slews: bool = True,
-                        noise: tuple[np.ndarray, np.ndarray] | None = None) -> CalibData:
+                        noise: tuple[np.ndarray, np.ndarray] | None = None,
+                        moving_base: bool = False) -> CalibData:
     """The calibration estimator's input from a log (module docstring).
 
     Parameters
@@ -153,6 +154,9 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
         Per-sample white-noise std, m/s^2 and rad/s, instead of the log's
         (:meth:`~rrins_mj.io.log.ImuLog.white_noise`): for the increments, and for the means
         of dwells without spread (a noise-free simulation).
+    moving_base : bool
+        Accept a log of a moving base and read it as if the base stood still (the model's
+        assumption: the base's motion is left in the residuals, for the verdict to judge).
 
     Returns
     -------
@@ -161,9 +165,10 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
     Raises
     ------
     ConfigurationError
-        A moving base, a log without encoders or axes, a sensor without data, no noise.
+        A moving base (unless ``moving_base``), a log without encoders or axes, a sensor
+        without data, no noise.
     """
-    if log.moving_base:
+    if log.moving_base and not moving_base:
         raise ConfigurationError("the log is of a moving base: the calibration needs the "
                                  "gimbal on a base at rest")
     if not np.all(np.isfinite(log.encoder)):
