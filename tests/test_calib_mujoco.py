@@ -131,3 +131,17 @@ def test_moving_example_is_called_untrusted(tmp_path, capsys):
     still = simulate(short.replace(base_motion=None, dwell_mode="closed"))
     assert main(["calibrate", str(still.save(tmp_path / "still.npz"))]) == 0
     assert "NOT TO BE TRUSTED" not in capsys.readouterr().out
+
+
+def test_optimize_gimbal_writes_a_scenario_the_gimbal_runs(tmp_path, capsys):
+    out = tmp_path / "cal.toml"
+    args = ["optimize", "--calibration", "systematic", "--budget", "300", "--generations", "1",
+            "--seed", "2", "--out", str(out)]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2 and "--gimbal" in capsys.readouterr().err
+    assert main(args + ["--gimbal"]) == 0
+    sc = load_scenario(out)
+    pitch = np.array([s.pitch_deg for s in sc.stops])
+    assert len(sc.stops) >= 5 and np.all(np.abs(pitch) <= 85.0)
+    assert 150.0 < sum(s.dwell_s for s in sc.stops) < 300.0

@@ -24,7 +24,7 @@ from rrins_mj.io.scenario import Scenario, load_scenario
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sim.calibration import CalibNoise
 from rrins_mj.studies.calib_design import CRITERIA as CALIB_CRITERIA
-from rrins_mj.studies.calib_design import CalibDesign
+from rrins_mj.studies.calib_design import CalibDesign, gimbal_design
 from rrins_mj.studies.optimize import (
     ScheduleSearch,
     compare_stop_counts,
@@ -75,7 +75,9 @@ def register(sub: SubParsers) -> None:
     p.add_argument("--min-separation-deg", type=float, default=0.0,
                    help="3+ stops: smallest rotation between any two stops, deg")
     p.add_argument("--out", type=str, default=None, metavar="FILE",
-                   help="write the schedule as a scenario TOML (Scenario.save_toml)")
+                   help="write the schedule as a scenario TOML (Scenario.save_toml; with "
+                        "--calibration, needs --gimbal: its positions as stops, the holds as "
+                        "dwells)")
     p.add_argument("--calibration", choices=("systematic",), default=None,
                    help="optimise a systematic-calibration schedule instead (turns of 90 or "
                         "180 deg about body axes or the gimbal's outer axis, with holds) for "
@@ -86,6 +88,12 @@ def register(sub: SubParsers) -> None:
     p.add_argument("--calib-criterion", choices=CALIB_CRITERIA, default="geomean",
                    help="with --calibration: how the groups' bounds over their typical sizes "
                         "combine")
+    p.add_argument("--gimbal", action="store_true",
+                   help="with --calibration: only turns the MuJoCo gimbal makes with one joint "
+                        "(90 and 180 deg about body y and the outer axis, +-80 and +-160 deg "
+                        "of the middle joint, every position within its +-85 deg), so that the "
+                        "schedule runs on the gimbal as searched (--out writes it as a "
+                        "scenario)")
     p.add_argument("--generations", type=int, default=CalibSearch().generations, metavar="N",
                    help="with --calibration: search effort, generations per number of turns")
     p.add_argument("--json", type=str, default=None, metavar="FILE",
@@ -154,15 +162,33 @@ def _calib_design(args: argparse.Namespace) -> CalibDesign:
         raise ConfigurationError(f"--encoder-arcsec {args.encoder_arcsec!r}: give an angle "
                                  ">= 0 arcsec")
     enc = (1.0 if args.encoder_arcsec is None else args.encoder_arcsec) * ARCSEC
+    make = gimbal_design if args.gimbal else CalibDesign
     if args.scenario:
         base = load_scenario(args.scenario)
         errors = cast(SensorErrors, base.errors)
         noise = CalibNoise(float(np.max(errors.accel_noise)), float(np.max(errors.gyro_noise)),
                            float(base.imu_rate_hz), enc)
-        return CalibDesign(layout=args.layout or base.layout, earth=base.earth, noise=noise,
-                           criterion=args.calib_criterion)
-    return CalibDesign(layout=args.layout or "tetrahedron", noise=CalibNoise(encoder_sigma=enc),
-                       criterion=args.calib_criterion)
+        return make(layout=args.layout or base.layout, earth=base.earth, noise=noise,
+                    criterion=args.calib_criterion)
+    return make(layout=args.layout or "tetrahedron", noise=CalibNoise(encoder_sigma=enc),
+                criterion=args.calib_criterion)
+
+
+def _calib_scenario(args: argparse.Namespace, design: CalibDesign,
+                    res: CalibScheduleResult) -> Scenario:
+    """The optimised schedule as a scenario: the --scenario's (or the design's Earth, layout
+    and white noise) with the schedule's positions as stops and its holds as dwells."""
+    from rrins_mj.studies.calib_mujoco import schedule_stops
+
+    name = f"calibration-{design.sensors.name}-{args.budget:g}s"
+    stops = schedule_stops(res.schedule(name))
+    if args.scenario:
+        return load_scenario(args.scenario).replace(stops=stops, start=None, name=name)
+    n = design.sensors.n
+    errors = SensorErrors(accel_noise=np.full(n, design.noise.accel_noise),
+                          gyro_noise=np.full(n, design.noise.gyro_noise))
+    return Scenario(earth=design.earth, errors=errors, stops=stops,
+                    imu_rate_hz=design.noise.rate_hz, layout=design.sensors, name=name)
 
 
 def _bound_cells(groups: dict[str, float]) -> str:
@@ -173,6 +199,11 @@ def run_systematic(args: argparse.Namespace) -> int:
     """Optimise a calibration schedule, print it, its bound and the tables beside it."""
     if args.json is not None:
         output_file(args.json, option="--json")
+    if args.out is not None:
+        if not args.gimbal:
+            raise ConfigurationError("--out with --calibration needs --gimbal: only a schedule "
+                                     "of single-joint turns runs on the gimbal as searched")
+        output_file(args.out, option="--out")
     design = _calib_design(args)
     if args.generations < 0:
         raise ConfigurationError(f"--generations {args.generations}: give 0 or more")
@@ -222,6 +253,9 @@ def run_systematic(args: argparse.Namespace) -> int:
         print(f"{label:<19}{total:7.0f}{sig(value, 3):>8}" + _bound_cells(groups_row))
     if missed:
         print("* above the table in some group: the search found no schedule within every cap")
+    if args.out is not None:
+        path = _calib_scenario(args, design, res).save_toml(args.out)
+        print(f"wrote {path}")
     if args.json is not None:
         out = res.to_dict()
         out["comparison"] = rows

@@ -36,6 +36,7 @@ core's Jacobian and Woodbury products take it as a batch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,7 @@ from rrins_mj.estimation.calib.model import CalibGeometry, ParamLayout
 from rrins_mj.estimation.calib.observability import TYPICAL, fisher_information
 from rrins_mj.estimation.information import sym_inverse
 from rrins_mj.motion.calib_schedule import (
+    MIDDLE_LIMIT_DEG,
     CalibSchedule,
     TurnCalibSchedule,
     axis_rotation,
@@ -56,8 +58,8 @@ from rrins_mj.motion.slewtime import SlewTimeModel, joint_delta
 from rrins_mj.sim.calibration import CalibNoise
 
 __all__ = ["CRITERIA", "TURNS", "CalibDesign", "DesignEval", "capped", "criterion_value",
-           "evaluate_table", "evaluate_turns", "group_bounds", "split_holds", "turn_label",
-           "turn_schedule"]
+           "evaluate_table", "evaluate_turns", "gimbal_design", "group_bounds", "split_holds",
+           "turn_label", "turn_schedule"]
 
 #: How the groups' normalised bounds combine (module docstring).
 CRITERIA = ("geomean", "max", "mean")
@@ -319,6 +321,30 @@ def _turn_paths(design: CalibDesign, codes: np.ndarray) -> tuple[np.ndarray, ...
         high = np.any(np.abs(q[..., 1]) > np.radians(design.pitch_limit_deg) + 1e-9, axis=-1)
         cost = np.where(high[:, None], np.inf, cost)
     return E, angle[..., None] * axes, axes, angle, T, cost
+
+
+#: The middle joint's turns of :func:`gimbal_design`, deg (those of ``gimbal-19``).
+GIMBAL_MIDDLE_TURNS_DEG = (80.0, -80.0, 160.0, -160.0)
+
+
+def gimbal_design(**kw: Any) -> CalibDesign:
+    """A design whose schedules the MuJoCo gimbal runs as they are searched.
+
+    Every turn is made by one joint: 90 and 180 deg about body y (the inner joint) and the
+    outer axis, and :data:`GIMBAL_MIDDLE_TURNS_DEG` of the middle joint, every position
+    within its +-85 deg. With body y never vertical, the 90 deg body turns alone leave the
+    accelerometers' y components without gravity, and a body x or z turn is in general a
+    move of several joints, whose rotation summed from the encoders' per-sample steps
+    differs from what the gyros integrate by up to 4″ (a curved path's coning), beyond what
+    the calibration's slew model allows.
+
+    Parameters
+    ----------
+    **kw
+        Further :class:`CalibDesign` fields (layout, earth, noise, criterion, ...).
+    """
+    return CalibDesign(pitch_limit_deg=MIDDLE_LIMIT_DEG, middle_turns_deg=GIMBAL_MIDDLE_TURNS_DEG,
+                       turn_axes=(1, 3), **kw)
 
 
 def turn_schedule(design: CalibDesign, codes: np.ndarray, holds_s: np.ndarray,

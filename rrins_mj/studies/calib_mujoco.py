@@ -41,18 +41,14 @@ from rrins_mj.estimation.calib.observability import TYPICAL
 from rrins_mj.estimation.calib.report import model_options
 from rrins_mj.io.scenario import Scenario, Stop
 from rrins_mj.motion.base_motion import MovingBase
-from rrins_mj.motion.calib_schedule import (
-    MIDDLE_LIMIT_DEG,
-    GimbalCalibSchedule,
-    TurnCalibSchedule,
-)
+from rrins_mj.motion.calib_schedule import GimbalCalibSchedule, TurnCalibSchedule
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
 from rrins_mj.sim.calibration import CalibNoise, schedule_data
 
 __all__ = ["EARTH", "GROUPS", "MODEL", "GimbalLevel", "MujocoCalibCase", "case_scenario",
            "draw_errors", "kinematic_summary", "optimised_schedule", "run_case", "run_one",
-           "summarise"]
+           "schedule_stops", "summarise"]
 
 logger = logging.getLogger(__name__)
 
@@ -65,9 +61,6 @@ GROUPS = ("accel scale", "accel misalignment", "accel bias", "gyro scale",
           "gyro misalignment", "gyro bias")
 #: White noise per sample at 100 Hz: 100 µg and 1.2 °/h (0.002 °/sqrt(h)).
 NOISE = CalibNoise(accel_noise=100.0 * UG, gyro_noise=1.2 * DPH, rate_hz=100.0)
-
-#: The middle joint's turns the optimised schedules may use, deg.
-MIDDLE_TURNS_DEG = (80.0, -80.0, 160.0, -160.0)
 
 Schedule = GimbalCalibSchedule | TurnCalibSchedule
 
@@ -158,7 +151,14 @@ def draw_errors(n: int, rng: np.random.Generator, noise: CalibNoise = NOISE) -> 
         accel_noise=np.full(n, noise.accel_noise), gyro_noise=np.full(n, noise.gyro_noise))
 
 
-def _stops(schedule: Schedule) -> tuple[Stop, ...]:
+def schedule_stops(schedule: Schedule) -> tuple[Stop, ...]:
+    """A schedule's positions as a scenario's stops, each dwelling its hold.
+
+    Raises
+    ------
+    ConfigurationError
+        A position beyond the gimbal's pitch limit.
+    """
     att = schedule.stop_attitudes_deg()
     return tuple(Stop(float(r), float(p), float(h), float(d))
                  for (r, p, h), d in zip(att, schedule.holds(), strict=True))
@@ -187,7 +187,7 @@ def case_scenario(case: MujocoCalibCase, rng: np.random.Generator, seed: int = 0
         base = MovingBase.from_dict({"centre_m": [0.0, 0.0, -2.0], "sway": [
             {"axis": "x", "amplitude_deg": case.sway_deg, "period_s": case.sway_period_s,
              "phase_deg": phase}]})
-    return Scenario(earth=EARTH, errors=errors, stops=_stops(case.schedule),
+    return Scenario(earth=EARTH, errors=errors, stops=schedule_stops(case.schedule),
                     imu_rate_hz=NOISE.rate_hz, seed=seed, layout=lay, dwell_mode="closed",
                     name=case.label, base_motion=base, gimbal=gimbal)
 
@@ -338,13 +338,8 @@ def optimised_schedule(layout: str, budget_s: float, *, seed: int = 0,
     """``rrins-mj optimize --calibration systematic``'s search for ``budget_s`` with every
     position within the gimbal's pitch limit, as a runnable table.
 
-    The turns are those the gimbal makes with one joint: 90 and 180 deg about body y (the
-    inner joint) and the outer axis, and +-80 and +-160 deg of the middle joint (as
-    ``gimbal-19`` does). With body y never vertical on the MuJoCo gimbal, the search's 90 deg
-    turns alone leave the accelerometers' y components without gravity, and a body x or z
-    turn is in general a move of several joints, whose rotation summed from the encoders'
-    per-sample steps differs from what the gyros integrate by up to 4″ (a curved path's
-    coning): the calibration's slew model would not hold.
+    The turns are those the gimbal makes with one joint
+    (:func:`~rrins_mj.studies.calib_design.gimbal_design`).
 
     Parameters
     ----------
@@ -359,12 +354,10 @@ def optimised_schedule(layout: str, budget_s: float, *, seed: int = 0,
     -------
     TurnCalibSchedule
     """
-    from rrins_mj.studies.calib_design import CalibDesign
+    from rrins_mj.studies.calib_design import gimbal_design
     from rrins_mj.studies.optimize_calibration import CalibSearch, optimize_calibration
 
-    design = CalibDesign(layout=layout, earth=EARTH, noise=NOISE,
-                         pitch_limit_deg=MIDDLE_LIMIT_DEG, middle_turns_deg=MIDDLE_TURNS_DEG,
-                         turn_axes=(1, 3))
+    design = gimbal_design(layout=layout, earth=EARTH, noise=NOISE)
     search = CalibSearch(progress=False) if generations is None else \
         CalibSearch(generations=generations, progress=False)
     res = optimize_calibration(budget_s, design, rng=np.random.default_rng(seed), search=search)
