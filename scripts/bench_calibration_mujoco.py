@@ -12,7 +12,8 @@ Subcommands (``rrins_mj.studies.calib_mujoco``; every run its own MuJoCo simulat
 
 Both print and write JSON (``--out``): per group the RMS error and bound in edge units, the
 RMS error over the bound, the mean chi-square per dof and the trusted share, with the run
-counts. ``--runs`` per case, ``--jobs`` worker processes, ``--seed``.
+counts; ``table FILE...`` prints their markdown tables. ``--runs`` per case, ``--jobs``
+worker processes, ``--seed``.
 
 Run: ``python3 scripts/bench_calibration_mujoco.py montecarlo --runs 200 --jobs 2
 --out docs/calibration_mujoco_montecarlo.json``.
@@ -92,9 +93,44 @@ def imperfections(runs: int, jobs: int, seed: int) -> dict:
     return out
 
 
+_HEADS = (("accel scale", "acc scale"), ("accel misalignment", "acc misal"),
+          ("accel bias", "acc bias"), ("gyro scale", "gyro scale"),
+          ("gyro misalignment", "gyro misal"), ("gyro bias", "gyro bias"))
+
+
+def _row(label: str, s: dict) -> str:
+    cells = [label, str(s["runs"])] + [f"{s['groups'][g]['rms_over_bound']:.2f}"
+                                       for g, _ in _HEADS]
+    cells += [f"{s['chi2_per_dof']:.3g}", f"{100 * s['trusted']:.0f} %"]
+    if "trusted_rms_over_bound" in s:
+        t = s["trusted_rms_over_bound"]
+        cells.append("–" if t is None else f"{t:.2f}")
+    return "| " + " | ".join(cells) + " |"
+
+
+def table(doc: dict) -> str:
+    """The markdown table of a result file: per case RMS error over bound per group, mean
+    chi-square per dof, trusted share (and, for the imperfection study, the trusted runs'
+    RMS error over bound)."""
+    res = doc["results"]
+    heads = ["case", "runs"] + [h for _, h in _HEADS] + ["χ²/dof", "trusted"]
+    rows = []
+    if all("mujoco" in v for v in res.values()):
+        for label, v in res.items():
+            rows.append(_row(f"{label} MuJoCo", v["mujoco"]))
+            rows.append(_row(f"{label} kinematic", v["kinematic"]))
+    else:
+        heads.append("trusted runs' RMS/CRLB")
+        rows = [_row(label, v) for label, v in res.items()]
+    return "\n".join(["| " + " | ".join(heads) + " |",
+                      "|" + "---|" * len(heads)] + rows) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("montecarlo", "imperfections"))
+    ap.add_argument("what", choices=("montecarlo", "imperfections", "table"),
+                    help="table: print the markdown table of the --out files given as FILES")
+    ap.add_argument("files", nargs="*", type=Path, help="table: result JSON files")
     ap.add_argument("--runs", type=int, default=200, help="runs per case")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--seed", type=int, default=2026)
@@ -103,6 +139,10 @@ def main() -> None:
                          "search's table for gimbal-19's time)")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON")
     args = ap.parse_args()
+    if args.what == "table":
+        for f in args.files:
+            print(table(json.loads(f.read_text())))
+        return
     if args.what == "montecarlo":
         res = montecarlo(args.runs, args.jobs, args.seed, tuple(args.schedules.split(",")))
     else:

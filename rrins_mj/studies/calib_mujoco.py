@@ -15,10 +15,12 @@ units, the chi-square and the verdict.
 :func:`summarise` reduces runs per parameter group (:data:`GROUPS`): the RMS error, the RMS
 bound, the RMS of error over bound (1 at the bound; its sampling spread is about
 ``1 / sqrt(2 runs x sensors)``), the mean chi-square per degree of freedom and the trusted
-share. :func:`kinematic_summary` gives the same figures for the same schedule through
+share, and of the trusted runs the RMS of error over bound and the share whose errors
+are more than twice their bound (what the verdict lets through). :func:`kinematic_summary`
+gives the same figures for the same schedule through
 :func:`rrins_mj.sim.calibration.schedule_data` (fixed-axis turns, exact encoders, no
-MuJoCo). :func:`optimised_schedule` runs the schedule search with the gimbal's pitch limit so
-that every position is a stop the gimbal reaches. docs/method.md §11.7.
+MuJoCo). :func:`optimised_schedule` runs the schedule search over the turns the gimbal makes
+with one joint, every position a stop it reaches. docs/method.md §11.7.
 """
 
 from __future__ import annotations
@@ -293,8 +295,21 @@ def summarise(records: list[dict[str, Any]], layout: str) -> dict[str, Any]:
     dof = np.array([r["dof"] for r in ok])
     out.update(_groups(err, std, layout))
     out["chi2_per_dof"] = float(np.mean(chi2 / dof))
-    out["trusted"] = float(np.mean([r["trusted"] for r in ok]))
+    trusted = np.array([r["trusted"] for r in ok])
+    out["trusted"] = float(np.mean(trusted))
+    out.update(_trusted_errors(err / std, trusted))
     return out
+
+
+def _trusted_errors(z: np.ndarray, trusted: np.ndarray) -> dict[str, Any]:
+    """How far the runs the verdict trusts are from their bound: the RMS of error over
+    bound over every sensor parameter of those runs, and the share of them whose own RMS
+    exceeds 2 (errors twice the bound that the verdict let through)."""
+    if not np.any(trusted):
+        return {"trusted_rms_over_bound": None, "trusted_beyond_2": None}
+    per_run = np.sqrt(np.mean(z[trusted] ** 2, axis=1))
+    return {"trusted_rms_over_bound": float(np.sqrt(np.mean(z[trusted] ** 2))),
+            "trusted_beyond_2": float(np.mean(per_run > 2.0))}
 
 
 def _groups(err: np.ndarray, std: np.ndarray, layout: str) -> dict[str, Any]:
@@ -330,6 +345,7 @@ def kinematic_summary(schedule: Schedule, layout: str, runs: int, *,
     out.update(_groups(err, res.std[:, :P] / u, layout))
     out["chi2_per_dof"] = float(np.mean(res.chi2) / res.dof)
     out["trusted"] = float(np.mean(res.ok))
+    out.update(_trusted_errors(err / (res.std[:, :P] / u), np.asarray(res.ok)))
     return out
 
 
