@@ -40,7 +40,7 @@ from rrins_mj.studies.calib_mujoco import (
 )
 
 #: The imperfection levels: (field, levels in arcsec).
-LEVELS = {"tilt_arcsec": (5.0, 20.0, 60.0), "encoder_offset_arcsec": (5.0, 20.0, 60.0),
+LEVELS = {"tilt_arcsec": (0.5, 5.0, 60.0), "encoder_offset_arcsec": (0.5, 5.0, 60.0),
           "encoder_noise_arcsec": (0.5, 2.0, 5.0), "encoder_quantum_arcsec": (1.0, 5.0, 20.0)}
 #: The base sway amplitudes, deg (period 8 s, as examples/sway.toml).
 SWAY_DEG = (0.0002, 0.001, 0.01)
@@ -108,6 +108,35 @@ def _row(label: str, s: dict) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def units_table(doc: dict) -> str:
+    """The Monte Carlo's RMS error and RMS bound per group in edge units (ppm, arcsec, µg,
+    °/h), MuJoCo runs."""
+    heads = ["case", "runs"] + [f"{h} ({u})" for (_, h), u in
+                                zip(_HEADS, ("ppm", "″", "µg", "ppm", "″", "°/h"), strict=True)]
+    rows = []
+    for label, v in doc["results"].items():
+        s = v["mujoco"]
+        cells = [label, str(s["runs"])] + [
+            f"{s['groups'][g]['rms_error']:.3g} / {s['groups'][g]['rms_bound']:.3g}"
+            for g, _ in _HEADS]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)] + rows) + "\n"
+
+
+def brief_table(doc: dict) -> str:
+    """The imperfection study in brief: per condition the largest group's RMS error over
+    bound, chi-square per dof, trusted share and the trusted runs' RMS error over bound."""
+    rows = ["| condition | runs | largest RMS/CRLB | χ²/dof | trusted | trusted runs' RMS/CRLB |",
+            "|---|---|---|---|---|---|"]
+    for label, v in doc["results"].items():
+        g, worst = max(((g, x["rms_over_bound"]) for g, x in v["groups"].items()),
+                       key=lambda t: t[1])
+        t = v.get("trusted_rms_over_bound")
+        rows.append(f"| {label} | {v['runs']} | {worst:.3g} ({g}) | {v['chi2_per_dof']:.3g} | "
+                    f"{100 * v['trusted']:.0f} % | {'–' if t is None else f'{t:.2f}'} |")
+    return "\n".join(rows) + "\n"
+
+
 def table(doc: dict) -> str:
     """The markdown table of a result file: per case RMS error over bound per group, mean
     chi-square per dof, trusted share (and, for the imperfection study, the trusted runs'
@@ -141,7 +170,12 @@ def main() -> None:
     args = ap.parse_args()
     if args.what == "table":
         for f in args.files:
-            print(table(json.loads(f.read_text())))
+            doc = json.loads(f.read_text())
+            print(table(doc))
+            if all("mujoco" in v for v in doc["results"].values()):
+                print(units_table(doc))
+            else:
+                print(brief_table(doc))
         return
     if args.what == "montecarlo":
         res = montecarlo(args.runs, args.jobs, args.seed, tuple(args.schedules.split(",")))
