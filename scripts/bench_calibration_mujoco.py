@@ -98,11 +98,15 @@ _HEADS = (("accel scale", "acc scale"), ("accel misalignment", "acc misal"),
           ("gyro misalignment", "gyro misal"), ("gyro bias", "gyro bias"))
 
 
-def _row(label: str, s: dict) -> str:
-    cells = [label, str(s["runs"])] + [f"{s['groups'][g]['rms_over_bound']:.2f}"
-                                       for g, _ in _HEADS]
-    cells += [f"{s['chi2_per_dof']:.3g}", f"{100 * s['trusted']:.0f} %"]
-    if "trusted_rms_over_bound" in s:
+def _chi2(x: float) -> str:
+    return f"{x:.3f}" if x < 10 else f"{x:.3g}"
+
+
+def _row(label: str, s: dict, trusted_rms: bool = False) -> str:
+    r = [s["groups"][g]["rms_over_bound"] for g, _ in _HEADS]
+    cells = [label, str(s["runs"])] + [f"{x:.2f}" if x < 100 else f"{x:.0f}" for x in r]
+    cells += [_chi2(s["chi2_per_dof"]), f"{100 * s['trusted']:.0f} %"]
+    if trusted_rms:
         t = s["trusted_rms_over_bound"]
         cells.append("–" if t is None else f"{t:.2f}")
     return "| " + " | ".join(cells) + " |"
@@ -150,7 +154,7 @@ def table(doc: dict) -> str:
             rows.append(_row(f"{label} kinematic", v["kinematic"]))
     else:
         heads.append("trusted runs' RMS/CRLB")
-        rows = [_row(label, v) for label, v in res.items()]
+        rows = [_row(label, v, trusted_rms=True) for label, v in res.items()]
     return "\n".join(["| " + " | ".join(heads) + " |",
                       "|" + "---|" * len(heads)] + rows) + "\n"
 
