@@ -20,7 +20,7 @@ from rrins_mj.io.scenario import load_scenario
 from rrins_mj.motion.calib_schedule import TurnCalibSchedule, axis_rotation, get_calib_schedule
 from rrins_mj.sim.calibration import CalibNoise, schedule_data
 from rrins_mj.sim.simulate import simulate
-from rrins_mj.studies.calib_design import TURNS, CalibDesign, evaluate_turns
+from rrins_mj.studies.calib_design import TURNS, CalibDesign, evaluate_turns, gimbal_design
 from rrins_mj.studies.calib_mujoco import (
     EARTH,
     GimbalLevel,
@@ -64,6 +64,8 @@ def test_middle_turns_beyond_the_joint_are_refused():
     assert np.isfinite(ev.cost_s[0, 0]) and np.isinf(ev.cost_s[1, 0])
     with pytest.raises(ConfigurationError, match="turn_axes"):
         CalibDesign(turn_axes=(5,))
+    g = gimbal_design()
+    assert {a for a, _ in g.turns} == {1, 3, 4} and g.pitch_limit_deg == 85.0
 
 
 def test_schedule_data_fits_180_degree_turns_at_the_bound(optimised):
