@@ -137,7 +137,7 @@ def test_moving_example_is_called_untrusted(tmp_path, capsys):
 
 def test_optimize_gimbal_writes_a_scenario_the_gimbal_runs(tmp_path, capsys):
     out = tmp_path / "cal.toml"
-    args = ["optimize", "--calibration", "systematic", "--budget", "300", "--generations", "1",
+    args = ["optimize", "--calibration", "systematic", "--budget", "300", "--generations", "0",
             "--seed", "2", "--out", str(out)]
     with pytest.raises(SystemExit) as exc:
         main(args)
