@@ -58,15 +58,17 @@ def register(sub: SubParsers) -> None:
         help="calibrate scale factors, misalignments and biases from a gimbal log",
         description="The systematic calibration of a log that turns the IMU through a "
                     "multi-position schedule on the gimbal (e.g. `rrins-mj simulate "
-                    "examples/systematic-calibration.toml`): per sensor and kind the scale "
-                    "factor (ppm), two misalignment angles (arcsec) and the bias (µg, °/h), "
-                    "from the stop means and the gyro increments through the slews against "
-                    "the encoder angles (docs/method.md §11), each with its 1-sigma (the "
-                    "Cramér-Rao bound); or, with --method kf, for a log without turntable "
-                    "angles, by a Kalman filter on the navigation errors through the holds and "
-                    "turns (its 1-sigma the filter's covariance); the frame-free angles between "
-                    "the sensing axes; and a verdict: the chi-square of the residuals (of the "
-                    "filter's innovations) on both sides of its range.\n\n"
+                    "examples/systematic-calibration.toml`; a log of a moving base is "
+                    "calibrated as if the base stood still, for the verdict to judge): per "
+                    "sensor and kind the scale factor (ppm), two misalignment angles (arcsec) "
+                    "and the bias (µg, °/h), from the stop means and the gyro increments "
+                    "through the slews against the encoder angles (docs/method.md §11), each "
+                    "with its 1-sigma (the Cramér-Rao bound); or, with --method kf, for a log "
+                    "without turntable angles, by a Kalman filter on the navigation errors "
+                    "through the holds and turns (its 1-sigma the filter's covariance); the "
+                    "frame-free angles between the sensing axes; and a verdict: the "
+                    "chi-square of the residuals (of the filter's innovations) on both sides "
+                    "of its range.\n\n"
                     f"Forward model, as `simulate` applies it: {FORWARD_MODEL}, with axis the "
                     "unit sensing axis in the body frame (the gimbal's inner frame).\n\n"
                     "Exit status: 0 the calibration is consistent, 1 it is not to be trusted "
@@ -216,7 +218,7 @@ def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
     if not np.any(np.isfinite(log.encoder)):
         raise ConfigurationError(f"{args.log} has no encoder angles: --method encoder needs "
                                  "them; use --method kf for a log without turntable angles")
-    data = calib_data_from_log(log, earth, slews=not args.stops_only)
+    data = calib_data_from_log(log, earth, slews=not args.stops_only, moving_base=True)
     res = calibrate(data, model_options(args.model, encoder_sigma=sigma))
     return res, data.layout.H, (f"{data.f.shape[-2]} stops, {data.slew_start.size} measured "
                                 "slews"), FRAME
@@ -240,6 +242,10 @@ def run(args: argparse.Namespace) -> int:
     if args.method == "encoder":
         print_wrapped(f"encoder bound: {enc_sigma / ARCSEC:.3g} arcsec per stop and axis "
                       f"({enc_source}; the verdict takes it as a bound)")
+    if log.moving_base:
+        print_wrapped("the base moved during the log: calibrated as if it stood still (the "
+                      "model's assumption); the verdict judges what the motion leaves in the "
+                      "residuals")
     _table("gyro", entries["gyro"], "bias_dph", "°/h")
     _table("accel", entries["accel"], "bias_ug", "µg")
     offset = time_offset_entry(result)
@@ -284,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
                "time_offset_ms": offset.get("time_offset_ms"),
                "time_offset_ms_std": offset.get("time_offset_ms_std"),
                **_counts(result, what),
+               "moving_base": bool(log.moving_base),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
                                                    "accel bias": "µg", "gyro bias": "°/h",

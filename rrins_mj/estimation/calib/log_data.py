@@ -217,7 +217,8 @@ def _halves(R: np.ndarray, rv: np.ndarray, dt: np.ndarray,
 def calib_data_from_log(log: ImuLog, earth: Earth,
                         layout: SensorLayout | str | np.ndarray | None = None, *,
                         slews: bool = True,
-                        noise: tuple[np.ndarray, np.ndarray] | None = None) -> CalibData:
+                        noise: tuple[np.ndarray, np.ndarray] | None = None,
+                        moving_base: bool = False) -> CalibData:
     """The calibration estimator's input from a log (module docstring).
 
     Parameters
@@ -235,6 +236,9 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
         Per-sample white-noise std, m/s^2 and rad/s, instead of the log's
         (:meth:`~rrins_mj.io.log.ImuLog.white_noise`): for the increments, and for the means
         of dwells without spread (a noise-free simulation).
+    moving_base : bool
+        Accept a log of a moving base and read it as if the base stood still (the model's
+        assumption: the base's motion is left in the residuals, for the verdict to judge).
 
     Returns
     -------
@@ -243,10 +247,11 @@ def calib_data_from_log(log: ImuLog, earth: Earth,
     Raises
     ------
     ConfigurationError
-        A moving base, a log without encoders (at the dwells) or axes, a sensor without
-        data, no noise, a dropout inside a measured slew (:func:`slew_records`).
+        A moving base (unless ``moving_base``), a log without encoders (at the dwells) or
+        axes, a sensor without data, no noise, a dropout inside a measured slew
+        (:func:`slew_records`).
     """
-    if log.moving_base:
+    if log.moving_base and not moving_base:
         raise ConfigurationError("the log is of a moving base: the calibration needs the "
                                  "gimbal on a base at rest")
     if not np.all(np.isfinite(log.encoder[log.label == DWELL])):
