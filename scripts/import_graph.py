@@ -25,7 +25,7 @@ HEAVY_EXTERNAL = {"mujoco", "matplotlib", "PIL", "scipy", "distributed", "dask",
                   "stable_baselines3", "torch", "gymnasium", "fcntl", "h5py"}
 #: Package modules that import MuJoCo (or gymnasium) when imported: others reach them lazily.
 HEAVY_MODULES = {"rrins_mj.sim.physics.platform", "rrins_mj.sim.physics.rendering",
-                 "rrins_mj.envs.stop_schedule"}
+                 "rrins_mj.envs.stop_schedule", "rrins_mj.envs.calibration"}
 
 
 @dataclass

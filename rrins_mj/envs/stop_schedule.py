@@ -41,6 +41,7 @@ from rrins_mj.envs.config import (  # noqa: F401  (re-exported: the catalogue an
     cube_orientations_deg,
     default_catalogue_deg,
 )
+from rrins_mj.envs.reward import budget_reward_terms, progress_of, rms
 from rrins_mj.estimation import estimate_biases
 from rrins_mj.estimation.information import BiasInformation
 from rrins_mj.io.stopmeans import StopMeans
@@ -625,28 +626,21 @@ class StopScheduleEnv(gym.Env):
 
         See the class docstring (Rewards) for the definitions and the budget mode's guarantee.
         """
+        if self.reward_mode == "budget":  # the time fraction min(elapsed, T) / T: sum in [0, 1]
+            return budget_reward_terms(gain, elapsed_before_s, elapsed_s, self.time_budget_s,
+                                       done, reached, norm_std, self.success_bonus,
+                                       self.terminal_weight)
         if self.reward_mode == "rate":
             reward_info = gain * self.reward_time_scale_s / max(dt, 1e-3)
-        elif self.reward_mode == "penalty":
+        else:
             reward_info = gain - dt / self.time_budget_s
-        else:  # budget: the time fraction min(elapsed, T) / T, so its sum is in [0, 1]
-            T = self.time_budget_s
-            reward_info = gain - (min(elapsed_s, T) - min(elapsed_before_s, T)) / T
         if not done:
             return reward_info, 0.0
-        u = np.asarray(norm_std, dtype=float)
-        rms = math.sqrt(float(u @ u) / u.shape[0])
-        shortfall = self.terminal_weight * -math.log10(rms)
-        if self.reward_mode != "budget":
-            return reward_info, shortfall
-        return reward_info, (self.success_bonus if reached else min(0.0, shortfall))
+        return reward_info, self.terminal_weight * -math.log10(rms(norm_std))
 
     def _progress_of(self, log10_u: np.ndarray) -> float:
         """Progress ``P`` of the normalised stds whose log10 is ``log10_u``."""
-        p = log10_u * self._neg_inv_log10_u0                # -log u / log u0, per bias
-        if self.criterion == "worst":
-            return min(1.0, max(0.0, 1.0 + float(p.min())))
-        return float(np.clip(1.0 + p, 0.0, 1.0).mean())
+        return progress_of(log10_u, self._neg_inv_log10_u0, self.criterion)
 
     def _model_stop(self, q: tuple[float, float, float], n_samp: int) -> _Stop:
         """Stop means drawn from their exact Gaussian distribution (white noise, constant bias)."""

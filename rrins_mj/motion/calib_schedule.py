@@ -45,6 +45,7 @@ ranges. The built-in one (:data:`GIMBAL_CALIB_SCHEDULES`):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,6 +173,16 @@ def axis_rotation(axis: ArrayLike, angle: ArrayLike) -> np.ndarray:
     return np.eye(3) + np.sin(t) * K + (1.0 - np.cos(t)) * (K @ K)
 
 
+@functools.lru_cache(maxsize=1)
+def _profile_nodes() -> tuple[np.ndarray, np.ndarray]:
+    """The minimum-jerk profile at the Gauss-Legendre nodes on [0, 1], and the weights."""
+    x, wq = np.polynomial.legendre.leggauss(_NODES)
+    p, _ = minimum_jerk(0.5 * (x + 1.0))
+    p.flags.writeable = False
+    wq.flags.writeable = False
+    return p, wq
+
+
 def slew_earth_weight(axis: ArrayLike, angle: ArrayLike, duration: ArrayLike) -> np.ndarray:
     """``W = integral_0^T Rot(axis, angle p(t / T))^T dt`` of minimum-jerk slews, s, (J, 3, 3).
 
@@ -193,9 +204,7 @@ def slew_earth_weight(axis: ArrayLike, angle: ArrayLike, duration: ArrayLike) ->
     -------
     ndarray, shape (J, 3, 3)
     """
-    x, wq = np.polynomial.legendre.leggauss(_NODES)
-    s = 0.5 * (x + 1.0)                                         # nodes on [0, 1]
-    p, _ = minimum_jerk(s)
+    p, wq = _profile_nodes()
     ang = np.asarray(angle, float)[:, None] * p                 # (J, Q)
     # Rot(a, t)^T = I - sin t [a x] + (1 - cos t) [a x]^2: only two scalar integrals per slew
     s1 = 0.5 * np.sin(ang) @ wq

@@ -36,7 +36,7 @@ from rrins_mj.estimation.calib.data import CalibData
 from rrins_mj.estimation.calib.model import rotation_vector
 from rrins_mj.io.log import DWELL, ImuLog
 
-__all__ = ["SlewRecord", "calib_data_from_log", "slew_records"]
+__all__ = ["SlewRecord", "calib_data_from_log", "encoder_slew", "slew_records"]
 
 #: Fewest samples a slew needs between two dwells to count as a measured slew.
 MIN_SLEW_SAMPLES = 2
@@ -88,6 +88,31 @@ def _dwell_bounds(log: ImuLog) -> dict[int, tuple[int, int]]:
     return out
 
 
+def encoder_slew(E: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation vector and Earth-rate weight of a slew from its encoder attitudes.
+
+    Parameters
+    ----------
+    E : ndarray, shape (N + 1, 3, 3)
+        The attitude at the start (the stop it leaves), at the end of every sample, and at the
+        end (the stop it reaches).
+    dt : ndarray, shape (N,)
+        Each sample's interval, s.
+
+    Returns
+    -------
+    rotvec : ndarray, shape (3,)
+        What a body-fixed gyro integrates: the samples' rotation vectors, each in the body
+        frame of its time (for a fixed-axis turn all along the one axis), rad.
+    weight : ndarray, shape (3, 3)
+        ``W = integral R(t)^T dt`` with ``R(t) = E_0^T E(t)`` (trapezoid), s.
+    """
+    rotvec = rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:]).sum(axis=0)
+    Rt = np.swapaxes(np.swapaxes(E[0], -1, -2) @ E, -1, -2)
+    weight = np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
+    return rotvec, weight
+
+
 def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
     """The measured slews of a log: between every two consecutive stops' dwells.
 
@@ -116,13 +141,7 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
             continue
         # attitude at the end of samples a .. last, relative to stop k (its ends: the stops)
         E = np.concatenate([stop_dcm[k][None], E_all[first:last], stop_dcm[k + 1][None]])
-        R = np.swapaxes(stop_dcm[k], -1, -2) @ E
-        # what a body-fixed gyro integrates: the steps' rotation vectors, each in the body
-        # frame of its time (for a fixed-axis turn all along the one axis)
-        rotvec = rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:]).sum(axis=0)
-        dt = np.diff(log.t[a:last + 1])
-        Rt = np.swapaxes(R, -1, -2)
-        weight = np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
+        rotvec, weight = encoder_slew(E, np.diff(log.t[a:last + 1]))
         dtheta = np.sum(log.dtheta[first:last + 1], axis=0)
         if not np.all(np.isfinite(dtheta)):
             raise ConfigurationError(f"the slew from stop {k + 1} to {k + 2} has non-finite "
