@@ -13,7 +13,12 @@ wall-clock second.
 settle time of R random moves (seeded; roll and heading over the circle, pitch within +-80
 deg, visited in sequence) against the same moves at a 1 ms step with the same settling
 tolerances (``FAST_PLATFORM`` at 1 ms) and against the default Platform; mean and largest
-difference, s. Usage::
+difference, s.
+
+``calibration_model_steps_per_s``: ``rrins_mj/Calibration-v0`` (slew-time model), and
+``calibration_physics``: ``rrins_mj/CalibrationPhysics-v0`` against the bound MuJoCo sets on
+it, the simulated slew seconds per step at the cost of a bare ``mj_step`` loop through the same
+kind of slews (:func:`calibration_physics`; target ratio >= 0.8). Usage::
 
     python3 scripts/bench_env.py [--quick]
 """
@@ -78,6 +83,102 @@ def coarse_slew_error(moves: int, seed: int = 0) -> dict:
     return out
 
 
+#: Moves of the bare-loop reference: (start, goal) attitudes (roll, pitch, heading), deg: the
+#: calibration environment's single-joint turns (inner and outer 90 deg, middle 80 and 160).
+_CALIB_MOVES = (((0, 0, 0), (90, 0, 0)), ((90, 0, 0), (90, 0, 270)), ((0, 0, 0), (0, 80, 0)),
+                ((0, 80, 90), (0, -80, 90)), ((180, -80, 0), (180, 0, 0)))
+
+
+def bare_slew_rate(platform, moves=_CALIB_MOVES) -> float:
+    """Simulated seconds per wall second of a bare Python ``mj_step`` loop that replays slews.
+
+    For each move the platform slews (``slew_to``) from rest at the start, giving the move's
+    slew + settle time T; the bare loop then steps a copy of the same starting state through
+    the same servo controls (the minimum-jerk setpoints, then the hold) for T. A moving gimbal
+    costs MuJoCo more per step than one at rest (its constraint solver works), so this, not
+    a loop at rest, is the bound on a slew.
+    """
+    import mujoco
+
+    from rrins_mj.sim.physics.platform import _CONTINUOUS, minimum_jerk_path
+
+    m = platform.model
+    sim = wall = 0.0
+    for start, goal in moves:
+        platform.reset(*start)
+        d = mujoco.MjData(m)
+        mujoco.mj_copyData(d, m, platform.data)
+        q_now = platform.encoder()
+        dq = platform._joint_target(*goal) - q_now
+        q_goal = q_now + np.where(_CONTINUOUS, np.mod(dq + np.pi, 2 * np.pi) - np.pi, dq)
+        hold = platform.data.ctrl.copy()
+        hold[platform._ix.ctrl_pos] = q_goal
+        hold[platform._ix.ctrl_vel] = 0.0
+        seg = platform.slew_to(*goal)
+        T = seg.slew_time_s + seg.settle_time_s
+        P, Vel, _ = minimum_jerk_path(q_now, q_goal, max_rate_rad_s=platform.servo.max_rate_rad_s,
+                                      max_accel_rad_s2=platform.servo.max_accel_rad_s2,
+                                      substeps=platform.substeps, timestep=platform.timestep)
+        nstep = int(round(T / platform.timestep))
+        ctrl = platform._trajectory_controls(P, Vel, hold, nstep).reshape(-1, m.nu)
+        t0 = time.perf_counter()
+        for c in ctrl:
+            d.ctrl[:] = c
+            mujoco.mj_step(m, d)
+        wall += time.perf_counter() - t0
+        sim += nstep * platform.timestep
+    return sim / wall
+
+
+def calibration_physics(n_steps: int, repeats: int = 3, seed: int = 0) -> dict:
+    """``rrins_mj/CalibrationPhysics-v0`` against the bound MuJoCo sets on it.
+
+    The bound: the simulated slew (and settling) seconds per step, each simulated second at
+    the cost of a bare Python ``mj_step`` loop through the same kind of slews
+    (:func:`bare_slew_rate`); ``bare_at_rest`` is a loop at rest (``bare_step_rate``: cheaper
+    per step, not the bound of a slew), for reference. The ratio is the env's simulated slew
+    seconds per wall second over the bare slew loop's (best of ``repeats`` each, alternating:
+    robust on a shared machine); holds are closed-form and cost only the bound's update.
+    Seeded random actions, episodes reset as they end (reset time included).
+    """
+    from benchutil import bare_step_rate
+
+    from rrins_mj.envs.calibration import CalibrationEnv
+
+    env = CalibrationEnv(slew_mode="physics")
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(n_steps)]
+    env.reset(seed=seed)
+    env.step(actions[0])                     # warm-up (lazy imports, first-call caches)
+    ref = CalibrationEnv(slew_mode="physics")._get_platform()
+    best_env = best_bare = best_rest = 0.0
+    sim_per_step = 0.0
+    for r in range(repeats):
+        env.reset(seed=seed + 1 + r)
+        sim = 0.0
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, info = env.step(a)
+            sim += info["turn_s"] + info["settle_s"]
+            if term or trunc:
+                env.reset()
+        wall = time.perf_counter() - t0
+        best_env = max(best_env, sim / wall)
+        sim_per_step = sim / n_steps
+        best_bare = max(best_bare, bare_slew_rate(ref))
+        best_rest = max(best_rest, bare_step_rate(ref.model, ref.data, 5.0))
+    env.close()
+    ref.close()
+    ratio = best_env / best_bare
+    return {"steps": n_steps, "repeats": repeats,
+            "sim_slew_s_per_step": sim_per_step,
+            "env_sim_s_per_wall_s": best_env, "bare_slew_sim_s_per_wall_s": best_bare,
+            "bare_at_rest_sim_s_per_wall_s": best_rest,
+            "bound_steps_per_s": best_bare / sim_per_step,
+            "steps_per_s": best_env / sim_per_step,
+            "ratio": ratio, "target_ratio": 0.8, "within_target": bool(ratio >= 0.8)}
+
+
 def bench_env(quick: bool = False) -> dict:
     """Measure the environment's step rate.
 
@@ -121,6 +222,13 @@ def bench_env(quick: bool = False) -> dict:
         out[f"{key}_steps_per_s"] = details[key]["steps_per_s"]
         env.close()
     out["coarse_slew_error"] = coarse_slew_error(20 if quick else 200)
+    # the calibration-schedule environment: model steps/s, physics against MuJoCo's bound
+    from rrins_mj.envs.calibration import CalibrationEnv
+
+    env = CalibrationEnv()
+    details["calibration_model"] = _run(env, 300 if quick else 3000)
+    out["calibration_model_steps_per_s"] = details["calibration_model"]["steps_per_s"]
+    out["calibration_physics"] = calibration_physics(10 if quick else 60)
     out["details"] = details
     out["quick"] = bool(quick)
     out["model_meets_target"] = bool(out["model_steps_per_s"] >= 5000)

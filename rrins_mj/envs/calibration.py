@@ -36,7 +36,7 @@ from rrins_mj.motion.slewtime import SlewTimeModel, joint_delta
 if TYPE_CHECKING:  # the platform imports MuJoCo: only for physics slews
     from rrins_mj.sim.physics.platform import Platform
 
-__all__ = ["CalibrationEnv", "table_actions"]
+__all__ = ["CalibrationEnv", "path_fisher", "table_actions"]
 
 #: Columns of ``info["schedule"]``: joint (0 outer, 1 middle, 2 inner; -1 no turn), turn
 #: angle deg, turn time s (settling excluded), hold s.
@@ -112,7 +112,11 @@ class CalibrationEnv(gym.Env):
     -------
     The stop-schedule environment's budget reward (:mod:`rrins_mj.envs.reward`), over the
     judged parameters: with ``u_i = std_i / target_i`` and ``u0_i`` its prior value, progress
-    ``P = min_i clip(ln(u0_i / u_i) / ln(u0_i), 0, 1)``, and per step ``dP - dtau`` with
+    ``P = mean_i clip(ln(u0_i / u_i) / ln(u0_i), 0, 1)`` (``criterion="mean"``, default: each
+    parameter counts as it becomes determined; ``"worst"``: the minimum, zero until every
+    parameter is, which leaves PPO no signal before a schedule is complete: 100k steps
+    learned to spend as little time as possible, return -3.9, 0 of 20 reached), and per
+    step ``dP - dtau`` with
     ``tau = min(E, T) / T`` the fraction of the budget used; the last step adds
     ``success_bonus`` (B >= 1) if every ``u_i <= 1``, else ``min(0, terminal_weight
     (-log10 rms u))``. The return is therefore ``1 - tau_N + B`` for an episode that reaches the
@@ -121,7 +125,8 @@ class CalibrationEnv(gym.Env):
     does not**, and among those that do the faster returns more. The proof is
     :class:`~rrins_mj.envs.stop_schedule.StopScheduleEnv`'s (Rewards), step by step: the terms
     telescope (``P_0 = tau_0 = 0``); ``0 <= tau_N <= 1`` however the episode ends; reaching
-    sets ``P_N = 1`` exactly; not reaching leaves some ``p_j < 1``. Its floating-point margin
+    sets ``P_N = 1`` exactly (every ``p_i = 1``); not reaching leaves some ``p_j < 1``, so
+    ``P_N < 1`` for either criterion. Its floating-point margin
     here is at least ``min(holds_s) / T`` (every step that collects data costs a hold).
     Dense: every step is rewarded by its progress and charged its time.
 
@@ -251,7 +256,7 @@ class CalibrationEnv(gym.Env):
         before = self._elapsed
         self._elapsed += dt
         self._steps += 1
-        progress = progress_of(np.log10(self._u), self._neg_inv_log10_u0, "worst")
+        progress = progress_of(np.log10(self._u), self._neg_inv_log10_u0, c.criterion)
         gain = progress - self._progress
         self._progress = progress
         terminated = bool(self._u.max() <= 1.0)
@@ -358,22 +363,13 @@ class CalibrationEnv(gym.Env):
 
     def fisher(self) -> np.ndarray:
         """The Fisher information of the path so far, without the prior, (P, P)."""
-        c = self.config
-        nz, n = c.noise, c.sensors.n
-        J = len(self._slews)
-        geo = CalibGeometry(
-            c.sensors.H, np.asarray(c.earth.f_n, float), np.asarray(c.earth.omega_ie_n, float),
-            np.array(self._pos_E), np.array([s[0] for s in self._slews], dtype=int),
-            np.array([s[1] for s in self._slews]).reshape(J, 3),
-            np.array([s[2] for s in self._slews]).reshape(J, 3, 3),
-            np.array([s[3] for s in self._slews], dtype=float))
-        N = np.asarray(self._pos_n, dtype=float)
-        stop_var = np.concatenate([np.outer(1.0 / N, np.full(n, nz.accel_noise**2)),
-                                   np.outer(1.0 / N, np.full(n, nz.gyro_noise**2))], axis=1)
-        ns = np.array([s[4] for s in self._slews], dtype=float)
-        slew_var = np.outer(ns / nz.rate_hz**2, np.full(n, nz.gyro_noise**2))
-        var = np.concatenate([stop_var.reshape(-1), slew_var.reshape(-1)])
-        return fisher_information(geo, np.eye(3), var, c.params, nz.encoder_sigma)
+        sl = self._slews
+        return path_fisher(self.config, np.array(self._pos_E), np.asarray(self._pos_n, float),
+                           np.array([s[0] for s in sl], dtype=int),
+                           np.array([s[1] for s in sl]).reshape(-1, 3),
+                           np.array([s[2] for s in sl]).reshape(-1, 3, 3),
+                           np.array([s[3] for s in sl], dtype=float),
+                           np.array([s[4] for s in sl], dtype=float))
 
     def group_norm(self) -> dict[str, float]:
         """Each judged group's largest normalised bound ``max u_i`` (1: at its target)."""
@@ -420,6 +416,44 @@ class CalibrationEnv(gym.Env):
             self._platform.close()
             self._platform = None
         super().close()
+
+
+def path_fisher(config: CalibrationConfig, E: np.ndarray, hold_samples: np.ndarray,
+                slew_start: np.ndarray, rotvec: np.ndarray, weight: np.ndarray,
+                duration_s: np.ndarray, slew_samples: np.ndarray) -> np.ndarray:
+    """The Fisher information of a calibration path (holds and measured turns), (P, P).
+
+    Parameters
+    ----------
+    config : CalibrationConfig
+        Layout, Earth, noise, parameters.
+    E : ndarray, shape (K, 3, 3)
+        Each held position's attitude relative to the base (level, facing north).
+    hold_samples : ndarray, shape (K,)
+        IMU samples of each hold.
+    slew_start : ndarray of int, shape (J,)
+        The position each measured turn leaves (it reaches the next).
+    rotvec : ndarray, shape (J, 3)
+        Each turn's body-frame rotation vector, rad.
+    weight : ndarray, shape (J, 3, 3)
+        Each turn's Earth-rate weight, s.
+    duration_s : ndarray, shape (J,)
+        Each turn's duration, s.
+    slew_samples : ndarray, shape (J,)
+        The samples its gyro increments sum (their noise: the per-sample white noise times
+        sqrt(samples)).
+    """
+    nz, n = config.noise, config.sensors.n
+    geo = CalibGeometry(config.sensors.H, np.asarray(config.earth.f_n, float),
+                        np.asarray(config.earth.omega_ie_n, float), E, slew_start, rotvec,
+                        weight, duration_s)
+    N = np.asarray(hold_samples, dtype=float)
+    stop_var = np.concatenate([np.outer(1.0 / N, np.full(n, nz.accel_noise**2)),
+                               np.outer(1.0 / N, np.full(n, nz.gyro_noise**2))], axis=1)
+    slew_var = np.outer(np.asarray(slew_samples, float) / nz.rate_hz**2,
+                        np.full(n, nz.gyro_noise**2))
+    var = np.concatenate([stop_var.reshape(-1), slew_var.reshape(-1)])
+    return fisher_information(geo, np.eye(3), var, config.params, nz.encoder_sigma)
 
 
 def table_actions(schedule: GimbalCalibSchedule, config: CalibrationConfig | None = None

@@ -34,10 +34,10 @@ JUDGED = ("accel scale", "accel misalignment", "accel bias", "gyro scale",
           "gyro misalignment", "gyro bias")
 #: Default target of each group: the largest bound of any of its parameters over the group's
 #: typical size (:data:`~rrins_mj.estimation.calib.observability.TYPICAL`). The gimbal-19
-#: table played through ``rrins_mj/Calibration-v0`` (559 s with the slew-time model's turns
-#: and settling) ends at 0.0095, 0.016, 0.0067, 0.0078, 0.014 and 0.57 of them; the targets
-#: are about 1.3 times those, so that the table reaches them before its end and well within
-#: the 600 s budget.
+#: table played through ``rrins_mj/Calibration-v0`` in full (559 s with the slew-time model's
+#: turns and settling) ends at 0.0095, 0.016, 0.0067, 0.0078, 0.014 and 0.57 of them; the
+#: targets are about 1.3 times those, so that the table reaches them before its end (after 16
+#: of its 19 positions, 478 s) and within the 600 s budget.
 DEFAULT_TARGETS: tuple[tuple[str, float], ...] = (
     ("accel scale", 0.0125), ("accel misalignment", 0.021), ("accel bias", 0.009),
     ("gyro scale", 0.010), ("gyro misalignment", 0.019), ("gyro bias", 0.75))
@@ -75,6 +75,10 @@ class CalibrationConfig:
     start_deg : (outer, middle, inner) or None, default None
         The first position's joint angles; None: drawn per episode (outer uniform in
         [0, 360), middle 0, inner one of 0, 90, 180, 270 deg).
+    criterion : {"mean", "worst"}, default "mean"
+        How the parameters' progress combines: their mean (a log-volume measure: each
+        parameter's determination counts as it comes), or the worst (zero until every
+        parameter is determined: no signal before the schedule is complete)
     success_bonus : float >= 1, default 1
     terminal_weight : float, default 1
     timestep_s, max_slew_s : float, default 0.001, 60 (physics)
@@ -92,6 +96,7 @@ class CalibrationConfig:
     targets: tuple[tuple[str, float], ...] = DEFAULT_TARGETS
     prior_factor: float = 100.0
     start_deg: tuple[float, float, float] | None = None
+    criterion: str = "mean"
     success_bonus: float = 1.0
     terminal_weight: float = 1.0
     timestep_s: float = 0.001
@@ -136,6 +141,9 @@ class CalibrationConfig:
                 raise ConfigurationError(f"CalibrationEnv(start_deg={self.start_deg!r}): give "
                                          "(outer, middle, inner) deg with |middle| <= 80")
             object.__setattr__(self, "start_deg", tuple(float(v) for v in q))
+        if self.criterion not in ("mean", "worst"):
+            raise ConfigurationError(f"CalibrationEnv(criterion={self.criterion!r}) is not one "
+                                     "of ('mean', 'worst')")
         if not (math.isfinite(self.success_bonus) and self.success_bonus >= 1.0):
             raise ConfigurationError(f"CalibrationEnv(success_bonus={self.success_bonus!r}) must "
                                      "be a finite number >= 1 (the budget reward's guarantee)")
