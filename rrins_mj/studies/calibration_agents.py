@@ -42,6 +42,7 @@ from rrins_mj.estimation.information import sym_inverse
 from rrins_mj.io.resources import examples_dir
 from rrins_mj.io.scenario import Stop, load_scenario
 from rrins_mj.motion.calib_schedule import get_calib_schedule, slew_earth_weight
+from rrins_mj.sim.simulate import apply_errors, simulate_ideal
 from rrins_mj.studies.calib_design import CalibDesign, _turn_paths
 from rrins_mj.studies.optimize_calibration import (
     GROUP_UNITS,
@@ -144,19 +145,20 @@ def train_ppo(timesteps: int, seed: int, config: CalibrationConfig | None = None
 
     torch.set_num_threads(1)
     env = CalibrationEnv(config)
-    kw = {"n_steps": 2048, "batch_size": 256, "ent_coef": 0.01, "gamma": 1.0,
-          "learning_rate": 3e-4, **ppo_kwargs}
+    kw = {"n_steps": 512, "batch_size": 128, "ent_coef": 0.003, "gamma": 0.99,
+          "learning_rate": 1e-3, **ppo_kwargs}
     model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kw)
     c0 = time.process_time()
     model.learn(total_timesteps=int(timesteps))
     return model, time.process_time() - c0
 
 
-def ppo_policy(model: Any) -> Policy:
-    """The trained model's deterministic action."""
+def ppo_policy(model: Any, deterministic: bool = True) -> Policy:
+    """The trained model's action: the most probable (``deterministic``), or drawn from the
+    policy (seeded by the model's seed through torch)."""
     def policy(obs: np.ndarray, env: CalibrationEnv) -> np.ndarray:
         del env
-        return np.asarray(model.predict(obs, deterministic=True)[0])
+        return np.asarray(model.predict(obs, deterministic=deterministic)[0])
 
     return policy
 
@@ -232,8 +234,6 @@ def mujoco_errors(config: CalibrationConfig, episode: Episode, runs: int, seed: 
         :data:`~rrins_mj.studies.optimize_calibration.GROUP_UNITS`; or why there is none (the
         estimator refused the schedule).
     """
-    from rrins_mj.sim.simulate import apply_errors, simulate_ideal
-
     base = load_scenario(examples_dir() / "systematic-calibration.toml")
     # pitch within the middle joint's range (the optimiser's body-y-vertical positions)
     stops = tuple(Stop(float(r), float(np.clip(p, -80.0, 80.0)), float(h) % 360.0,
