@@ -114,9 +114,8 @@ class CalibrationEnv(gym.Env):
     judged parameters: with ``u_i = std_i / target_i`` and ``u0_i`` its prior value, progress
     ``P = mean_i clip(ln(u0_i / u_i) / ln(u0_i), 0, 1)`` (``criterion="mean"``, default: each
     parameter counts as it becomes determined; ``"worst"``: the minimum, zero until every
-    parameter is, which leaves PPO no signal before a schedule is complete: 100k steps
-    learned to spend as little time as possible, return -3.9, 0 of 20 reached), and per
-    step ``dP - dtau`` with
+    parameter is, so that before a schedule is complete a step earns only its time cost),
+    and per step ``dP - dtau`` with
     ``tau = min(E, T) / T`` the fraction of the budget used; the last step adds
     ``success_bonus`` (B >= 1) if every ``u_i <= 1``, else ``min(0, terminal_weight
     (-log10 rms u))``. The return is therefore ``1 - tau_N + B`` for an episode that reaches the
