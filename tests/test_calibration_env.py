@@ -157,3 +157,14 @@ def test_ppo_trains_a_few_steps():
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
+
+
+def test_study_plays_the_table_and_random_actions_on_the_same_seeds():
+    from rrins_mj.studies import calibration_agents as ca
+
+    env = CalibrationEnv()
+    policy, options = ca.table_policy("gimbal-19")
+    a, b = (ca.play(env, policy, s, options) for s in (0, 1))
+    assert a.reached and a.time_s == b.time_s and a.holds_s.size == env.n_positions
+    r1, r2 = ca.play(env, ca.random_policy, 3), ca.play(env, ca.random_policy, 3)
+    assert r1.elapsed_s == r2.elapsed_s and r1.episode_return == r2.episode_return

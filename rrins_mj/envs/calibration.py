@@ -282,6 +282,16 @@ class CalibrationEnv(gym.Env):
             self._ready = False
         return self._observation(), float(r_info + r_term), terminated, bool(truncated), info
 
+    @property
+    def n_positions(self) -> int:
+        """Positions held so far in the episode."""
+        return len(self._pos_n)
+
+    @property
+    def steps(self) -> int:
+        """Steps taken so far in the episode."""
+        return self._steps
+
     # ------------------------------------------------------------------ the path
     def _turn(self, turn_i: int) -> tuple[int, float]:
         """(joint, angle rad) of a turn action; joint -1: no turn."""

@@ -98,7 +98,7 @@ def play(env: CalibrationEnv, policy: Policy, seed: int,
         G += r
         if term or trunc:
             break
-    if env._pos_n:
+    if env.n_positions:
         sched = env.schedule()
         att, holds = sched.stop_attitudes_deg(), sched.holds()
     else:
@@ -121,7 +121,7 @@ def table_policy(name: str = "gimbal-19") -> tuple[Policy, dict[str, Any]]:
 
     def policy(obs: np.ndarray, env: CalibrationEnv) -> np.ndarray:
         del obs
-        if env._steps == 0:
+        if env.steps == 0:
             state["k"] = 0
         k = state["k"]
         state["k"] += 1
