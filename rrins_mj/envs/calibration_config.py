@@ -77,8 +77,10 @@ class CalibrationConfig:
         [0, 360), middle 0, inner one of 0, 90, 180, 270 deg).
     criterion : {"mean", "worst"}, default "mean"
         How the parameters' progress combines: their mean (a log-volume measure: each
-        parameter's determination counts as it comes), or the worst (zero until every
-        parameter is determined: no signal before the schedule is complete)
+        parameter's determination counts as it comes), or the worst (the stop-schedule
+        environment's; zero until every parameter is determined). PPO learned with both
+        (scripts/calibration_agents.py settings, 80k steps, one run each: 19 of 20 seeds at
+        437 s mean with "mean", 20 of 20 at 395 s with "worst")
     success_bonus : float >= 1, default 1
     terminal_weight : float, default 1
     timestep_s, max_slew_s : float, default 0.001, 60 (physics)
