@@ -25,6 +25,7 @@ from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sim.calibration import CalibNoise
 from rrins_mj.studies.calib_design import CRITERIA as CALIB_CRITERIA
 from rrins_mj.studies.calib_design import CalibDesign, gimbal_design
+from rrins_mj.studies.calib_mujoco import schedule_stops
 from rrins_mj.studies.optimize import (
     ScheduleSearch,
     compare_stop_counts,
@@ -178,7 +179,6 @@ def _calib_scenario(args: argparse.Namespace, design: CalibDesign,
                     res: CalibScheduleResult) -> Scenario:
     """The optimised schedule as a scenario: the --scenario's (or the design's Earth, layout
     and white noise) with the schedule's positions as stops and its holds as dwells."""
-    from rrins_mj.studies.calib_mujoco import schedule_stops
 
     name = f"calibration-{design.sensors.name}-{args.budget:g}s"
     stops = schedule_stops(res.schedule(name))

@@ -37,7 +37,7 @@ from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import RrinsError
 from rrins_mj.core.geometry import get_layout
 from rrins_mj.core.units import DPH, UG
-from rrins_mj.estimation.calib import CalibParams, Calibration, calibrate
+from rrins_mj.estimation.calib import CalibParams, Calibration, ParamLayout, calibrate
 from rrins_mj.estimation.calib.log_data import calib_data_from_log
 from rrins_mj.estimation.calib.observability import TYPICAL
 from rrins_mj.estimation.calib.report import model_options
@@ -47,6 +47,9 @@ from rrins_mj.motion.calib_schedule import GimbalCalibSchedule, TurnCalibSchedul
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
 from rrins_mj.sim.calibration import CalibNoise, schedule_data
+from rrins_mj.sim.simulate import simulate
+from rrins_mj.studies.calib_design import gimbal_design
+from rrins_mj.studies.optimize_calibration import CalibSearch, optimize_calibration
 
 __all__ = ["EARTH", "GROUPS", "MODEL", "GimbalLevel", "MujocoCalibCase", "case_scenario",
            "draw_errors", "kinematic_summary", "optimised_schedule", "run_case", "run_one",
@@ -219,8 +222,6 @@ def run_one(case: MujocoCalibCase, seed: int, run: int) -> dict[str, Any]:
         ``trusted``, ``converged``, ``run``; or ``failed`` with the reason (a user error of
         the simulator or the calibration).
     """
-    from rrins_mj.sim.simulate import simulate
-
     rng = _run_rng(case.label, seed, run)
     scenario = case_scenario(case, rng, seed)
     lay = scenario.layout
@@ -265,8 +266,6 @@ def run_case(case: MujocoCalibCase, runs: int, *, seed: int = 2026,
 
 
 def _group_slices(layout: str) -> dict[str, slice]:
-    from rrins_mj.estimation.calib import ParamLayout
-
     sl = ParamLayout(get_layout(layout).n, quadratic=False, base=True).slices
     return {g: sl[g] for g in GROUPS}
 
@@ -370,9 +369,6 @@ def optimised_schedule(layout: str, budget_s: float, *, seed: int = 0,
     -------
     TurnCalibSchedule
     """
-    from rrins_mj.studies.calib_design import gimbal_design
-    from rrins_mj.studies.optimize_calibration import CalibSearch, optimize_calibration
-
     design = gimbal_design(layout=layout, earth=EARTH, noise=NOISE)
     search = CalibSearch(progress=False) if generations is None else \
         CalibSearch(generations=generations, progress=False)
