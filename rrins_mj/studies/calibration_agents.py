@@ -43,7 +43,7 @@ from rrins_mj.io.resources import examples_dir
 from rrins_mj.io.scenario import Stop, load_scenario
 from rrins_mj.motion.calib_schedule import get_calib_schedule, slew_earth_weight
 from rrins_mj.sim.simulate import apply_errors, simulate_ideal
-from rrins_mj.studies.calib_design import CalibDesign, _turn_paths
+from rrins_mj.studies.calib_design import CalibDesign, _turn_paths, gimbal_design
 from rrins_mj.studies.optimize_calibration import (
     GROUP_UNITS,
     CalibScheduleResult,
@@ -165,12 +165,11 @@ def ppo_policy(model: Any, deterministic: bool = True) -> Policy:
 
 def optimiser_design(config: CalibrationConfig) -> CalibDesign:
     """The optimiser's design for the environment: its layout, Earth and noise (with the
-    defaults, ``rrins-mj optimize --calibration systematic``'s). No pitch limit: within the
-    middle joint's range the optimiser's turns (90 and 180 deg about body axes) can only turn
-    about body y and the vertical, which leave parameters undetermined, so it finds no
-    schedule at all; its schedule may therefore hold body y vertical, which the gimbal
-    cannot (:func:`mujoco_errors` runs those positions at pitch +-80 deg)."""
-    return CalibDesign(layout=config.sensors, earth=config.earth, noise=config.noise)
+    defaults, ``rrins-mj optimize --calibration systematic --gimbal``'s), searching the turns
+    the gimbal makes with one joint (:func:`~rrins_mj.studies.calib_design.gimbal_design`:
+    90 and 180 deg about body y and the outer axis, the middle joint within its range), so
+    that its schedule runs on the gimbal as it was searched, as the environment's do."""
+    return gimbal_design(layout=config.sensors, earth=config.earth, noise=config.noise)
 
 
 def optimiser_prefix(config: CalibrationConfig, res: CalibScheduleResult) -> Episode:
@@ -235,7 +234,8 @@ def mujoco_errors(config: CalibrationConfig, episode: Episode, runs: int, seed: 
         estimator refused the schedule).
     """
     base = load_scenario(examples_dir() / "systematic-calibration.toml")
-    # pitch within the middle joint's range (the optimiser's body-y-vertical positions)
+    # pitch within the middle joint's range (a safeguard: every schedule compared here keeps
+    # it, the optimiser's since it searches the gimbal's single-joint turns)
     stops = tuple(Stop(float(r), float(np.clip(p, -80.0, 80.0)), float(h) % 360.0,
                        dwell_s=float(d))
                   for (r, p, h), d in zip(episode.attitudes_deg, episode.holds_s, strict=True))
