@@ -15,7 +15,7 @@ from rrins_mj.envs import CALIBRATION_ID, CALIBRATION_PHYSICS_ID
 from rrins_mj.envs.calibration import CalibrationEnv, table_actions
 from rrins_mj.estimation.calib import CalibParams
 from rrins_mj.estimation.calib.observability import fisher_information
-from rrins_mj.estimation.information import sym_inverse
+from rrins_mj.estimation.information import inverse_diagonal, sym_inverse
 from rrins_mj.motion.calib_schedule import get_calib_schedule
 from rrins_mj.sim.calibration import schedule_data
 
@@ -168,3 +168,16 @@ def test_study_plays_the_table_and_random_actions_on_the_same_seeds():
     assert a.reached and a.time_s == b.time_s and a.holds_s.size == env.n_positions
     r1, r2 = ca.play(env, ca.random_policy, 3), ca.play(env, ca.random_policy, 3)
     assert r1.elapsed_s == r2.elapsed_s and r1.episode_return == r2.episode_return
+
+
+def test_the_bound_inverse_agrees_with_the_eigendecomposition():
+    """``inverse_diagonal`` (Cholesky, the environment's per-step bound) against
+    ``sym_inverse`` on a badly scaled positive definite matrix, and its fallback: inf for an
+    unobservable direction."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(48, 120))
+    scale = np.logspace(-6, 6, 48)
+    S = (A @ A.T) * np.outer(scale, scale)
+    np.testing.assert_allclose(inverse_diagonal(S), np.diagonal(sym_inverse(S)), rtol=1e-9)
+    d = inverse_diagonal(np.diag([4.0, 0.0, 1.0]))
+    assert d[0] == 0.25 and np.isinf(d[1]) and d[2] == 1.0

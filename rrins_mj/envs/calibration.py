@@ -25,7 +25,7 @@ from rrins_mj.estimation.bias.model import encoder_dcm
 from rrins_mj.estimation.calib.log_data import encoder_slew
 from rrins_mj.estimation.calib.model import CalibGeometry
 from rrins_mj.estimation.calib.observability import fisher_information
-from rrins_mj.estimation.information import sym_inverse
+from rrins_mj.estimation.information import inverse_diagonal
 from rrins_mj.motion.calib_schedule import (
     GimbalCalibSchedule,
     JointStep,
@@ -363,12 +363,12 @@ class CalibrationEnv(gym.Env):
     def bound(self) -> np.ndarray:
         """The bound's standard deviation of every parameter, SI, (P,): the Fisher information
         of the path so far (:func:`~rrins_mj.estimation.calib.observability.fisher_information`)
-        plus the prior, inverted (the core's ``sym_inverse``)."""
+        plus the prior (positive definite), inverted (``information.inverse_diagonal``)."""
         c = self.config
         if not self._pos_n:
             return c.prior_std.copy()
         F = self.fisher() + self._prior_info
-        return np.sqrt(np.diagonal(sym_inverse(F)))
+        return np.sqrt(inverse_diagonal(F))
 
     def fisher(self) -> np.ndarray:
         """The Fisher information of the path so far, without the prior, (P, P)."""

@@ -51,7 +51,7 @@ from rrins_mj.core.units import ARCSEC, DPH
 
 __all__ = [
     "DEFAULT_ENCODER_SIGMA", "BiasInformation", "EncoderModel", "attitude_jacobian",
-    "bias_crlb", "bias_fisher", "gimbal_axes_n", "noise_std", "paper_noise",
+    "bias_crlb", "bias_fisher", "gimbal_axes_n", "inverse_diagonal", "noise_std", "paper_noise",
     "reduced_information", "schedule_information", "stop_information", "sym_inverse",
 ]
 
@@ -253,6 +253,31 @@ def sym_inverse(S) -> np.ndarray:
         diag = inv[..., idx, idx]
         inv[..., idx, idx] = np.where(inf_diag, np.inf, diag)
     return inv
+
+
+def inverse_diagonal(S: np.ndarray) -> np.ndarray:
+    """The diagonal of the inverse of one symmetric positive definite matrix, (m,).
+
+    By its Cholesky factor (LAPACK ``potrf``/``potri``: several times faster than the eigen-
+    decomposition of :func:`sym_inverse`, and as accurate for a positive definite matrix, the
+    accuracy of Cholesky depending only on the condition of the Jacobi-scaled matrix). A
+    matrix that is not numerically positive definite falls back to :func:`sym_inverse` (inf
+    for the unobservable directions).
+
+    Parameters
+    ----------
+    S : ndarray, shape (m, m)
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    c, info = _POTRF(S, lower=0, clean=0)
+    if info == 0:
+        inv, info = _POTRI(c)
+    if info != 0:
+        return np.diagonal(sym_inverse(S)).copy()
+    return np.asarray(inv.diagonal()).copy()
 
 
 def _schur_attitude(A, W):
@@ -570,10 +595,5 @@ class BiasInformation:
         if self.encoder:
             return np.sqrt(np.maximum(np.diag(self.covariance()), 0.0))
         # J is symmetric positive definite (the prior): Cholesky, then the inverse's diagonal
-        # (LAPACK potrf/potri directly: the per-step cost of the environment)
-        c, info = _POTRF(self.J, lower=0, clean=0)
-        if info == 0:
-            inv, info = _POTRI(c)
-        if info != 0:  # pragma: no cover - a prior keeps J positive definite
-            return np.sqrt(np.maximum(np.linalg.inv(self.J).diagonal(), 0.0))
-        return np.sqrt(inv.diagonal())
+        # (the per-step cost of the environment)
+        return np.sqrt(inverse_diagonal(self.J))
