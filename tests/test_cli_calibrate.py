@@ -54,7 +54,9 @@ def test_mujoco_calibration_is_within_5_sigma_and_trusted(cal_log, tmp_path, cap
     assert main(["calibrate", str(cal_log), "--json", str(js), "--out", str(toml)]) == 0
     out = capsys.readouterr().out
     assert "trusted" in out and "NOT TO BE TRUSTED" not in out
+    assert "assumes: the gimbal's joint axes and encoder zeros exact" in out
     doc = json.loads(js.read_text())
+    assert "encoder zeros exact" in doc["assumes"]
     assert doc["trusted"] is True and doc["method"] == "encoder" and "inner frame" in doc["frame"]
     assert doc["time_s"] > 400 and len(doc["gyro"]) == 4 and doc["gyro"][0]["sensor"] == 1
     # every file has the same fields: the full model's terms null where not fitted

@@ -172,6 +172,13 @@ def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
     return stated
 
 
+#: What the encoder method's verdict cannot see (measured in docs/method.md §11.9).
+IDEAL_GIMBAL = ("the gimbal's joint axes and encoder zeros exact (the model takes the encoder "
+                "angles as the IMU's attitude): 0.5 arcsec of axis tilt or encoder offset puts "
+                "the gyro misalignments at 3-5 times their 1-sigma while the chi-square still "
+                "passes in 40-87 % of runs (docs/method.md §11.9)")
+
+
 def _with_unfitted(rows: list[dict]) -> list[dict]:
     """The accelerometer rows with the full model's terms as null where the model did not
     fit them, so that every JSON file has the same fields."""
@@ -268,6 +275,8 @@ def run(args: argparse.Namespace) -> int:
                f"{result.iterations} {_passes(result)}: "
                + ("trusted" if trusted else "NOT TO BE TRUSTED: " + result.reason()))
     print_wrapped(f"verdict: {verdict}")
+    if args.method == "encoder":
+        print_wrapped(f"assumes: {IDEAL_GIMBAL}")
     z = _truth(log.meta, result, H)
     if z:
         worst = max(z, key=lambda k: abs(z[k]))
@@ -280,7 +289,7 @@ def run(args: argparse.Namespace) -> int:
               "axes_nominal": H.tolist()}
     if args.method == "encoder":
         fields.update({"encoder_sigma_arcsec": enc_sigma / ARCSEC,
-                       "encoder_sigma_source": enc_source})
+                       "encoder_sigma_source": enc_source, "assumes": IDEAL_GIMBAL})
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
                "accel": _with_unfitted(entries["accel"]), "base_dcm": result.C_base.tolist(),
