@@ -22,7 +22,7 @@ PACKAGE = "rrins_mj"
 #: External packages an import inside a function may guard: heavy to import, optional, or not
 #: on every platform.
 HEAVY_EXTERNAL = {"mujoco", "matplotlib", "PIL", "scipy", "distributed", "dask",
-                  "stable_baselines3", "torch", "gymnasium", "fcntl", "h5py"}
+                  "stable_baselines3", "torch", "gymnasium", "fcntl", "h5py", "pandas"}
 #: Package modules that import MuJoCo (or gymnasium) when imported: others reach them lazily.
 HEAVY_MODULES = {"rrins_mj.sim.physics.platform", "rrins_mj.sim.physics.rendering",
                  "rrins_mj.envs.stop_schedule", "rrins_mj.envs.calibration"}

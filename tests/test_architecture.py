@@ -118,9 +118,9 @@ def test_imports_inside_functions_guard_heavy_or_optional_ones(graph):
 
 
 def test_import_loads_no_heavy_package():
-    # `import rrins_mj` stays light: SciPy, MuJoCo, matplotlib and h5py load on first use
+    # `import rrins_mj` stays light: SciPy, MuJoCo, matplotlib, h5py and pandas load on first use
     code = ("import sys, rrins_mj; print(','.join(m for m in ('scipy', 'mujoco', 'matplotlib', "
-            "'h5py', 'PIL') if m in sys.modules))")
+            "'h5py', 'PIL', 'pandas') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT)
     assert out.stdout.strip() == ""

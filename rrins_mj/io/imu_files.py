@@ -62,7 +62,7 @@ from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.geometry import LAYOUTS, SensorLayout, get_layout
 from rrins_mj.core.units import G0
 from rrins_mj.io.files import PathArg, atomic_path, output_file
-from rrins_mj.io.log import DWELL, LABEL_NAMES, ImuLog
+from rrins_mj.io.log import DWELL, ENCODER_COLUMNS, LABEL_NAMES, ImuLog
 from rrins_mj.io.resources import package_version
 
 __all__ = ["KINDS", "LOG_SUFFIXES", "STATED_KEYS", "load_log", "read_imu_csv", "read_imu_hdf5",
@@ -77,7 +77,7 @@ KINDS: tuple[LogKind, ...] = get_args(LogKind)
 LayoutSpec: TypeAlias = "str | Path | SensorLayout | ArrayLike"
 #: Suffixes of the log files :func:`load_log` reads.
 LOG_SUFFIXES = {".npz": "npz", ".csv": "csv", ".h5": "hdf5", ".hdf5": "hdf5"}
-_ENCODER = ("encoder_outer", "encoder_middle", "encoder_inner")
+_ENCODER = ENCODER_COLUMNS
 _OPTIONAL = ("stop", "label") + _ENCODER
 #: Largest gap between samples, in median sample intervals, before the log is refused.
 MAX_GAP = 5.0
@@ -576,19 +576,11 @@ def write_imu_csv(log: ImuLog, path: PathArg, *, kind: LogKind = "increments") -
     Path
     """
     target = output_file(path, option="csv")
-    g, a = _log_columns(log, kind)
-    n = log.n_sensors
+    _check_kind(kind)
     multi, enc = _extras_of(log)
-    names = ["t_s"] + [f"gyro_{i}" for i in range(1, n + 1)] + \
-        [f"accel_{i}" for i in range(1, n + 1)]
-    cols = [log.t[:, None], g, a]
-    if multi:
-        names += ["stop", "label"]
-        cols += [log.stop_index[:, None] + 1.0, log.label[:, None].astype(float)]
-    if enc:
-        names += list(_ENCODER)
-        cols.append(log.encoder)
-    data = np.concatenate([np.asarray(c, float) for c in cols], axis=1)
+    cols = log.columns(kind, stops=multi, encoder=enc)
+    names = list(cols)
+    data = np.stack([np.asarray(c, float) for c in cols.values()], axis=1)
     with atomic_path(target) as tmp:
         np.savetxt(tmp, data, delimiter=",", fmt="%.17g",
                    header=_csv_block(stated_metadata(log, kind)) + "\n" + ",".join(names),

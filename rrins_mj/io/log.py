@@ -37,6 +37,7 @@ import numpy as np
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import dcm_to_attitude, orthonormalize
+from rrins_mj.core.tables import require_pandas
 from rrins_mj.io.files import PathArg, atomic_path, output_file
 from rrins_mj.io.stopmeans import StopMeans, dwell_statistics
 
@@ -49,6 +50,10 @@ SegmentName = Literal["slew", "settle", "dwell"]
 #: Each label's name.
 LABEL_NAMES: Final[dict[int, SegmentName]] = {SLEW: "slew", SETTLE: "settle", DWELL: "dwell"}
 FORMAT_VERSION: Final = 1
+#: The gimbal joint angles' columns of a tabular log (CSV, DataFrame), rad.
+ENCODER_COLUMNS: Final = ("encoder_outer", "encoder_middle", "encoder_inner")
+#: The units of a tabular log's gyro and accel columns, by what they hold.
+COLUMN_UNITS: Final = {"increments": ("rad", "m/s"), "rates": ("rad/s", "m/s^2")}
 
 _ARRAYS = ("t", "gyro", "accel", "dtheta", "dvel", "encoder", "C_bn", "label", "stop_index",
            "slew_time_s", "settle_time_s")
@@ -401,6 +406,65 @@ class ImuLog:
                          accel_block_sem=stat("accel", "block_sem"),
                          gyro_block_sem=stat("gyro", "block_sem"),
                          gyro_cov=stat("gyro", "cov"))
+
+    # ------------------------------------------------------------------ tables
+    def columns(self, kind: str = "increments", *, stops: bool = True,
+                encoder: bool = True) -> dict[str, np.ndarray]:
+        """The log as named columns, those of a CSV log (:mod:`rrins_mj.io.imu_files`).
+
+        Parameters
+        ----------
+        kind : {"increments", "rates"}
+            What the sensor columns hold: ``dtheta`` (rad) and ``dvel`` (m/s) per interval,
+            or ``gyro`` (rad/s) and ``accel`` (m/s^2).
+        stops, encoder : bool
+            Include ``stop`` (1-based), ``label`` and the :data:`ENCODER_COLUMNS` (rad).
+
+        Returns
+        -------
+        dict of str -> ndarray, each shape (N,)
+            ``t_s``, ``gyro_1`` .. ``gyro_n``, ``accel_1`` .. ``accel_n`` [, ``stop``,
+            ``label``] [, ``encoder_outer``, ``encoder_middle``, ``encoder_inner``].
+        """
+        if kind not in COLUMN_UNITS:
+            raise ConfigurationError(f"kind = {kind!r} is not allowed: the sensor columns hold "
+                                     f"{' or '.join(COLUMN_UNITS)}")
+        g, a = (self.dtheta, self.dvel) if kind == "increments" else (self.gyro, self.accel)
+        out = {"t_s": self.t}
+        out.update({f"gyro_{i + 1}": g[:, i] for i in range(self.n_sensors)})
+        out.update({f"accel_{i + 1}": a[:, i] for i in range(self.n_sensors)})
+        if stops:
+            out["stop"] = self.stop_index.astype(np.int64) + 1
+            out["label"] = self.label
+        if encoder:
+            out.update({name: self.encoder[:, j] for j, name in enumerate(ENCODER_COLUMNS)})
+        return out
+
+    def to_dataframe(self, kind: str = "increments") -> Any:
+        """The log as a pandas DataFrame, one row per sample (needs ``rrins-mj[pandas]``).
+
+        The columns are those of :meth:`columns` (a CSV log's, every optional one included),
+        so ``pandas.read_csv(path, comment="#")`` of :func:`~rrins_mj.io.imu_files.write_imu_csv`
+        gives the same frame; ``attrs["units"]`` names each column's unit and
+        ``attrs["kind"]`` what the sensor columns hold.
+
+        Parameters
+        ----------
+        kind : {"increments", "rates"}
+
+        Returns
+        -------
+        pandas.DataFrame, shape (N, 1 + 2 n + 5)
+        """
+        pd = require_pandas()
+        cols = self.columns(kind)
+        df = pd.DataFrame(cols)
+        g_unit, a_unit = COLUMN_UNITS[kind]
+        units = {"t_s": "s", "stop": "", "label": "0 slew, 1 settle, 2 dwell"}
+        units.update({c: g_unit if c.startswith("gyro") else a_unit if c.startswith("accel")
+                      else "rad" for c in cols if c not in units})
+        df.attrs.update({"kind": kind, "units": units})
+        return df
 
     # ------------------------------------------------------------------ files
     def save(self, path: PathArg) -> Path:

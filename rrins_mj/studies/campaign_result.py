@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rrins_mj.core.frames import ENU_AXES
+from rrins_mj.core.tables import require_pandas
 from rrins_mj.core.units import unit_label
 from rrins_mj.estimation import registry
 from rrins_mj.io.resources import package_version
@@ -67,6 +69,25 @@ class CampaignResult:
     def table(self) -> str:
         """The summary as text: bias errors with the CRLB, then alignment RMS."""
         return format_summary(self.summary, n_runs=len(self.records), scenario=self.scenario)
+
+    def to_dataframe(self) -> Any:
+        """One row per completed run (needs ``rrins-mj[pandas]``): ``run``, ``elapsed_s``,
+        ``cpu_s``, then every quantity of :attr:`values` under its own name (the unit and the
+        method in it, e.g. ``joint.accel_err_ug.1``; NaN where a run lacks it).
+
+        Returns
+        -------
+        pandas.DataFrame, shape (completed runs, 3 + len(values))
+        """
+        pd = require_pandas()
+        cols: dict[str, Any] = {
+            "run": [int(r["run"]) for r in self.records],
+            "elapsed_s": [float(r.get("elapsed_s", float("nan"))) for r in self.records],
+            "cpu_s": [float(r.get("cpu_s", float("nan"))) for r in self.records]}
+        cols.update(self.values)
+        df = pd.DataFrame(cols)
+        df.attrs.update({"scenario": self.scenario.name, "seed": int(self.scenario.seed)})
+        return df
 
     def to_dict(self) -> dict:
         return {"runs": self.runs, "completed": len(self.records), "resumed": self.resumed,

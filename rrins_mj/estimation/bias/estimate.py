@@ -85,7 +85,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -96,6 +96,7 @@ from rrins_mj.core.exceptions import (
     UnobservableScheduleError,
 )
 from rrins_mj.core.frames import orthonormalize
+from rrins_mj.core.tables import html_table, require_pandas
 from rrins_mj.core.units import DPH, UG
 from rrins_mj.estimation import registry
 from rrins_mj.estimation.bias.ml import attitudes_after_estimate
@@ -321,6 +322,45 @@ class BiasEstimate:
         for k, v in self.extras.items():
             out[k] = np.asarray(v).tolist()
         return out
+
+    def verdict(self) -> str:
+        """One line: whether the estimate is to be trusted, and why."""
+        if self.consistency is None:
+            return "no verdict (the estimate carries no consistency test)"
+        return self.consistency.summary()
+
+    def table_columns(self) -> dict[str, np.ndarray]:
+        """Per sensor the estimate and its 1-sigma (NaN without a covariance), shape (n,) each:
+        ``sensor`` (1-based), in µg and °/h, then SI."""
+        s = self.stds if self.stds is not None else np.full(2 * self.n, np.nan)
+        sa, sg = s[:self.n], s[self.n:]
+        return {"sensor": np.arange(1, self.n + 1),
+                "accel_ug": self.accel / UG, "std_accel_ug": sa / UG,
+                "gyro_dph": self.gyro / DPH, "std_gyro_dph": sg / DPH,
+                "accel_mps2": self.accel, "std_accel_mps2": sa,
+                "gyro_radps": self.gyro, "std_gyro_radps": sg}
+
+    def to_dataframe(self) -> Any:
+        """One row per sensor: :meth:`table_columns` (needs ``rrins-mj[pandas]``); ``attrs``
+        holds ``method``, ``trusted`` and ``verdict``.
+
+        Returns
+        -------
+        pandas.DataFrame, shape (n, 9)
+        """
+        pd = require_pandas()
+        df = pd.DataFrame(self.table_columns())
+        df.attrs.update({"method": self.method, "trusted": self.trusted,
+                         "verdict": self.verdict()})
+        return df
+
+    def _repr_html_(self) -> str:
+        c = self.table_columns()
+        rows = [(int(c["sensor"][i]), f"{c['accel_ug'][i]:.3f}", f"{c['std_accel_ug'][i]:.3g}",
+                 f"{c['gyro_dph'][i]:.5f}", f"{c['std_gyro_dph'][i]:.3g}")
+                for i in range(self.n)]
+        return html_table(("sensor", "accel bias, µg", "1σ, µg", "gyro bias, °/h", "1σ, °/h"),
+                          rows, caption=f"Bias estimate ({self.method}): {self.verdict()}")
 
 
 def _positive(value: object, name: str, unit: str) -> float:

@@ -22,11 +22,13 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from rrins_mj.core.exceptions import ConfigurationError, UnobservableScheduleWarning
 from rrins_mj.core.frames import orthonormalize
+from rrins_mj.core.tables import html_table, require_pandas
 from rrins_mj.estimation.bias.model import coarse_dcm, jacobi_solve, rotvec_to_dcm
 from rrins_mj.estimation.bias.verdict import CONSISTENCY_P_MIN, chi2_tails, quadratic_form_cdf
 from rrins_mj.estimation.calib.data import CalibData
@@ -217,23 +219,66 @@ class Calibration:
                 "converged": bool(self.converged), "ok": bool(self.ok),
                 "iterations": self.iterations, "reason": self.reason()}
 
+    def unit_labels(self) -> list[str]:
+        """Each parameter's edge unit as text (ppm, arcsec, µg, °/h, µg/g², mm, ms)."""
+        label = {"scale": "ppm", "misalignment": "arcsec", "quadratic": "µg/g²",
+                 "attitude": "arcsec", "arm": "mm", "offset": "ms"}
+        out = []
+        for name in self.layout.names():
+            what = "misalignment" if "misalignment" in name else "arm" if "lever arm" in name \
+                else name.split()[-1]
+            out.append(("µg" if name.startswith("accel") else "°/h") if what == "bias" else
+                       label.get(what, "arcsec"))
+        return out
+
+    def verdict(self) -> str:
+        """One line on a single data set: the chi-square and whether to trust the result."""
+        return (f"chi2 = {float(self.chi2):.4g} on {self.dof} dof, p = "
+                f"{float(self.p_value):.3g}: " + ("consistent" if bool(self.ok) else
+                                                   "NOT TO BE TRUSTED: " + self.reason()))
+
     def summary(self) -> str:
         """One line per parameter in edge units: estimate and bound (one data set)."""
         units = self.layout.edge_units()
-        label = {"scale": "ppm", "misalignment": "arcsec", "quadratic": "µg/g²",
-                 "attitude": "arcsec", "arm": "mm", "offset": "ms"}
-        lines = [f"chi2 = {float(self.chi2):.4g} on {self.dof} dof, p = "
-                 f"{float(self.p_value):.3g}: " + ("consistent" if bool(self.ok) else
-                                                    "NOT TO BE TRUSTED: " + self.reason())]
+        lines = [self.verdict()]
         std = self.std
-        for i, name in enumerate(self.layout.names()):
-            what = "misalignment" if "misalignment" in name else "arm" if "lever arm" in name \
-                else name.split()[-1]
-            unit = ("µg" if name.startswith("accel") else "°/h") if what == "bias" else \
-                label.get(what, "arcsec")
+        for i, (name, unit) in enumerate(zip(self.layout.names(), self.unit_labels(),
+                                             strict=True)):
             lines.append(f"{name:28s} {self.x[i] / units[i]:12.4f} ± {std[i] / units[i]:.3g} "
                          f"{unit}")
         return "\n".join(lines)
+
+    def to_dataframe(self) -> Any:
+        """One row per parameter of a single data set (needs ``rrins-mj[pandas]``): ``name``,
+        ``value`` and ``std`` (the bound's 1-sigma) in the row's edge ``unit``; ``attrs``
+        holds ``chi2``, ``dof``, ``p_value``, ``p_lower``, ``ok`` and ``verdict``.
+
+        Returns
+        -------
+        pandas.DataFrame, shape (P, 4)
+        """
+        if self.x.ndim != 1:
+            raise ConfigurationError("Calibration.to_dataframe is for one data set; index x "
+                                     "instead")
+        pd = require_pandas()
+        u = self.layout.edge_units()
+        df = pd.DataFrame({"name": self.layout.names(), "value": self.x / u,
+                           "std": self.std / u, "unit": self.unit_labels()})
+        df.attrs.update({"chi2": float(self.chi2), "dof": self.dof,
+                         "p_value": float(self.p_value), "p_lower": float(self.p_lower),
+                         "ok": bool(self.ok), "verdict": self.verdict()})
+        return df
+
+    def _repr_html_(self) -> str:
+        if self.x.ndim != 1:
+            return html_table(("data sets", "parameters"), [(self.x.shape[:-1], self.x.shape[-1])],
+                              caption="Calibration of several data sets (index one to see it)")
+        u = self.layout.edge_units()
+        rows = [(name, f"{v:.4f}", f"{sd:.3g}", unit) for name, v, sd, unit in
+                zip(self.layout.names(), self.x / u, self.std / u, self.unit_labels(),
+                    strict=True)]
+        return html_table(("parameter", "estimate", "1σ (bound)", "unit"), rows,
+                          caption=f"Systematic calibration: {self.verdict()}")
 
 
 def _normal(z, x, C_base, geo, var, layout, sigma, free):

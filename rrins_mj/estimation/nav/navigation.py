@@ -49,12 +49,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
 from rrins_mj.core.earth import C_en, Earth, normal_gravity, radii
 from rrins_mj.core.exceptions import ConfigurationError
-from rrins_mj.core.frames import attitude_error, rot_z
+from rrins_mj.core.frames import ENU_AXES, attitude_error, rot_z
+from rrins_mj.core.tables import require_pandas
 from rrins_mj.estimation.increments import Increments
 from rrins_mj.estimation.nav.strapdown import (
     BodyIncrements,
@@ -239,6 +241,40 @@ class NavSolution:
     def attitude_error(self, dcm_bn_true) -> np.ndarray:
         """phi (E, N, U) of the attitude against the true ``C_bn`` (B + 1, 3, 3), rad."""
         return attitude_error(self.C_bn, dcm_bn_true)
+
+    def to_dataframe(self, position_true=None, vel_n_true=None) -> Any:
+        """One row per block boundary (needs ``rrins-mj[pandas]``), and the errors against a
+        truth when given.
+
+        Parameters
+        ----------
+        position_true : (latitude rad, longitude rad, height m), optional
+            The true position, each a float or shape (B + 1,); adds ``pos_err_n_E_m``,
+            ``pos_err_n_N_m``, ``pos_err_n_U_m`` (:meth:`position_error_n`, ENU, m).
+        vel_n_true : array_like, shape (3,) or (B + 1, 3), optional
+            The true velocity over the Earth, ENU, m/s; adds ``vel_err_n_E_mps`` ..
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``t_s``, ``latitude_rad``, ``longitude_rad``, ``height_m``, ``vel_n_E_mps``,
+            ``vel_n_N_mps``, ``vel_n_U_mps`` (ENU), then the errors.
+        """
+        pd = require_pandas()
+        cols: dict[str, np.ndarray] = {"t_s": self.t, "latitude_rad": self.latitude,
+                                       "longitude_rad": self.longitude,
+                                       "height_m": self.height_m}
+        cols.update({f"vel_n_{a}_mps": self.vel_n[:, j] for j, a in enumerate(ENU_AXES)})
+        if position_true is not None:
+            lat, lon, h = position_true
+            pe = self.position_error_n(lat, lon, h)
+            cols.update({f"pos_err_n_{a}_m": pe[:, j] for j, a in enumerate(ENU_AXES)})
+        if vel_n_true is not None:
+            ve = self.vel_n - np.broadcast_to(np.asarray(vel_n_true, float), self.vel_n.shape)
+            cols.update({f"vel_err_n_{a}_mps": ve[:, j] for j, a in enumerate(ENU_AXES)})
+        df = pd.DataFrame(cols)
+        df.attrs.update({"frame": "ENU", "vertical": self.vertical, "block": self.block})
+        return df
 
 
 def position_error_n(lat, lon, h, lat_true, lon_true, h_true) -> np.ndarray:
