@@ -1,6 +1,7 @@
 """Tabular results: the pandas DataFrames (optional extra) and the notebook's HTML tables."""
 
 import builtins
+import dataclasses
 
 import numpy as np
 import pytest
@@ -67,6 +68,8 @@ def test_bias_html_shows_the_values_and_the_verdict():
         assert f"{est.accel[i] / UG:.3f}" in out and f"{est.gyro[i] / DPH:.5f}" in out
         assert f"{sd[4 + i] / DPH:.3g}" in out
     assert out.count("<tr>") == 5 and est.verdict() in out
+    bare = BiasEstimate(accel=est.accel, gyro=est.gyro)._repr_html_()
+    assert "nan" not in bare and bare.count("<td>–</td>") == 8
 
 
 def test_calibration_html_shows_every_parameter(calib):
@@ -148,6 +151,9 @@ def test_calibration_frame_has_one_row_per_parameter(calib):
     d = calib.to_dict()["parameters"]
     np.testing.assert_allclose(df["value"], [p["value"] for p in d], rtol=1e-15)
     assert df.attrs["ok"] == bool(calib.ok) and df.attrs["dof"] == calib.dof
+    two = dataclasses.replace(calib, x=np.stack([calib.x, calib.x]))
+    with pytest.raises(ConfigurationError, match="one data set"):
+        two.to_dataframe()
 
 
 def test_campaign_frame_has_one_row_per_run():

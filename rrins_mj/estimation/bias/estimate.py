@@ -356,9 +356,12 @@ class BiasEstimate:
 
     def _repr_html_(self) -> str:
         c = self.table_columns()
-        rows = [(int(c["sensor"][i]), f"{c['accel_ug'][i]:.3f}", f"{c['std_accel_ug'][i]:.3g}",
-                 f"{c['gyro_dph'][i]:.5f}", f"{c['std_gyro_dph'][i]:.3g}")
-                for i in range(self.n)]
+
+        def sd(v: float) -> str:                # no covariance: no 1-sigma to show
+            return f"{v:.3g}" if np.isfinite(v) else "–"
+
+        rows = [(int(c["sensor"][i]), f"{c['accel_ug'][i]:.3f}", sd(c["std_accel_ug"][i]),
+                 f"{c['gyro_dph'][i]:.5f}", sd(c["std_gyro_dph"][i])) for i in range(self.n)]
         return html_table(("sensor", "accel bias, µg", "1σ, µg", "gyro bias, °/h", "1σ, °/h"),
                           rows, caption=f"Bias estimate ({self.method}): {self.verdict()}")
 
