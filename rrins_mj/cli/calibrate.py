@@ -62,7 +62,8 @@ def register(sub: SubParsers) -> None:
                     "calibrated as if the base stood still, for the verdict to judge): per "
                     "sensor and kind the scale factor (ppm), two misalignment angles (arcsec) "
                     "and the bias (µg, °/h), from the stop means and the gyro increments "
-                    "through the slews against the encoder angles (docs/method.md §11), each "
+                    "through the slews against the encoder angles (docs/method.md §11: `rrins-mj "
+                    "docs method 11`), each "
                     "with its 1-sigma (the Cramér-Rao bound); or, with --method kf, for a log "
                     "without turntable angles, by a Kalman filter on the navigation errors "
                     "through the holds and turns (its 1-sigma the filter's covariance); the "
@@ -176,7 +177,7 @@ def _encoder_sigma(args: argparse.Namespace, log: ImuLog) -> tuple[float, str]:
 IDEAL_GIMBAL = ("the gimbal's joint axes and encoder zeros exact (the model takes the encoder "
                 "angles as the IMU's attitude): 0.5 arcsec of axis tilt or encoder offset puts "
                 "the gyro misalignments at 3-5 times their 1-sigma while the chi-square still "
-                "passes in 40-87 % of runs (docs/method.md §11.9)")
+                "passes in 40-87 % of runs (docs/method.md §11.9: `rrins-mj docs method 11.9`)")
 
 
 def _with_unfitted(rows: list[dict]) -> list[dict]:

@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
             for extra in lines[1:]:
                 print(f"  {'':<{width}}  {extra}")
         print("copy them with `rrins-mj examples --copy DIR`, then run one with\n"
-              "`rrins-mj simulate DIR/paper-group-3.toml --out out`")
+              "`rrins-mj simulate DIR/paper-group-3.toml --out out`; the docs/method.md §N "
+              "they cite\nships with the package: `rrins-mj docs method 4` prints §4")
         return 0
     dest = Path(args.copy)
     if dest.exists() and not dest.is_dir():

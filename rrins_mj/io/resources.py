@@ -71,7 +71,11 @@ def examples_dir() -> Path:
 #: The documents shipped with the package (cited as ``docs/<name>.md``), name -> what it holds.
 DOCUMENTS = {"method": "the method: the measurement model, the estimators, the verdicts, "
                        "alignment, fault detection, navigation (cited as docs/method.md §N)",
-             "architecture": "how the package is put together and where a change goes"}
+             "architecture": "how the package is put together and where a change goes",
+             "changelog": "what changed in each release"}
+#: File names other than ``<name>.md`` (the changelog keeps its conventional name; in the
+#: repository, the one in the docs folder is a link to the top-level ``CHANGELOG.md``).
+_DOCUMENT_FILES = {"changelog": "CHANGELOG.md"}
 
 
 def docs_dir() -> Path:
@@ -87,7 +91,7 @@ def document(name: str) -> Path:
     ModelError
         If the package does not hold it (a broken installation; the message says where).
     """
-    path = docs_dir() / f"{name}.md"
+    path = docs_dir() / _DOCUMENT_FILES.get(name, f"{name}.md")
     if name not in DOCUMENTS or not path.is_file():
         raise ModelError(f"document {name!r} not found at {path}: reinstall rrins-mj")
     return path
