@@ -11,7 +11,7 @@ Observability index (our definition, used by :func:`check_observability`). Let
     eta = sqrt(lambda_min(S_norm) / lambda_min(S_norm of the best pair)),
 
 the best pair being the paper's Group 3 ([0, 0, 0] and [90, 0, 90] deg, D/cos^3 L = -1). For
-two stops eta tracks |D/cos^3 L| (eta ~ 1.2 |D| for small D; Group 1: D = -0.39, eta = 0.52;
+two stops eta tracks abs(D / cos^3 L) (eta ~ 1.2 abs(D) for small D; Group 1: D = -0.39, eta = 0.52;
 Group 2: D = 0.087 in magnitude, eta = 0.106), and it generalises D to any number of stops
 (three level stops at 0/120/240 deg: every pair has D = 0, eta = 2.05). With encoders the
 geometric index is meaningless (the encoders add attitude information in rad, not in relative
@@ -380,7 +380,7 @@ def check_observability(C_bn, *, earth: Earth, axes=None, noise=None, encoder=No
         statistical index with the encoder model.
     fail_below : float
         Raise :class:`UnobservableScheduleError` when the index is below this (default 0.01:
-        two stops with |D/cos^3 L| < ~0.008).
+        two stops with abs(D / cos^3 L) < ~0.008).
     warn_below : float
         Emit :class:`UnobservableScheduleWarning` when the index is below this (default 0.2:
         Group 2, index 0.106, warns; Group 1, 0.52, does not).

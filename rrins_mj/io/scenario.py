@@ -103,7 +103,7 @@ from rrins_mj.motion.base_motion import BaseMotion, MovingBase, check_resolved
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
 
-#: Largest |pitch| a stop may command, deg (the gimbal locks at +-90 deg).
+#: Largest abs(pitch) a stop may command, deg (the gimbal locks at +-90 deg).
 MAX_PITCH_DEG = 85.0
 
 
@@ -141,7 +141,7 @@ class Stop:
     Parameters
     ----------
     roll_deg, pitch_deg, heading_deg : float
-        Commanded IMU attitude, deg (docs/method.md §5 convention); |pitch| <= 85 deg.
+        Commanded IMU attitude, deg (docs/method.md §5 convention); abs(pitch) <= 85 deg.
     dwell_s : float
         Time spent collecting data once the gimbal has settled, s (> 0).
     label : str

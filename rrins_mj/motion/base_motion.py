@@ -227,7 +227,7 @@ class Sway:
     ----------
     axis : {"x", "y", "z"}
     amplitude_deg : float
-        Peak angle, deg (|amplitude| <= 30).
+        Peak angle, deg (abs(amplitude) <= 30).
     period_s : float
         Period, s (> 0).
     phase_deg : float
@@ -273,7 +273,7 @@ class Oscillation:
     ----------
     axis : {"x", "y", "z"}
     amplitude_m : float
-        Peak displacement, m (|amplitude| <= 100).
+        Peak displacement, m (abs(amplitude) <= 100).
     period_s : float
         Period, s (> 0).
     phase_deg : float

@@ -315,7 +315,7 @@ class SlewTimeModel:
             Draws the targets: a mix of uniform attitudes and single- and two-joint moves of
             random size (so that every joint's profile is exercised on its own).
         max_pitch_deg : float
-            Largest |pitch| drawn, deg.
+            Largest abs(pitch) drawn, deg.
 
         Returns
         -------

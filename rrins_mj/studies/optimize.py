@@ -40,11 +40,12 @@ dwell split, with the same first-stop rule.
 
 Findings (paper noise, 40 deg latitude, 130 s total; ``python scripts/bench_optimize.py``):
 
-* The D-optimal two-stop pair has ``|D|/cos^3 L = 0.995`` (the paper's Group 3 family, |D| = 1,
-  is D-optimal at equal dwells; the optimum trades a little D for a shorter slew). The A/E/
-  max-std optima are other pairs (near a 180 deg turn about a near-vertical axis): with two
-  stops one accelerometer direction is known only through each stop's gyro-derived tilt, and
-  that, not D, limits the worst std (normalised ~50-100: Group 3's sensors 3 and 4).
+* The D-optimal two-stop pair has ``abs(D)/cos^3 L = 0.995`` (the paper's Group 3 family,
+  ``abs(D) = 1``, is D-optimal at equal dwells; the optimum trades a little D for a shorter
+  slew). The A/E/max-std optima are other pairs (near a 180 deg turn about a near-vertical
+  axis): with two stops one accelerometer direction is known only through each stop's
+  gyro-derived tilt, and that, not D, limits the worst std (normalised ~50-100: Group 3's
+  sensors 3 and 4).
 * Three stops make all eight biases observable at the noise level (largest normalised std
   1.16 against 99 for the best pair; D criterion 0.954 against 1.583), for the same total time.
   Confirmed end to end on MuJoCo data with the joint estimator (tests/test_optimize.py).
@@ -400,7 +401,7 @@ class ScheduleSearch:
         search may put two stops at one attitude (a free "stop", zero slew), which is how a
         schedule of K stops reduces to fewer when extra slews do not pay.
     pitch_limit_deg : float
-        Largest |pitch| of any stop, deg (default the gimbal's 85 deg; the Gymnasium
+        Largest abs(pitch) of any stop, deg (default the gimbal's 85 deg; the Gymnasium
         environment's actions stop at 80 deg).
     """
 
@@ -432,7 +433,7 @@ def optimize_schedule(n_stops: int, *, earth: Earth, noise=None, time_budget_s: 
     time_budget_s : float
         Slews plus dwells, s.
     criterion : {"A", "D", "E", "max-std"}
-        Module docstring. Default "D" (the D-optimal pair is the paper's |D| = 1 family).
+        Module docstring. Default "D" (the D-optimal pair is the paper's abs(D) = 1 family).
     axes : layout spec or None (tetrahedron)
     encoder : None, float (rad) or EncoderModel
         Encoder-aided bound (docs/method.md §6.4) instead of an unknown attitude per stop.

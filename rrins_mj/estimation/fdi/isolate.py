@@ -24,7 +24,7 @@ for the dot product when ``d`` points east, orthogonal to f and omega_ie, and in
 for an accelerometer fault whenever ``d`` is orthogonal to f, because the dot product carries
 about ``g sigma_w / (omega_ie sigma_f)`` = 60 times less signal-to-noise with the paper's
 noise). Examples (tested; sensors 1-based here): level, the tetrahedron's sensors 2, 3, 4
-read g/3, so an accelerometer fault in sensor 2 is invisible to |f| in the combinations
+read g/3, so an accelerometer fault in sensor 2 is invisible to norm(f) in the combinations
 without 3 and without 4 (candidates 2, 3, 4); the paper's Group 3 second stop [90, 0, 90]
 puts ``h_3 - h_4`` along east, so a gyro fault in sensor 3 or 4 cannot be told from the
 other there. (To second order a fault shows anyway, ``r1 = mu^2 |d|^2``, but only above
@@ -68,8 +68,8 @@ class InvariantIsolation:
     statistic : ndarray, shape (n_comb,)
         ``T_c``, chi-square(dof) when c holds no faulty sensor.
     statistic_by_residual : ndarray, shape (n_comb, 3)
-        Each residual's own normalised square summed over stops (|f|, |w|, f.w): which kind is
-        faulty shows in the first two columns.
+        Each residual's own normalised square summed over stops (norm(f), norm(w), f.w):
+        which kind is faulty shows in the first two columns.
     dof : int
     threshold : float
     consistent : ndarray of bool, shape (n_comb,)
@@ -171,7 +171,7 @@ def isolate_by_invariants(f_means, w_means=None, *, earth: Earth, layout=None, b
         Probability that a fault-free data set is declared faulty (split over the
         combinations, Bonferroni).
     residuals : tuple of {"f", "w", "fw"}
-        Which invariants to use: |f| = g, |w| = omega_ie, f.w = g omega_ie sin L.
+        Which invariants to use: norm(f) = g, norm(w) = omega_ie, f.w = g omega_ie sin L.
 
     Returns
     -------

@@ -343,7 +343,7 @@ class Platform:
         ----------
         roll_deg, pitch_deg, heading_deg : float
             IMU attitude, deg (docs/method.md §5): roll about body y, pitch about body x,
-            heading clockwise from north; |pitch| within the middle joint's +-85 deg.
+            heading clockwise from north; abs(pitch) within the middle joint's +-85 deg.
         """
         q = self._joint_target(roll_deg, pitch_deg, heading_deg)
         m, d = self.model, self.data

@@ -32,7 +32,7 @@ class ServoSettings:
     Attributes
     ----------
     settle_tol_rad : float
-        Joint error (|q - q_target|, each joint) below which a stop counts as settled, rad.
+        Joint error (abs(q - q_target), each joint) below which a stop counts as settled, rad.
     settle_rate_tol : float
         Joint speeds and MuJoCo gyro readings below which a stop counts as settled, rad/s.
     settle_accel_tol : float

@@ -1,0 +1,33 @@
+"""Sphinx configuration of the rrins-mj documentation site.
+
+Build: ``python3 -m sphinx -W --keep-going -b html docs docs/_build/html`` (the ``docs`` extra).
+"""
+
+from __future__ import annotations
+
+import rrins_mj
+
+project = "rrins-mj"
+author = "rrins-mj maintainers"
+release = rrins_mj.__version__
+version = release
+
+extensions = [
+    "myst_parser",
+    "numpydoc",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+]
+source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+myst_heading_anchors = 3
+exclude_patterns = ["_build", "CHANGELOG.md", "*.json"]
+numpydoc_show_class_members = False
+autosummary_generate = False
+autodoc_typehints = "none"
+
+html_theme = "pydata_sphinx_theme"
+html_title = f"rrins-mj {release}"
+html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+autodoc_inherit_docstrings = False
