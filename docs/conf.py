@@ -5,7 +5,15 @@ Build: ``python3 -m sphinx -W --keep-going -b html docs docs/_build/html`` (the 
 
 from __future__ import annotations
 
+import warnings
+
 import rrins_mj
+
+# The Gymnasium environments' docstrings follow Gymnasium's own sections (Action Space,
+# Observation Space, Rewards, ...), which numpydoc does not know: it warns and leaves them out
+# of the API page (the README and docs/method.md describe the environments).
+warnings.filterwarnings("ignore", message="Unknown section", category=UserWarning,
+                        module="numpydoc")
 
 project = "rrins-mj"
 author = "rrins-mj maintainers"
