@@ -98,8 +98,37 @@ class CalibStep:
         _check_turn("CalibStep", self.angle_deg, self.hold_s, self.rotate_s)
 
 
+class _StepTable:
+    """What a table of steps (each with ``hold_s``, ``angle_deg``, ``rotate_s``) and a final
+    hold derives alike, whether its turns are about body axes or gimbal joints."""
+
+    steps: tuple[CalibStep, ...] | tuple[JointStep, ...]
+    final_hold_s: float
+
+    @property
+    def n_positions(self) -> int:
+        """Number of positions (stops) K."""
+        return len(self.steps) + 1
+
+    def holds(self) -> np.ndarray:
+        """Hold time of each position, s, shape (K,)."""
+        return np.array([s.hold_s for s in self.steps] + [self.final_hold_s])
+
+    def slew_angles(self) -> np.ndarray:
+        """Rotation angle of each slew, rad, shape (J,)."""
+        return np.radians([s.angle_deg for s in self.steps])
+
+    def slew_durations(self) -> np.ndarray:
+        """Duration of each slew, s, shape (J,)."""
+        return np.array([s.rotate_s for s in self.steps])
+
+    def duration_s(self) -> float:
+        """Total time: holds and rotations, s."""
+        return float(self.holds().sum() + self.slew_durations().sum())
+
+
 @dataclass(frozen=True)
-class CalibSchedule:
+class CalibSchedule(_StepTable):
     """A calibration schedule: its steps and the hold at the last position.
 
     Attributes
@@ -115,30 +144,9 @@ class CalibSchedule:
     steps: tuple[CalibStep, ...]
     final_hold_s: float = 20.0
 
-    @property
-    def n_positions(self) -> int:
-        """Number of positions (stops) K."""
-        return len(self.steps) + 1
-
-    def holds(self) -> np.ndarray:
-        """Hold time of each position, s, shape (K,)."""
-        return np.array([s.hold_s for s in self.steps] + [self.final_hold_s])
-
     def slew_axes(self) -> np.ndarray:
         """Unit rotation axis of each slew in the body frame, shape (J, 3)."""
         return np.eye(3)[[s.axis for s in self.steps]].reshape(-1, 3)
-
-    def slew_angles(self) -> np.ndarray:
-        """Rotation angle of each slew, rad, shape (J,)."""
-        return np.radians([s.angle_deg for s in self.steps])
-
-    def slew_durations(self) -> np.ndarray:
-        """Duration of each slew, s, shape (J,)."""
-        return np.array([s.rotate_s for s in self.steps])
-
-    def duration_s(self) -> float:
-        """Total time: holds and rotations, s."""
-        return float(self.holds().sum() + self.slew_durations().sum())
 
     def stop_dcm(self, start: ArrayLike | None = None) -> np.ndarray:
         """The attitude of every position relative to the base, ``E_k``, shape (K, 3, 3).
@@ -319,7 +327,7 @@ class JointStep:
 
 
 @dataclass(frozen=True)
-class GimbalCalibSchedule:
+class GimbalCalibSchedule(_StepTable):
     """A calibration schedule the gimbal runs one joint at a time.
 
     Each slew turns a single joint, so it is a rotation about a fixed axis in the body frame
@@ -351,11 +359,6 @@ class GimbalCalibSchedule:
             raise ConfigurationError(f"{self.name}: position {k + 1} puts the middle joint at "
                                      f"{q[k, 1]:g} deg, outside its +-{MIDDLE_LIMIT_DEG:g} deg")
 
-    @property
-    def n_positions(self) -> int:
-        """Number of positions (stops) K."""
-        return len(self.steps) + 1
-
     def joint_angles_deg(self) -> np.ndarray:
         """Joint angles (outer, middle, inner) of every position, deg, shape (K, 3)."""
         out = [np.asarray(self.start_deg, dtype=float)]
@@ -371,10 +374,6 @@ class GimbalCalibSchedule:
         wrapped to [0, 360)."""
         q = self.joint_angles_deg()
         return np.stack([np.mod(q[:, 2], 360.0), q[:, 1], np.mod(-q[:, 0], 360.0)], axis=1)
-
-    def holds(self) -> np.ndarray:
-        """Hold time of each position, s, shape (K,)."""
-        return np.array([s.hold_s for s in self.steps] + [self.final_hold_s])
 
     def stop_dcm(self, start: ArrayLike | None = None) -> np.ndarray:
         """``E_k = Rz(q0) Rx(q1) Ry(q2)`` of every position, shape (K, 3, 3) (``start`` must
@@ -395,18 +394,6 @@ class GimbalCalibSchedule:
                           np.array([0.0, 1.0, 0.0]))[st.joint]
             out.append(joint_axis)
         return np.array(out).reshape(-1, 3)
-
-    def slew_angles(self) -> np.ndarray:
-        """Rotation angle of each slew, rad, shape (J,)."""
-        return np.radians([s.angle_deg for s in self.steps])
-
-    def slew_durations(self) -> np.ndarray:
-        """Duration of each slew, s, shape (J,)."""
-        return np.array([s.rotate_s for s in self.steps])
-
-    def duration_s(self) -> float:
-        """Total time: holds and rotations, s."""
-        return float(self.holds().sum() + self.slew_durations().sum())
 
 
 def _joint_table(name: str, start: tuple[float, float, float], turns: str, *,
