@@ -143,10 +143,20 @@ def encoder_slew(E: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     weight : ndarray, shape (3, 3)
         ``W = integral R(t)^T dt`` with ``R(t) = E_0^T E(t)`` (trapezoid), s.
     """
-    rotvec = rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:]).sum(axis=0)
-    Rt = np.swapaxes(np.swapaxes(E[0], -1, -2) @ E, -1, -2)
-    weight = np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
-    return rotvec, weight
+    return _step_rotvecs(E).sum(axis=0), _earth_weight(np.swapaxes(E[0], -1, -2) @ E, dt)
+
+
+def _step_rotvecs(E: np.ndarray) -> np.ndarray:
+    """The rotation vector of every step between consecutive attitudes ``E`` (N + 1, 3, 3),
+    each in the body frame of its start, (N, 3)."""
+    return rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:])
+
+
+def _earth_weight(R: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """``W = integral R(t)^T dt`` by the trapezoid rule over the attitudes ``R`` (N + 1, 3, 3)
+    relative to the start and the steps' lengths ``dt`` (N,), s."""
+    Rt = np.swapaxes(R, -1, -2)
+    return np.einsum("t,tij->ij", dt, 0.5 * (Rt[:-1] + Rt[1:]))
 
 
 def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
@@ -181,15 +191,15 @@ def slew_records(log: ImuLog, stop_dcm: np.ndarray) -> list[SlewRecord]:
         first, last = a + 1, b - 1
         if last - first + 1 < MIN_SLEW_SAMPLES:
             continue
+        _refuse_dropout(log, k, a, b)
         # attitude at the end of samples a .. last, relative to stop k (its ends: the stops)
         E = np.concatenate([stop_dcm[k][None], E_all[first:last], stop_dcm[k + 1][None]])
         R = np.swapaxes(stop_dcm[k], -1, -2) @ E
         dt = np.diff(log.t[a:last + 1])
-        rotvec, weight = encoder_slew(E, dt)
-        _refuse_dropout(log, k, a, b)
+        rv = _step_rotvecs(E)                    # as encoder_slew, its pieces shared with halves
+        rotvec, weight = rv.sum(axis=0), _earth_weight(R, dt)
         dtheta = np.sum(log.dtheta[first:last + 1], axis=0)
-        m, halves = _halves(R, rotation_vector(np.swapaxes(E[:-1], -1, -2) @ E[1:]), dt,
-                            log.t[a:last + 1] - log.t[a])
+        m, halves = _halves(R, rv, dt, log.t[a:last + 1] - log.t[a])
         dvel = np.stack([np.sum(log.dvel[first:a + m + 1], axis=0),
                          np.sum(log.dvel[a + m + 1:last + 1], axis=0)])
         out.append(SlewRecord(k, first, last, dtheta, rotvec, weight,
