@@ -45,23 +45,23 @@ FORWARD_MODEL = "output = (1 + scale) * (axis . input) + quadratic * (axis . inp
 _HELD = ("accel scale", "accel misalignment", "gyro scale", "gyro misalignment")
 
 
-def model_options(model: str, **kw: Any) -> CalibOptions:
-    """The :class:`CalibOptions` of a model of :data:`MODELS` (``kw``: further options)."""
+def _model_terms(model: str) -> dict[str, Any]:
+    """What a model of :data:`MODELS` fits, as the options both methods share."""
     if model not in MODELS:
         raise ConfigurationError(f"unknown calibration model {model!r}; known: "
                                  f"{', '.join(MODELS)}")
-    return CalibOptions(quadratic=model == "full", lever=model == "full",
-                        fixed=_HELD if model == "bias" else (), **kw)
+    return {"quadratic": model == "full", "fixed": _HELD if model == "bias" else ()}
+
+
+def model_options(model: str, **kw: Any) -> CalibOptions:
+    """The :class:`CalibOptions` of a model of :data:`MODELS` (``kw``: further options)."""
+    return CalibOptions(**_model_terms(model), lever=model == "full", **kw)
 
 
 def kalman_model_options(model: str, **kw: Any) -> KalmanCalibOptions:
     """The :class:`~rrins_mj.estimation.calib.kf.KalmanCalibOptions` of a model of
-    :data:`MODELS` (``kw``: further options)."""
-    if model not in MODELS:
-        raise ConfigurationError(f"unknown calibration model {model!r}; known: "
-                                 f"{', '.join(MODELS)}")
-    return KalmanCalibOptions(quadratic=model == "full",
-                              fixed=_HELD if model == "bias" else (), **kw)
+    :data:`MODELS` (``kw``: further options; the filter fits no lever arms)."""
+    return KalmanCalibOptions(**_model_terms(model), **kw)
 
 
 def sensor_entries(result: Calibration, H: np.ndarray) -> dict[str, list[dict[str, Any]]]:
