@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -196,20 +197,20 @@ def _passes(result: Calibration) -> str:
     return "iterations"
 
 
-def _counts(result: Calibration, what: str) -> dict:
-    """The JSON fields that say what the calibration used."""
-    if isinstance(result, KalmanCalibration):
-        return {"holds": result.holds, "hold_s": result.hold_s, "start_s": result.start_s,
-                "kf": {"last_change_sigma": result.last_change, "weak": list(result.weak),
-                       "unseen": list(result.unseen)}}
-    stops, slews = (int(w.split()[0]) for w in what.split(", "))
-    return {"stops": stops, "slews": slews}
+class _Fit(NamedTuple):
+    """One calibration as the command reports it."""
+
+    result: Calibration
+    H: np.ndarray           # the nominal axes it was fitted with
+    used: str               # what it used, for the first line
+    frame: str              # the body frame, stated
+    in_frame: str           # the same, short, for the frame-free report
+    counts: dict[str, Any]  # the JSON fields that say what it used
+    encoder: dict[str, Any]  # the encoder method's bound, its source, what its verdict assumes
 
 
-def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
-               ) -> tuple[Calibration, np.ndarray, str, str]:
-    """The result of the chosen method, the nominal axes, what it used and the body frame
-    (``sigma``: the encoder bound, rad)."""
+def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth) -> _Fit:
+    """The calibration by the chosen method."""
     if args.method == "kf":
         if log.moving_base:
             raise ConfigurationError("the log is of a moving base: the calibration needs the "
@@ -221,15 +222,22 @@ def _calibrate(args: argparse.Namespace, log: ImuLog, earth: Earth, sigma: float
         kres = calibrate_kf(log.t, log.dtheta, log.dvel, H, earth=earth,
                             sites_b=None if sites is None else np.asarray(sites, float),
                             options=kalman_model_options(args.model))
-        return kres, H, f"{kres.holds} holds found in {float(log.t[-1] - log.t[0]):.0f} s", \
-            FRAME_KF
+        counts = {"holds": kres.holds, "hold_s": kres.hold_s, "start_s": kres.start_s,
+                  "kf": {"last_change_sigma": kres.last_change, "weak": list(kres.weak),
+                         "unseen": list(kres.unseen)}}
+        return _Fit(kres, H, f"{kres.holds} holds found in {float(log.t[-1] - log.t[0]):.0f} s",
+                    FRAME_KF, "the accelerometer frame", counts, {})
     if not np.any(np.isfinite(log.encoder)):
         raise ConfigurationError(f"{args.log} has no encoder angles: --method encoder needs "
                                  "them; use --method kf for a log without turntable angles")
+    sigma, source = _encoder_sigma(args, log)
     data = calib_data_from_log(log, earth, slews=not args.stops_only, moving_base=True)
     res = calibrate(data, model_options(args.model, encoder_sigma=sigma))
-    return res, data.layout.H, (f"{data.f.shape[-2]} stops, {data.slew_start.size} measured "
-                                "slews"), FRAME
+    stops, slews = int(data.f.shape[-2]), int(data.slew_start.size)
+    return _Fit(res, data.layout.H, f"{stops} stops, {slews} measured slews", FRAME,
+                "the inner frame", {"stops": stops, "slews": slews},
+                {"encoder_sigma_arcsec": sigma / ARCSEC, "encoder_sigma_source": source,
+                 "assumes": IDEAL_GIMBAL})
 
 
 def run(args: argparse.Namespace) -> int:
@@ -242,14 +250,15 @@ def run(args: argparse.Namespace) -> int:
             output_file(getattr(args, opt), option=f"--{opt}")
     log = log_from_args(args)
     earth = earth_for_log(args, log)
-    enc_sigma, enc_source = _encoder_sigma(args, log)
-    result, H, what, frame = _calibrate(args, log, earth, enc_sigma)
+    fit = _calibrate(args, log, earth)
+    result, H = fit.result, fit.H
     entries = sensor_entries(result, H)
-    print_wrapped(f"calibration of {args.log}: {what}, {H.shape[0]} sensors of each kind; model "
-                  f"{args.model}, method {args.method}; body frame: {frame}")
-    if args.method == "encoder":
-        print_wrapped(f"encoder bound: {enc_sigma / ARCSEC:.3g} arcsec per stop and axis "
-                      f"({enc_source}; the verdict takes it as a bound)")
+    print_wrapped(f"calibration of {args.log}: {fit.used}, {H.shape[0]} sensors of each kind; "
+                  f"model {args.model}, method {args.method}; body frame: {fit.frame}")
+    if fit.encoder:
+        print_wrapped(f"encoder bound: {fit.encoder['encoder_sigma_arcsec']:.3g} arcsec per "
+                      f"stop and axis ({fit.encoder['encoder_sigma_source']}; the verdict takes "
+                      "it as a bound)")
     if log.moving_base:
         print_wrapped("the base moved during the log: calibrated as if it stood still (the "
                       "model's assumption); the verdict judges what the motion leaves in the "
@@ -264,9 +273,7 @@ def run(args: argparse.Namespace) -> int:
         if caution:
             print_wrapped(f"note: {caution}")
     print("frame-free (scale factors, biases, the angles between sensing axes):")
-    in_frame = ("the accelerometer frame" if isinstance(result, KalmanCalibration)
-                else "the inner frame")
-    for line in axis_report(result, H, in_frame).splitlines():
+    for line in axis_report(result, H, fit.in_frame).splitlines():
         print_wrapped(line.strip(), "    " if line.startswith(" ") else "  ")
     trusted = bool(result.ok)
     verdict = (f"chi2 = {float(result.chi2):.4g} on {result.dof} dof, P(upper) = "
@@ -276,21 +283,18 @@ def run(args: argparse.Namespace) -> int:
                f"{result.iterations} {_passes(result)}: "
                + ("trusted" if trusted else "NOT TO BE TRUSTED: " + result.reason()))
     print_wrapped(f"verdict: {verdict}")
-    if args.method == "encoder":
-        print_wrapped(f"assumes: {IDEAL_GIMBAL}")
+    if fit.encoder:
+        print_wrapped(f"assumes: {fit.encoder['assumes']}")
     z = _truth(log.meta, result, H)
     if z:
         worst = max(z, key=lambda k: abs(z[k]))
         print_wrapped(f"truth (simulated log): the {len(z)} estimates are within "
                       f"{abs(z[worst]):.2g} sigma of the injected errors (largest: {worst}, "
                       f"{z[worst]:+.2f} sigma)")
-    fields = {"frame": frame, "forward_model": FORWARD_MODEL, "model": args.model,
+    fields = {"frame": fit.frame, "forward_model": FORWARD_MODEL, "model": args.model,
               "method": args.method, "trusted": trusted, "time_s": float(log.t[-1]),
               "layout": str(log.meta.get("layout") or get_layout(H).name),
-              "axes_nominal": H.tolist()}
-    if args.method == "encoder":
-        fields.update({"encoder_sigma_arcsec": enc_sigma / ARCSEC,
-                       "encoder_sigma_source": enc_source, "assumes": IDEAL_GIMBAL})
+              "axes_nominal": H.tolist(), **fit.encoder}
     if args.json:
         out = {"log": str(args.log), **fields, "gyro": entries["gyro"],
                "accel": _with_unfitted(entries["accel"]), "base_dcm": result.C_base.tolist(),
@@ -299,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
                            "converged": bool(result.converged), "reason": result.reason()},
                "time_offset_ms": offset.get("time_offset_ms"),
                "time_offset_ms_std": offset.get("time_offset_ms_std"),
-               **_counts(result, what),
+               **fit.counts,
                "moving_base": bool(log.moving_base),
                "truth_z": z or None,
                "earth": earth.to_dict(), "units": {"scale": "ppm", "misalignment": "arcsec",
