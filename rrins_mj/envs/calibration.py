@@ -90,7 +90,8 @@ class CalibrationEnv(gym.Env):
 
     Observation Space
     -----------------
-    ``Box(float32, (8 + m,))``, m = 6n judged parameters (24 for the tetrahedron):
+    ``Box(float32, (8 + m,))``, m = 8n judged parameters (32 for the tetrahedron: the scale,
+    two misalignment angles and bias of each of the n accelerometers and n gyros):
 
     ======  ============================================================================
     index   meaning
