@@ -39,3 +39,23 @@ html_theme = "pydata_sphinx_theme"
 html_title = f"rrins-mj {release}"
 html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
 autodoc_inherit_docstrings = False
+
+# --- Example gallery (sphinx-gallery) ----------------------------------------------------------
+# Every script in docs/gallery/ runs at each build; its page, figure, notebook and script go to
+# docs/auto_examples/ (generated: ignored by git, left out of the wheel). An example that raises
+# fails the build, and the run times land in sg_execution_times.rst.
+extensions.append("sphinx_gallery.gen_gallery")
+sphinx_gallery_conf = {
+    "examples_dirs": ["gallery"],
+    "gallery_dirs": ["auto_examples"],
+    "filename_pattern": r"\.py$",
+    "within_subsection_order": "FileNameSortKey",
+    "image_scrapers": ("matplotlib",),
+    "abort_on_example_error": True,
+    "run_stale_examples": True,        # run every example at every build, changed or not
+    "remove_config_comments": True,
+    "write_computation_times": True,
+}
+# the gallery's sources are scripts; only the generated pages are read
+exclude_patterns += ["gallery", "auto_examples/*.ipynb", "auto_examples/*.py",
+                     "auto_examples/*.zip"]
