@@ -9,8 +9,9 @@ depend on the number of workers. Here the paper's group 3 runs 40 times in this 
 For every bias the figure sets the RMS error over the runs of three estimators beside the
 Cramér-Rao bound (the 1σ any unbiased estimator can reach with these stops and this noise):
 ``joint`` sits at the bound; the paper's own estimator, which solves each combination of
-three sensors apart, does not; ``encoder``, which takes the rotation between the stops from
-the gimbal's encoders, knows more than the bound assumes and goes below it.
+three sensors apart (linearised) and averages them, does not; ``encoder``, which takes the
+rotation between the stops from the gimbal's encoders, knows more than the bound assumes
+and goes below it.
 """
 
 # %%
