@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -40,8 +41,10 @@ def test_csv_round_trip_gives_the_same_alignment(sway_log, tmp_path, kind):
     assert np.array_equal(back.encoder, sway_log.encoder)
     noise = (np.full(4, 5e-6 * 9.8), np.full(4, 5e-3 * DPH))
     for method in ("static", "inertial", "kf"):
-        a = align_log(sway_log, earth=EARTH, method=method, noise=noise)
-        b = align_log(back, earth=EARTH, method=method, noise=noise)
+        with warnings.catch_warnings():   # static on a swaying base: untrusted, warned
+            warnings.simplefilter("ignore", rm.InconsistentEstimateWarning)
+            a = align_log(sway_log, earth=EARTH, method=method, noise=noise)
+            b = align_log(back, earth=EARTH, method=method, noise=noise)
         # the same answer: bit for bit from increments, to rounding from rates (x dt)
         tol = 0.0 if kind == "increments" else 1e-9
         assert np.abs(a.dcm - b.dcm).max() <= tol, method
@@ -72,6 +75,17 @@ def test_cli_align_reads_a_csv_and_writes_the_json_keys(sway_log, tmp_path, caps
     e = json.loads((tmp_path / "b.json").read_text())
     assert abs(e["heading_deg"] - d["heading_deg"]) < 0.01
     assert "truth" in e and "truth (simulated log" in capsys.readouterr().out
+
+
+def test_cli_static_alignment_of_a_swaying_log_is_not_trusted(sway_log, tmp_path, capsys):
+    csv = write_imu_csv(sway_log, tmp_path / "log.csv")
+    out = tmp_path / "s.json"
+    rc = main(["align", str(csv), "--method", "static", "--earth", "paper", "--json", str(out)])
+    text = capsys.readouterr()
+    assert rc == 1, text.out
+    assert "the base moves during the log" in text.out and "not to be trusted" in text.err
+    d = json.loads(out.read_text())
+    assert d["trusted"] is False and d["base_moves"] is True and d["motion_ratio"] > 1e3
 
 
 def _write(tmp_path, text, name="x.csv"):

@@ -124,6 +124,21 @@ def test_static_method_matches_the_analytic_alignment_on_a_still_base():
     ref = align(log.accel.mean(axis=0), log.gyro.mean(axis=0), earth=EARTH, axes=log.axes)
     assert np.allclose(res.dcm, ref.dcm, atol=1e-14)
     assert res.time_s == pytest.approx(30.0)
+    # still: the gyros' body-rate spread is their noise's, and the answer is trusted
+    assert res.verdict.trusted and not res.verdict.base_moves
+    assert 0.5 < res.verdict.motion_ratio < 2.0
+
+
+def test_static_method_is_not_trusted_on_a_moving_base(sway_log):
+    """On a swaying base the static answer is the mean attitude, thousands of arcsec off the
+    attitude at the instant it names: the motion test makes it untrusted, with a warning."""
+    with pytest.warns(rm.InconsistentEstimateWarning, match="the base moves during the log"):
+        res = align_log(sway_log, earth=EARTH, method="static")
+    k = int(np.argmin(np.abs(sway_log.t - res.time_s)))
+    assert np.max(np.abs(res.error(sway_log.C_bn[k]))) > 100 * ARCSEC
+    assert not res.verdict.trusted and res.verdict.base_moves
+    assert res.verdict.motion_ratio > 1e3
+    assert res.to_dict()["trusted"] is False
 
 
 def test_lever_arms_are_compensated():

@@ -174,6 +174,12 @@ def run(args) -> int:
         print_wrapped(f"the log turns through gimbal stops (its encoder angles change): the "
                       f"{args.method} alignment's 1σ does not hold there; use --method kf, "
                       "which uses the encoders", "  ")
+    if res.verdict.base_moves and not res.verdict.filter:
+        print_wrapped(f"the base moves during the log (the gyros' body-rate variance is "
+                      f"{res.verdict.motion_ratio:.3g} times their noise variance; still: "
+                      "about 1): the static alignment gives the mean attitude over the log, "
+                      "not the attitude at any instant; use --method inertial or kf, which "
+                      "follow the motion", "  ")
     if res.verdict.filter:
         _print_filter(res, earth)
     truth = None

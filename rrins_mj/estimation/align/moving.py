@@ -40,6 +40,7 @@ import numpy as np
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError, InconsistentEstimateWarning
 from rrins_mj.core.frames import orthonormalize
+from rrins_mj.core.geometry import get_layout
 from rrins_mj.core.registry import Registry
 from rrins_mj.estimation.align.alignment import align
 from rrins_mj.estimation.align.inertial import bias_limit_covariance, inertial_align
@@ -51,6 +52,7 @@ from rrins_mj.estimation.align.kalman import (
     turn_threshold,
 )
 from rrins_mj.estimation.align.result import AlignmentVerdict, MovingAlignment
+from rrins_mj.estimation.bias.verdict import MOTION_RATIO, motion_ratio
 from rrins_mj.estimation.fdi.reconfigure import calibrate_and_align
 from rrins_mj.estimation.increments import Increments
 from rrins_mj.estimation.nav.strapdown import attitude_std
@@ -269,9 +271,30 @@ def _static(log: ImuLog, req: AlignRequest) -> MovingAlignment:
         cov = cov + bias_limit_covariance(res.dcm, earth=earth, axes=log.axes, bias_std=bias_std)
         note += "; plus sensor biases of the given 1-sigma"
     mid = 0.5 * (t[idx] + t[0] - dt0)
-    return MovingAlignment("static", float(mid[-1]), res.dcm[-1], cov[-1], mid, res.dcm,
-                           attitude_std(res.dcm, cov), covariance_note=note,
-                           window_s=(float(t[0] - dt0), float(t[-1])))
+    out = MovingAlignment("static", float(mid[-1]), res.dcm[-1], cov[-1], mid, res.dcm,
+                          attitude_std(res.dcm, cov), covariance_note=note,
+                          window_s=(float(t[0] - dt0), float(t[-1])))
+    return _static_verdict(out, log, earth)
+
+
+def _static_verdict(res: MovingAlignment, log: ImuLog, earth: Earth) -> MovingAlignment:
+    """The static alignment's verdict: the base must stand still. A redundant layout tells
+    motion from noise (:func:`~rrins_mj.estimation.bias.verdict.motion_ratio`: the gyros'
+    body-rate spread against their parity spread); on a moving base the answer is the mean
+    attitude over the log, off the attitude at any instant by up to the motion."""
+    ratio = motion_ratio(np.cov(log.gyro, rowvar=False)[None], get_layout(log.axes), earth)
+    if ratio is None:
+        return res
+    r = float(ratio[0])
+    moves = r > MOTION_RATIO
+    if moves:
+        warnings.warn(InconsistentEstimateWarning(
+            f"the base moves during the log (the gyros' body-rate variance is {r:.3g} times "
+            "their noise variance; still: about 1): the static alignment gives the mean "
+            "attitude over the log, not the attitude at any instant; use method='inertial' "
+            "or 'kf', which follow the motion"), stacklevel=4)
+    return replace(res, verdict=AlignmentVerdict.of_method(gimbal_schedule=False,
+                                                           base_moves=moves, motion_ratio=r))
 
 
 def _inertial(log: ImuLog, req: AlignRequest) -> MovingAlignment:

@@ -60,7 +60,14 @@ class AlignmentVerdict:
         it used the encoders, and on a still base the chi-square range of its NIS applies.
     base_moves : bool
         Kalman filter with encoders: the base's own turning it measured exceeds the encoder
-        1-sigma (a moving base), so the NIS is held to ``[1 / NIS_LIMIT, NIS_LIMIT]``.
+        1-sigma (a moving base), so the NIS is held to ``[1 / NIS_LIMIT, NIS_LIMIT]``. Static
+        alignment: the gyros' body-rate spread exceeds their noise by more than
+        ``MOTION_RATIO`` (:func:`rrins_mj.estimation.bias.verdict.motion_ratio`), so the
+        answer is the mean attitude over the log and not the attitude at any instant: not
+        trusted.
+    motion_ratio : float or None
+        Static alignment of a redundant layout: that spread's variance over the noise's
+        (about 1 on a still base); None where it was not tested.
     nis : float or None
         Kalman filter: mean normalised innovation squared per measurement (1 when the model
         fits).
@@ -97,14 +104,18 @@ class AlignmentVerdict:
     nis_dof: int | None = None
     nis_limit: float | None = None
     nis_lower: float | None = None
+    motion_ratio: float | None = None
     nis_groups: tuple[tuple[str, float, int, float, float], ...] = ()
     gravity: tuple[float, float, float] | None = None
     gravity_z: float | None = None
 
     @classmethod
-    def of_method(cls, gimbal_schedule: bool) -> AlignmentVerdict:
-        """A static or inertial-frame alignment: not trusted on a gimbal schedule."""
-        return cls(trusted=not gimbal_schedule, gimbal_schedule=gimbal_schedule)
+    def of_method(cls, gimbal_schedule: bool, base_moves: bool = False,
+                  motion_ratio: float | None = None) -> AlignmentVerdict:
+        """A static or inertial-frame alignment: not trusted on a gimbal schedule, nor (the
+        static one) on a base that moves."""
+        return cls(trusted=not (gimbal_schedule or base_moves), gimbal_schedule=gimbal_schedule,
+                   base_moves=base_moves, motion_ratio=motion_ratio)
 
     @classmethod
     def of_filter(cls, nis: float, nis_bounds: tuple[float, float], nis_dof: int,
@@ -439,9 +450,14 @@ class MovingAlignment:
                 out["base_attitude_std_rad"] = k.base_attitude_std_rad
                 out["moving_blocks"] = k.moving_blocks
                 out["passes"] = k.passes
-        elif self.verdict.gimbal_schedule:
-            out["gimbal_schedule"] = True
-            out["trusted"] = self.verdict.trusted
+        else:
+            if self.verdict.gimbal_schedule:
+                out["gimbal_schedule"] = True
+            if self.verdict.motion_ratio is not None:
+                out["motion_ratio"] = self.verdict.motion_ratio
+                out["base_moves"] = self.verdict.base_moves
+            if self.verdict.gimbal_schedule or self.verdict.motion_ratio is not None:
+                out["trusted"] = self.verdict.trusted
         return out
 
     def to_dict(self) -> dict[str, Any]:
