@@ -177,9 +177,9 @@ def run(args) -> int:
     if res.verdict.base_moves and not res.verdict.filter:
         print_wrapped(f"the base moves during the log (the gyros' body-rate variance is "
                       f"{res.verdict.motion_ratio:.3g} times their noise variance; still: "
-                      "about 1): the static alignment gives the mean attitude over the log, "
-                      "not the attitude at any instant; use --method inertial or kf, which "
-                      "follow the motion", "  ")
+                      "about 1): the static alignment assumes a still IMU, and the motion "
+                      "enters the means it aligns from (its heading can be off by any angle); "
+                      "use --method inertial or kf, which follow the motion", "  ")
     if res.verdict.filter:
         _print_filter(res, earth)
     truth = None

@@ -280,8 +280,9 @@ def _static(log: ImuLog, req: AlignRequest) -> MovingAlignment:
 def _static_verdict(res: MovingAlignment, log: ImuLog, earth: Earth) -> MovingAlignment:
     """The static alignment's verdict: the base must stand still. A redundant layout tells
     motion from noise (:func:`~rrins_mj.estimation.bias.verdict.motion_ratio`: the gyros'
-    body-rate spread against their parity spread); on a moving base the answer is the mean
-    attitude over the log, off the attitude at any instant by up to the motion."""
+    body-rate spread against their parity spread). On a moving base the answer is at best the
+    mean attitude over the log, and the motion's rates enter the gyro means that give the
+    heading (a 3 deg sway puts it 180 deg off)."""
     ratio = motion_ratio(np.cov(log.gyro, rowvar=False)[None], get_layout(log.axes), earth)
     if ratio is None:
         return res
@@ -290,9 +291,9 @@ def _static_verdict(res: MovingAlignment, log: ImuLog, earth: Earth) -> MovingAl
     if moves:
         warnings.warn(InconsistentEstimateWarning(
             f"the base moves during the log (the gyros' body-rate variance is {r:.3g} times "
-            "their noise variance; still: about 1): the static alignment gives the mean "
-            "attitude over the log, not the attitude at any instant; use method='inertial' "
-            "or 'kf', which follow the motion"), stacklevel=4)
+            "their noise variance; still: about 1): the static alignment assumes a still IMU, "
+            "and the motion enters the means it aligns from (its heading can be off by any "
+            "angle); use method='inertial' or 'kf', which follow the motion"), stacklevel=4)
     return replace(res, verdict=AlignmentVerdict.of_method(gimbal_schedule=False,
                                                            base_moves=moves, motion_ratio=r))
 

@@ -62,9 +62,8 @@ class AlignmentVerdict:
         Kalman filter with encoders: the base's own turning it measured exceeds the encoder
         1-sigma (a moving base), so the NIS is held to ``[1 / NIS_LIMIT, NIS_LIMIT]``. Static
         alignment: the gyros' body-rate spread exceeds their noise by more than
-        ``MOTION_RATIO`` (:func:`rrins_mj.estimation.bias.verdict.motion_ratio`), so the
-        answer is the mean attitude over the log and not the attitude at any instant: not
-        trusted.
+        ``MOTION_RATIO`` (:func:`rrins_mj.estimation.bias.verdict.motion_ratio`): the motion
+        enters the means it aligns from, and the answer is not trusted.
     motion_ratio : float or None
         Static alignment of a redundant layout: that spread's variance over the noise's
         (about 1 on a still base); None where it was not tested.
