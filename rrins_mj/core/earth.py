@@ -19,6 +19,11 @@ from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.textfmt import plain
 from rrins_mj.core.units import DPH
 
+__all__ = [
+    "WGS84_RATE", "WGS84_A", "WGS84_F", "WGS84_GAMMA_E", "WGS84_K", "WGS84_E2", "WGS84_M",
+    "NORMAL_GRAVITY_HEIGHTS_M", "normal_gravity", "check_height", "radii", "C_en", "Earth",
+]
+
 #: WGS-84 Earth rotation rate, rad/s.
 WGS84_RATE = 7.2921151467e-5
 #: WGS-84 semi-major axis, m.

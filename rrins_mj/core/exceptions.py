@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+__all__ = [
+    "RrinsError", "ConfigurationError", "ScenarioError", "ModelError", "SettlingError",
+    "UnobservableScheduleError", "UnobservableScheduleWarning", "InconsistentEstimateWarning",
+]
+
 
 class RrinsError(Exception):
     """Base class of every error raised on purpose by rrins_mj."""

@@ -13,6 +13,12 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+__all__ = [
+    "ENU_AXES", "rot_x", "rot_y", "rot_z", "attitude_to_dcm", "joints_to_dcm",
+    "dcm_to_attitude", "gimbal_angles", "JOINT_NAMES", "minimum_jerk", "rotate_nb_joints",
+    "skew", "orthonormalize", "attitude_error",
+]
+
 #: Names of the navigation axes (East, North, Up), in the order of every ENU vector.
 ENU_AXES = ("E", "N", "U")
 

@@ -23,6 +23,11 @@ from numpy.typing import ArrayLike
 
 from rrins_mj.core.exceptions import ConfigurationError
 
+__all__ = [
+    "SITE_RADIUS_M", "SensorLayout", "tetrahedron", "cone", "dodecahedron", "triad", "LAYOUTS",
+    "site_positions", "centre_weights", "get_layout",
+]
+
 #: Distance of each sensor's site (where its accelerometer sits) from the IMU's reference
 #: point, along its sensing axis, m: the simulated gimbal's IMU and the analytic logs.
 SITE_RADIUS_M = 0.05
@@ -175,6 +180,7 @@ def triad() -> SensorLayout:
     return SensorLayout(np.eye(3), name="triad")
 
 
+#: The built-in layouts by name: each a function returning its :class:`SensorLayout`.
 LAYOUTS = {"tetrahedron": tetrahedron, "cone": cone, "dodecahedron": dodecahedron,
            "triad": triad}
 

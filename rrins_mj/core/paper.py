@@ -9,6 +9,12 @@ package.
 
 from __future__ import annotations
 
+__all__ = [
+    "TAB2_GROUPS_DEG", "TAB3_ESTIMATES", "TAB3_ESTIMATES_UG", "TAB4_POSITIONS_DEG",
+    "ACCEL_BIAS_1E4G", "GYRO_BIAS_DPH", "ACCEL_NOISE_G", "GYRO_NOISE_DPH", "GRAVITY_MPS2",
+    "EARTH_RATE_DPH", "LATITUDE_DEG", "DWELL_S", "IMU_RATE_HZ", "CLAIMS",
+]
+
 #: Tab. 2: the position pairs of the three groups, (roll, pitch, heading) deg. Group 1's
 #: second position is read as in Tab. 4 ([20, -65, 80]): it reproduces Tab. 3 best.
 TAB2_GROUPS_DEG = {
@@ -39,16 +45,21 @@ TAB4_POSITIONS_DEG = (
 
 #: The simulated biases: accelerometers [1, 2, 3, 4] x 1e-4 g, gyros in deg/h.
 ACCEL_BIAS_1E4G = (1.0, 2.0, 3.0, 4.0)
+#: The simulated gyro biases [1, 2, 3, 4] x 0.01 deg/h.
 GYRO_BIAS_DPH = (0.01, 0.02, 0.03, 0.04)
 #: White noise, read as the per-sample standard deviation at the IMU rate: g and deg/h.
 ACCEL_NOISE_G = 5e-6
+#: Gyro white noise, deg/h per sample at the IMU rate.
 GYRO_NOISE_DPH = 5e-3
 #: The site: g (m/s^2), the Earth rate (deg/h), the latitude (deg).
 GRAVITY_MPS2 = 9.8
+#: The site's Earth rate, deg/h.
 EARTH_RATE_DPH = 15.041
+#: The site's latitude, deg.
 LATITUDE_DEG = 40.0
 #: Data per position, s; the IMU rate is not stated: 100 Hz is the project's assumption.
 DWELL_S = 60.0
+#: The IMU output rate, Hz (the project's assumption: the paper does not state it).
 IMU_RATE_HZ = 100.0
 
 #: The paper's claims (its simulation and its abstract).

@@ -14,6 +14,10 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+__all__ = [
+    "stderr_is_terminal", "progress_bar",
+]
+
 
 def stderr_is_terminal() -> bool:
     """True when ``sys.stderr`` is an interactive terminal (a bar is worth drawing)."""

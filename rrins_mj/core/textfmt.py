@@ -7,12 +7,16 @@ from typing import Any, SupportsFloat
 
 import numpy as np
 
+__all__ = [
+    "sig", "duration", "plain",
+]
+
 
 def sig(x: SupportsFloat | None, digits: int = 3, *, signed: bool = False,
         missing: str = "-") -> str:
     """``x`` with at least ``digits`` significant digits.
 
-    Fixed notation for 1e-3 <= |x| < 1e6 (``+0.362``, ``101.96``, ``-1250``), scientific
+    Fixed notation for ``1e-3 <= |x| < 1e6`` (``+0.362``, ``101.96``, ``-1250``), scientific
     otherwise (``2.53e-05``); None and non-finite values as ``missing`` / ``inf`` / ``nan``.
 
     Parameters

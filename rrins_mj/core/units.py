@@ -27,6 +27,13 @@ from numpy.typing import ArrayLike
 
 from rrins_mj.core.exceptions import ConfigurationError
 
+__all__ = [
+    "DPH", "ARCSEC", "ARCMIN", "DEG", "G0", "G_UNIT_MPS2", "UG", "PPM", "SQRT_HOUR",
+    "UNIT_LABELS", "unit_label", "positive_rate_hz", "noise_from_density",
+    "density_from_noise", "arw_to_deg_per_rt_h", "arw_from_deg_per_rt_h",
+    "vrw_to_m_s_per_rt_h", "vrw_from_m_s_per_rt_h",
+]
+
 #: One degree per hour, rad/s.
 DPH = math.pi / 180.0 / 3600.0
 #: One arc second, rad.

@@ -45,6 +45,7 @@ DEFAULT_TARGETS: tuple[tuple[str, float], ...] = (
 #: inner joint, or (1, position deg) of the middle joint's absolute position; None: no turn.
 TURNS: tuple[tuple[int, float] | None, ...] = (
     None, (2, 90.0), (2, -90.0), (0, 90.0), (0, -90.0), (1, -80.0), (1, 0.0), (1, 80.0))
+#: The name of each entry of :data:`TURNS`, as the action's label.
 TURN_NAMES = ("hold only", "inner +90", "inner -90", "outer +90", "outer -90",
               "middle to -80", "middle to 0", "middle to +80")
 

@@ -44,12 +44,17 @@ RewardMode = Literal["budget", "penalty", "rate"]
 Criterion = Literal["worst", "mean"]
 #: What ``render()`` returns: an RGB image.
 RenderMode = Literal["rgb_array"]
+#: Every value of :data:`ActionType`.
 ACTION_TYPES: tuple[ActionType, ...] = get_args(ActionType)
+#: Every value of :data:`SlewMode`.
 SLEW_MODES: tuple[SlewMode, ...] = get_args(SlewMode)
+#: Every value of :data:`RewardMode`.
 REWARD_MODES: tuple[RewardMode, ...] = get_args(RewardMode)
+#: Every value of :data:`Criterion`.
 CRITERIA: tuple[Criterion, ...] = get_args(Criterion)
+#: Every value of :data:`RenderMode`.
 RENDER_MODES: tuple[RenderMode, ...] = get_args(RenderMode)
-#: Largest |pitch| an action may command, deg (the gimbal's middle joint stops at 85 deg).
+#: Largest ``|pitch|`` an action may command, deg (the gimbal's middle joint stops at 85 deg).
 PITCH_LIMIT_DEG = 80.0
 
 
@@ -134,7 +139,7 @@ def cube_orientations_deg(pitch_limit_deg: float = PITCH_LIMIT_DEG) -> np.ndarra
     Parameters
     ----------
     pitch_limit_deg : float
-        Largest reachable |pitch|, deg. The 8 orientations with the body y axis vertical need
+        Largest reachable ``|pitch|``, deg. The 8 orientations with the body y axis vertical need
         pitch = +-90 deg (gimbal lock, out of the joint range); they are replaced by the same
         (roll, heading) at pitch = +-``pitch_limit_deg``.
 

@@ -51,6 +51,10 @@ from rrins_mj.sensors.model import SensorErrorModel
 from rrins_mj.sim.physics.gl import prefer_egl_if_headless
 from rrins_mj.sim.physics.servo import ServoSettings
 
+__all__ = [
+    "FAST_PLATFORM", "COARSE_PLATFORM", "StopScheduleEnv",
+]
+
 if TYPE_CHECKING:  # the platform imports MuJoCo: only for physics slews and rendering
     from rrins_mj.sim.physics.platform import Platform
 

@@ -17,6 +17,11 @@ from typing import TypeAlias
 
 from rrins_mj.core.exceptions import ConfigurationError
 
+__all__ = [
+    "PathArg", "atomic_path", "write_text_atomic", "write_bytes_atomic", "output_dir",
+    "output_file",
+]
+
 #: What a function taking a file or directory name accepts: a string or a path-like object.
 PathArg: TypeAlias = str | os.PathLike[str]
 

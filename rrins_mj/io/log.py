@@ -3,7 +3,7 @@
 File format (``ImuLog.save``): one NumPy ``.npz`` archive (no pickles) holding every array
 below under its attribute name, plus ``meta_json``: a 0-d string with the JSON metadata
 (scenario in the TOML schema, Earth, layout axes, package version, units). ``ImuLog.load``
-reads it back bit for bit. Arrays, with N samples, n sensors and K stops:
+reads it back bit for bit. Arrays, with N samples, n sensors and K stops::
 
     t               (N,)      s        sample end time since the start of the run
     gyro            (N, n)    rad/s    gyro outputs (mean rate over the sample interval)
@@ -41,14 +41,22 @@ from rrins_mj.core.tables import require_pandas
 from rrins_mj.io.files import PathArg, atomic_path, output_file
 from rrins_mj.io.stopmeans import StopMeans, dwell_statistics
 
+__all__ = [
+    "SLEW", "SETTLE", "DWELL", "SegmentName", "LABEL_NAMES", "FORMAT_VERSION",
+    "ENCODER_COLUMNS", "COLUMN_UNITS", "LogSegment", "ImuLog",
+]
+
 #: The sample labels (``ImuLog.label``, int8): a slew, its settling, a dwell.
 SLEW: Final = 0
+#: Label of a settling sample.
 SETTLE: Final = 1
+#: Label of a dwell sample.
 DWELL: Final = 2
 #: What a run of samples of one label is, by name.
 SegmentName = Literal["slew", "settle", "dwell"]
 #: Each label's name.
 LABEL_NAMES: Final[dict[int, SegmentName]] = {SLEW: "slew", SETTLE: "settle", DWELL: "dwell"}
+#: Version of the ``.npz`` log format that :meth:`ImuLog.save` writes.
 FORMAT_VERSION: Final = 1
 #: The gimbal joint angles' columns of a tabular log (CSV, DataFrame), rad.
 ENCODER_COLUMNS: Final = ("encoder_outer", "encoder_middle", "encoder_inner")

@@ -13,6 +13,10 @@ from typing import TYPE_CHECKING, Any, Literal
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.io.files import PathArg, atomic_path, output_file
 
+__all__ = [
+    "FIGURE_FORMATS", "subplots", "figure_file", "save_figure", "decade_label",
+]
+
 #: The file formats :func:`save_figure` writes (by the file's suffix; none: PNG).
 FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff",
                   "webp")

@@ -19,6 +19,11 @@ from pathlib import Path
 
 from rrins_mj.core.exceptions import ModelError
 
+__all__ = [
+    "DISTRIBUTION", "MODEL_DIR_ENV", "package_version", "model_dir", "examples_dir",
+    "DOCUMENTS", "docs_dir", "document", "data_dir", "regress_dir", "inside_installed_package",
+]
+
 #: Distribution name on PyPI.
 DISTRIBUTION = "rrins-mj"
 #: Environment variable overriding the model directory.

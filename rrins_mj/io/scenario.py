@@ -103,6 +103,11 @@ from rrins_mj.motion.base_motion import BaseMotion, MovingBase, check_resolved
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
 
+__all__ = [
+    "MAX_PITCH_DEG", "DwellMode", "DWELL_MODES", "Integrator", "INTEGRATOR_NAMES", "Stop",
+    "Scenario", "canonical_dict", "scenario_from_dict", "as_scenario", "load_scenario",
+]
+
 #: Largest abs(pitch) a stop may command, deg (the gimbal locks at +-90 deg).
 MAX_PITCH_DEG = 85.0
 
@@ -114,6 +119,7 @@ class DwellMode(StrEnum):
     PHYSICS = "physics"   # MuJoCo stepped through the dwell
 
 
+#: Every :class:`DwellMode` value, as the scenario file spells it.
 DWELL_MODES: tuple[str, ...] = tuple(m.value for m in DwellMode)
 
 
@@ -125,6 +131,7 @@ class Integrator(StrEnum):
     EULER = "euler"
 
 
+#: Every :class:`Integrator` value, as the scenario file spells it.
 INTEGRATOR_NAMES: tuple[str, ...] = tuple(m.value for m in Integrator)
 
 _TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",

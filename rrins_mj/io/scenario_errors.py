@@ -30,8 +30,8 @@ from rrins_mj.sensors.faults import (
 __all__ = ["ERROR_KEYS", "errors_from_toml", "errors_to_toml", "fault_to_toml",
            "faults_from_toml"]
 
-# TOML key -> (SensorErrors field, factor); factor is SI per edge unit, or a name of one that
-# depends on what "1 g" is (_G_FACTORS)
+#: TOML key -> (:class:`~rrins_mj.sensors.errors.SensorErrors` field, factor); the factor is SI
+#: per edge unit, or the name of one that depends on what "1 g" is (``_G_FACTORS``).
 ERROR_KEYS: dict[str, tuple[str, float | str]] = {
     "accel_bias_ug": ("accel_bias", "ug"),
     "gyro_bias_dph": ("gyro_bias", units.DPH),

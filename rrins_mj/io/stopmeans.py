@@ -25,6 +25,11 @@ from numpy.typing import ArrayLike
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import rot_x, rot_y, rot_z
 
+__all__ = [
+    "NOISE_BLOCKS", "MIN_BLOCK_SAMPLES", "CORRELATED_VARIANCE_RATIO", "dwell_statistics",
+    "StopMeans",
+]
+
 #: Consecutive blocks a dwell is cut into for the block-means noise of its mean.
 NOISE_BLOCKS = 20
 #: Fewest samples a block needs (shorter dwells carry no block-means figure).

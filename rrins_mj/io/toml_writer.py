@@ -14,6 +14,10 @@ import re
 
 import numpy as np
 
+__all__ = [
+    "MAX_INLINE", "edge_float", "dumps",
+]
+
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 #: Arrays whose one-line form is longer than this are written one element per line.
 MAX_INLINE = 88
@@ -97,7 +101,7 @@ def dumps(data: dict, *, header: str | None = None) -> str:
         str keys; values: bool, int, float, str, lists of these (nested lists allowed),
         dicts (tables) and lists of dicts (arrays of tables).
     header : str, optional
-        Comment lines put at the top (each prefixed with ``# ``).
+        Comment lines put at the top (each prefixed with ``#`` and a space).
 
     Returns
     -------

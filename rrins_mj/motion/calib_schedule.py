@@ -16,31 +16,31 @@ position, so on the gimbal it is in general a coordinated move of several joints
 
 The built-in tables (:data:`CALIB_SCHEDULES`):
 
-==============  =================================================================================
-``19-position`` after Xie Bo et al. (2011): 18 rotations of 90 deg about the body axes at a mean
-                10 deg/s (9 s each), 20 s holds, the first hold 70 s. The order is the
-                project's reconstruction with that paper's shape: three turns about x, three
-                about y, three about z in the positive sense, then the same in the negative sense
-                (six about each body axis, every axis up and down at some position)
-``12-position`` the first nine turns of the 19-position table, then one turn about x and one about
-                y in the negative sense (11 rotations, 12 positions): every parameter of the
-                calibration model stays observable, at a larger bound
-==============  =================================================================================
+===============  =================================================================================
+``19-position``  after Xie Bo et al. (2011): 18 rotations of 90 deg about the body axes at a mean
+                 10 deg/s (9 s each), 20 s holds, the first hold 70 s. The order is the
+                 project's reconstruction with that paper's shape: three turns about x, three
+                 about y, three about z in the positive sense, then the same in the negative sense
+                 (six about each body axis, every axis up and down at some position)
+``12-position``  the first nine turns of the 19-position table, then one turn about x and one about
+                 y in the negative sense (11 rotations, 12 positions): every parameter of the
+                 calibration model stays observable, at a larger bound
+===============  =================================================================================
 
 Their body-y-vertical positions are at the gimbal lock of ``Rz Rx Ry``, beyond the MuJoCo
 gimbal's middle joint (+-85 deg). A :class:`GimbalCalibSchedule` is a table the gimbal runs:
 one joint turned at a time (a turn about a fixed body axis), every position within the joints'
 ranges. The built-in one (:data:`GIMBAL_CALIB_SCHEDULES`):
 
-==============  =================================================================================
-``gimbal-19``   18 single-joint turns from level: the inner joint (body y) by 90 deg three times,
-                the outer joint (about the vertical: body x when rolled 270 deg, body z when
-                level), the middle joint by +80, -160 and +80 deg (body y up and down to 80 deg)
-                with inner and outer turns between, then back in the negative sense; 70 s first
-                hold, 20 s holds, slews at the gimbal's 60 deg/s limit. Every body axis is turned
-                about both ways, every triad axis sees +-g (y: +-0.985 g), every tetrahedron axis
-                at least 0.74 g each way; its bound is that of ``19-position``
-==============  =================================================================================
+===============  =================================================================================
+``gimbal-19``    18 single-joint turns from level: the inner joint (body y) by 90 deg three times,
+                 the outer joint (about the vertical: body x when rolled 270 deg, body z when
+                 level), the middle joint by +80, -160 and +80 deg (body y up and down to 80 deg)
+                 with inner and outer turns between, then back in the negative sense; 70 s first
+                 hold, 20 s holds, slews at the gimbal's 60 deg/s limit. Every body axis is turned
+                 about both ways, every triad axis sees +-g (y: +-0.985 g), every tetrahedron axis
+                 at least 0.74 g each way; its bound is that of ``19-position``
+===============  =================================================================================
 """
 
 from __future__ import annotations
@@ -438,7 +438,7 @@ class TurnCalibSchedule:
     axes : ndarray, shape (K - 1, 3)
         Unit rotation axis of each turn in the body frame of its start.
     angles_rad : ndarray, shape (K - 1,)
-        Rotation angles, rad (0 < |angle| <= pi).
+        Rotation angles, rad (``0 < |angle| <= pi``).
     durations_s : ndarray, shape (K - 1,)
         Duration of each turn, s (> 0).
     holds_s : ndarray, shape (K,)

@@ -10,21 +10,21 @@ Schuler oscillation: :func:`velocity_step_bn`); the joints are the gimbal's
 joint is limited to +-85 deg and not used).
 ``C_bn = Rz(q0) Rx(q1) Ry(q2)`` for a vehicle at rest, level and facing north.
 
-========================  ==================================================================
-``none``                  the IMU held at its start attitude
-``single-axis``           continuous rotation about the vertical, 360 deg per 60 s (6 deg/s)
-``single-axis-reversing`` the same, one turn forwards and one back (a gyro scale-factor
-                          error's heading error then returns to zero every 120 s)
-``4-position``            indexing about the vertical through the positions 0, 180, 270, 90
-                          deg (relative to the start) twice: +180, +90, -180, -90 deg, then
-                          -180, +90, +180, -90 deg (each half turn travelled the other way),
-                          54 s stops, 6 s rotations, period 480 s
-``dual-axis-8``           outer +180, inner +180, outer -180, inner -180, inner -180,
-                          outer -180, inner +180, outer +180 (each a 54 s stop, 6 s rotation)
-``dual-axis-16``          the 8-position sequence, then the same with the order of the
-                          axes exchanged (inner first), which also reverses the sense in which
-                          each pair of rotations is travelled
-========================  ==================================================================
+=========================  ==================================================================
+``none``                   the IMU held at its start attitude
+``single-axis``            continuous rotation about the vertical, 360 deg per 60 s (6 deg/s)
+``single-axis-reversing``  the same, one turn forwards and one back (a gyro scale-factor
+                           error's heading error then returns to zero every 120 s)
+``4-position``             indexing about the vertical through the positions 0, 180, 270, 90
+                           deg (relative to the start) twice: +180, +90, -180, -90 deg, then
+                           -180, +90, +180, -90 deg (each half turn travelled the other way),
+                           54 s stops, 6 s rotations, period 480 s
+``dual-axis-8``            outer +180, inner +180, outer -180, inner -180, inner -180,
+                           outer -180, inner +180, outer +180 (each a 54 s stop, 6 s rotation)
+``dual-axis-16``           the 8-position sequence, then the same with the order of the
+                           axes exchanged (inner first), which also reverses the sense in which
+                           each pair of rotations is travelled
+=========================  ==================================================================
 
 Indexing rotations follow the gimbal's minimum-jerk profile ``s^3 (10 - 15 s + 6 s^2)``
 (:meth:`rrins_mj.sim.physics.platform.Platform.slew_to` uses the same); a continuous step turns at a
@@ -247,7 +247,7 @@ def schedule_names() -> tuple[str, ...]:
 
 
 def schedule_help() -> str:
-    """One clause per schedule, ``name (what it cancels)``, joined by ``; `` (for --help)."""
+    """One clause per schedule, ``name (what it cancels)``, joined by semicolons (for --help)."""
     return "; ".join(f"{b.name} ({b.cancels})" for b in SCHEDULES.values())
 
 

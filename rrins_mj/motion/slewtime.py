@@ -40,10 +40,16 @@ import numpy as np
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import gimbal_angles
 
+__all__ = [
+    "JOINTS", "WRAP", "PROFILES", "joint_delta", "trapezoid_time", "SlewTimeModel",
+]
+
+#: The gimbal joints, outer to inner.
 JOINTS = ("outer", "middle", "inner")
 #: Which joints wrap (continuous rotation, slip rings): outer (heading) and inner (roll) take
 #: the short way; the middle (pitch) joint is limited to +-85 deg.
 WRAP = (True, False, True)
+#: The slew profiles the model times: minimum jerk and trapezoidal.
 PROFILES = ("minjerk", "trapezoid")
 _DATA_FILE = "slewtime.json"
 

@@ -81,7 +81,8 @@ class GimbalConfig:
     Parameters
     ----------
     middle_tilt_arcsec : (2,) float
-        Tilt of the middle axis about the outer gimbal's y and z, arcsec (|.| <= 3600).
+        Tilt of the middle axis about the outer gimbal's y and z, arcsec (each at most
+        3600 in magnitude).
     inner_tilt_arcsec : (2,) float
         Tilt of the inner axis about the middle gimbal's x and z, arcsec.
     encoder_offset_arcsec, encoder_noise_arcsec, encoder_quantum_arcsec : (3,) float
@@ -89,7 +90,7 @@ class GimbalConfig:
         resolution of the encoder readings, arcsec (noise and quantum >= 0).
     imbalance_kgm : (3,) float
         First moment of mass of the IMU that gravity compensation does not cancel, in the IMU
-        body frame, kg m (e.g. 1 g at 1 mm along x: ``[1e-6, 0, 0]``); |.| <= 0.01.
+        body frame, kg m (e.g. 1 g at 1 mm along x: ``[1e-6, 0, 0]``); at most 0.01 in magnitude.
     torque_limit_nm : (3,) float or None
         Peak servo torque of the outer, middle and inner motors, N m; None: the model's
         (20, 12, 6).
@@ -98,7 +99,8 @@ class GimbalConfig:
         sensors at the centre, no lever arms between them).
     accel_sites_mm : (n, 3) float or None
         Position of each accelerometer's proof mass in the IMU body frame, mm (one row of
-        x, y, z per sensor, |.| <= 500): the size effect a calibration estimates. None:
+        x, y, z per sensor, each at most 500 in magnitude): the size effect a calibration
+        estimates. None:
         ``site_radius_m`` along each sensing axis. The gyros read the same rate anywhere on
         the IMU.
     """

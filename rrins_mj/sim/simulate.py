@@ -30,6 +30,13 @@ from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
 from rrins_mj.sensors.model import SensorErrorModel
 
+__all__ = [
+    "make_platform", "dwell_mode_of", "samples_upper_bound", "memory_estimate_bytes",
+    "available_memory_bytes", "check_memory", "scenario_rng", "simulate_ideal", "run_stop",
+    "IdealRun", "apply_errors", "gyro_centre_weights", "force_at_centre", "simulate",
+    "realise_motion", "STREAM_CHUNK", "simulate_stop_means",
+]
+
 if TYPE_CHECKING:  # the platform imports MuJoCo: only when a run needs it
     from rrins_mj.sim.physics.platform import Platform, Segment
 

@@ -12,6 +12,10 @@ from rrins_mj.core.frames import ENU_AXES
 from rrins_mj.io.plotting import decade_label, save_figure, subplots
 from rrins_mj.studies.campaign_result import CampaignResult
 
+__all__ = [
+    "write_plots",
+]
+
 
 def _figure_legend(fig, ax):
     handles, labels = ax.get_legend_handles_labels()

@@ -27,6 +27,11 @@ import numpy as np
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.sim.simulate import IdealRun, apply_errors, realise_motion, simulate_ideal
 
+__all__ = [
+    "run_rng", "pack_ideal", "unpack_ideal", "random_motion", "one_run", "dask_client",
+    "run_pool", "run_dask",
+]
+
 
 def run_rng(scenario, run: int) -> np.random.Generator:
     """The generator of run ``run`` of a campaign on ``scenario``.

@@ -18,7 +18,7 @@ Sizes are in units of the noise standard deviation of the test window,
 ``sigma_win = sigma / sqrt(N)`` (sigma the faulty sensor's per-sample std, N the window's
 samples): a step or intermittent step of ``k sigma_win``; a ramp reaching ``k sigma_win``
 one window after its onset; a scale-factor jump whose effect at the run's attitude is
-``k sigma_win`` (attitudes where the sensor reads less than 10 % of |f| or |omega_ie| are
+``k sigma_win`` (attitudes where the sensor reads less than 10 % of ``|f|`` or ``|omega_ie|`` are
 drawn again); a noise burst's size is its std multiplier; stuck (at the last reading),
 hard-over (20 g, 400 deg/s) and dropout (NaN, 0.5 s) have one size.
 

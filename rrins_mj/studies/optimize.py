@@ -24,8 +24,8 @@ R^-1`` with ``R = diag(ref)``, so that accelerometer and gyro biases are compara
 mean std; D-optimal design); ``"E"``: ``sqrt(lambda_max(P_norm))`` (worst linear combination);
 ``"max-std"``: ``max_i sqrt(P_norm_ii)`` (worst single bias).
 
-Search
-------
+The search
+----------
 Two stops: exhaustive over the second stop's attitude on a ``grid_deg`` grid (roll, pitch,
 heading; ~181 000 candidates at 5 deg, batched closed-form Fisher matrices), the first stop at
 ``start``; then the best candidates are polished over both attitudes and the dwell split.

@@ -24,6 +24,12 @@ from rrins_mj.estimation.information import (
 from rrins_mj.io.scenario import MAX_PITCH_DEG
 from rrins_mj.motion.slewtime import SlewTimeModel
 
+__all__ = [
+    "CRITERIA", "REFERENCE_DWELL_S", "INFEASIBLE", "ScheduleProblem", "schedule_problem",
+    "criterion_from_information", "search_criterion", "bound_covariance",
+]
+
+#: The design criteria of the schedule search (described in :mod:`rrins_mj.studies.optimize`).
 CRITERIA = ("A", "D", "E", "max-std")
 #: Dwell that defines the "noise" reference, s (the paper's 1 min per position).
 REFERENCE_DWELL_S = 60.0

@@ -36,7 +36,9 @@ __all__ = ["ISOLATING_HEADINGS_DEG", "ISOLATING_PITCHES_DEG", "ISOLATING_ROLLS_D
 #: Attitudes (roll, pitch, heading), deg, among which :func:`simulate_reconfiguring` picks a
 #: further stop: every combination of these rolls, pitches and headings.
 ISOLATING_ROLLS_DEG = (0.0, 45.0, 90.0, -45.0)
+#: Pitches of the candidate stops, deg.
 ISOLATING_PITCHES_DEG = (0.0, 30.0, 60.0, -30.0, -60.0)
+#: Headings of the candidate stops, deg.
 ISOLATING_HEADINGS_DEG = (0.0, 90.0, 180.0, 270.0)
 
 

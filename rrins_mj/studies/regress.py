@@ -163,7 +163,7 @@ class Check:
 
     @property
     def tolerance(self) -> float | None:
-        """The allowed |change|: atol + rtol |golden|."""
+        """The allowed ``|change|``: ``atol + rtol |golden|``."""
         if self.golden is None:
             return None
         return self.atol + self.rtol * abs(self.golden)

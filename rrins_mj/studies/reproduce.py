@@ -68,6 +68,10 @@ from rrins_mj.studies.reproduce_figures import write_figures
 from rrins_mj.studies.reproduce_report import markdown_report
 from rrins_mj.studies.reproduce_results import DEFAULT_MC_DRAWS, UG, assemble_results, report_g_unit
 
+__all__ = [
+    "paper_scenario", "alignment_scenario", "tab3_estimate", "reproduce", "dump_scenario",
+]
+
 
 # ---------------------------------------------------------------------------- scenarios
 def paper_scenario(group: int = 3, *, dwell_s: float = 60.0, seed: int = 0,

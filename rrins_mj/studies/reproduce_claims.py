@@ -24,6 +24,10 @@ from rrins_mj.studies.reproduce_format import (
     sets_text,
 )
 
+__all__ = [
+    "evaluate_claims",
+]
+
 
 def evaluate_claims(results: dict) -> list[dict]:
     """Check the paper's claims, and the project's own checks, against our numbers.

@@ -21,6 +21,11 @@ from rrins_mj.studies.reproduce_format import (
     result_methods,
 )
 
+__all__ = [
+    "write_figures", "timeline_figure", "make_timeline_figure", "bias_figure",
+    "alignment_figure", "improvement_figure",
+]
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -31,8 +36,8 @@ def write_figures(results: dict, out_dir, *, logs=None, align_log=None) -> list[
     ``fig1_timeline_*.png``: joint angles and the 8 sensor outputs against time with the
     slew / settle / dwell phases shaded (one per group, one for the Tab. 4 schedule);
     ``fig2_bias_errors.png``: bias estimate minus truth with 1σ CRLB error bars, per method
-    and group, beside the paper's Tab. 3; ``fig3_alignment.png``: |φ_E|, |φ_N|, |φ_U| per
-    position without and with each method's compensation (log scale).
+    and group, beside the paper's Tab. 3; ``fig3_alignment.png``: ``|φ_E|``, ``|φ_N|``, ``|φ_U|``
+    per position without and with each method's compensation (log scale).
     """
     out_dir = Path(out_dir)
     paths = []
@@ -188,7 +193,7 @@ def bias_figure(results: dict, path: Path) -> Path:
 
 
 def alignment_figure(results: dict, path: Path) -> Path:
-    """|φ_E|, |φ_N|, |φ_U| per position, uncompensated and per method; rows = groups."""
+    """``|φ_E|``, ``|φ_N|``, ``|φ_U|`` per position, uncompensated and per method; rows = groups."""
     al = results["alignment"]
     groups = list(al["compensated"])
     unc = np.abs(np.asarray(al["uncompensated"]["phi_arcsec"]))
@@ -227,7 +232,7 @@ def alignment_figure(results: dict, path: Path) -> Path:
 
 
 def improvement_figure(results: dict, path: Path) -> Path:
-    """Improvement factor |phi_unc| / |phi_comp| per position, method and group (log), with
+    """Improvement factor ``|phi_unc| / |phi_comp|`` per position, method and group (log), with
     the paper's 10x and the 100x lines; the paper's own Tab. 3 estimates as black ticks."""
     al = results["alignment"]
     groups = list(al["compensated"])

@@ -16,6 +16,15 @@ from typing import Any
 
 from rrins_mj.estimation import registry
 
+__all__ = [
+    "WIDTH", "MC_SHARE", "method_label", "short_label", "method_color", "AXES",
+    "AXIS_TITLES", "ACCEL_UNIT", "GYRO_UNIT", "fmt_spec", "fmt_sig", "fmt_err", "wrap",
+    "fmt_factor", "fmt_draws", "fmt_pct", "result_methods", "sensor_kinds", "sensor_name",
+    "unit_label", "record_value", "crlb_value", "fmt_estimate", "fmt_tab3", "mc_record",
+    "mc_records", "bound_ratios", "ratio_names", "sets_text", "text_table", "md_cell",
+    "md_table",
+]
+
 #: Widest line of the default printed report, columns.
 WIDTH = 100
 #: Share of the Monte Carlo draws in which a claim must hold to count as reproduced.
@@ -48,9 +57,13 @@ def method_color(m: str) -> str | None:
     return _OWN_COLORS.get(m)
 
 
+#: The attitude-error axes, East, North, Up.
 AXES = ("E", "N", "U")
+#: The title of each axis in figures and tables.
 AXIS_TITLES = ("East (tilt)", "North (tilt)", "Up (heading)")
+#: The unit of accelerometer biases in reports.
 ACCEL_UNIT = "µg"
+#: The unit of gyro biases in reports.
 GYRO_UNIT = "°/h"
 
 
@@ -65,7 +78,7 @@ def fmt_spec(v: Any, spec: str) -> str:
 def fmt_sig(v, sig: int = 3, sign: bool = False) -> str:
     """``v`` with at least ``sig`` significant digits, as text.
 
-    Fixed point for 1e-3 <= |v| < 1e5, scientific otherwise: -0.44237 -> "-0.442",
+    Fixed point for ``1e-3 <= |v| < 1e5``, scientific otherwise: -0.44237 -> "-0.442",
     0.0000253 -> "2.53e-05", 195.24 -> "195", 0.00740 -> "0.00740". ``sign``: always a sign.
     None or a non-finite value gives "-".
     """

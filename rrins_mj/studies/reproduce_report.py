@@ -38,6 +38,10 @@ from rrins_mj.studies.reproduce_tables import (
     tab3_rows,
 )
 
+__all__ = [
+    "text_report", "markdown_report", "printed_report",
+]
+
 
 def _group_title(results, g):
     gr = results["groups"][g]

@@ -26,15 +26,22 @@ from rrins_mj.io.resources import package_version
 from rrins_mj.io.scenario import Scenario
 from rrins_mj.studies.metrics import mean_noise, true_biases
 
-#: Positions of Tab. 4 (1-based) that are level (|roll|, |pitch| <= 5 deg).
+__all__ = [
+    "LEVEL_LIMIT_DEG", "UG", "BOUND_SIGMAS", "BOUND_ALLOWANCE", "DEFAULT_MC_DRAWS",
+    "MC_STREAM", "NOISE_INTERPRETATION", "bound_tolerance", "BOUND_RULE", "report_g_unit",
+    "assemble_results",
+]
+
+#: Positions of Tab. 4 (1-based) that are level (``|roll|``, ``|pitch| <= 5`` deg).
 LEVEL_LIMIT_DEG = 5.0
 
 #: One micro-g in units of the g unit (accelerometer biases are reported in µg).
 UG = 1e-6
-#: "Sits at the bound": |RMS / CRLB - 1| <= BOUND_SIGMAS / sqrt(2 N) + BOUND_ALLOWANCE for
+#: "Sits at the bound": ``|RMS / CRLB - 1| <= BOUND_SIGMAS / sqrt(2 N) + BOUND_ALLOWANCE`` for
 #: every bias, N the Monte Carlo draws (1 / sqrt(2 N) is the relative std of an RMS of N
 #: Gaussian errors; the allowance covers the estimators' non-linearity).
 BOUND_SIGMAS = 3.0
+#: The allowance of the rule above for the estimators' non-linearity.
 BOUND_ALLOWANCE = 0.05
 #: Default number of Monte Carlo draws of the stop means per group. 5000 resolve a 10 %
 #: excess over the bound (the tolerance is then 0.080); 500 would not (0.145).
@@ -43,6 +50,7 @@ DEFAULT_MC_DRAWS = 5000
 #: its stream apart from the noise draws of the runs (``SeedSequence(seed).spawn``).
 MC_STREAM = 0x4D43
 
+#: How the report reads the paper's noise figures (it states no IMU rate).
 NOISE_INTERPRETATION = (
     "The paper states white noise sigma_a = 5e-6 g (5 µg) and sigma_g = 5e-3 °/h but no IMU "
     "rate. We read both as the per-sample standard deviation at the IMU output rate and "
@@ -53,7 +61,7 @@ NOISE_INTERPRETATION = (
 
 
 def bound_tolerance(draws: int) -> float:
-    """Largest |RMS / CRLB - 1| of a method that "sits at the bound" after ``draws`` draws.
+    """Largest ``|RMS / CRLB - 1|`` of a method that "sits at the bound" after ``draws`` draws.
 
     ``BOUND_SIGMAS / sqrt(2 draws) + BOUND_ALLOWANCE`` (3 Monte Carlo standard deviations of
     the ratio plus 5 %); dimensionless.
@@ -125,7 +133,7 @@ def _est_record(est, truth_a, truth_g, g_unit):
 
 
 def _factors(phi_none, phi_comp):
-    """Improvement factors per position: |phi| total and per axis (E, N, U)."""
+    """Improvement factors per position: ``|phi|`` total and per axis (E, N, U)."""
     tot = np.linalg.norm(phi_none, axis=-1) / np.maximum(np.linalg.norm(phi_comp, axis=-1),
                                                          1e-30)
     axis = np.abs(phi_none) / np.maximum(np.abs(phi_comp), 1e-30)
@@ -361,8 +369,8 @@ def _alignment_mc(al_sc, main, estimates, draws, seed) -> dict:
     distribution (constant biases, white noise; its own stream
     ``SeedSequence([MC_STREAM, seed, 0])``), aligned without compensation and with the bias
     estimates of draw i of every group's stop-mean Monte Carlo (``estimates[g][m]``). Factors
-    are |phi_unc| / |phi_comp| per position and the heading factor |phi_U,unc| / |phi_U,comp|
-    (dimensionless).
+    are ``|phi_unc| / |phi_comp|`` per position and the heading factor
+    ``|phi_U,unc| / |phi_U,comp|`` (dimensionless).
     """
     al = main["align"]
     sm = al["sm"]

@@ -30,6 +30,13 @@ from rrins_mj.studies.reproduce_format import (
     unit_label,
 )
 
+__all__ = [
+    "tab3_rows", "tab3_compare_rows", "error_rows", "TAB3_LEGEND", "ERROR_LEGEND",
+    "mc_bound_rows", "mc_failures", "mc_error_rows", "sensors_rows", "position_rows",
+    "align_comp_rows", "align_rows", "mc_align_rows", "mc_align_pos_rows",
+    "mc_align_runs_rows", "mc_align_pos_runs_rows", "mc_runs_rows", "align_summary_rows",
+]
+
 
 def tab3_rows(results: dict, group: str) -> TableRows:
     """Header and rows of the full Tab. 3-like table for one group (strings, µg and °/h)."""
@@ -106,12 +113,14 @@ def error_rows(results: dict, group: str) -> TableRows:
     return head, rows
 
 
+#: The legend under the Tab. 3 comparison.
 TAB3_LEGEND = (
     "truth = simulated bias; Tab. 3 = the paper's published estimate; paper σ=0 = the paper's "
     "method on the same run with the noise switched off (its deterministic linearisation "
     "error); σ paper = that method's own noise std (first-order propagation); z Tab.3 = "
     "(Tab. 3 − paper σ=0) / σ paper; CRLB 1σ = Cramér-Rao bound with every stop's attitude "
     "unknown; CRLB enc. = with encoder-known rotations (1 arcsec encoder error).")
+#: The legend under the table of errors.
 ERROR_LEGEND = (
     "error = estimate − truth of every method on the tabulated noise draw, err % = error / "
     "truth; † = beyond the paper.")
@@ -363,6 +372,9 @@ def mc_runs_rows(results: dict, g: str, wide: bool = True) -> TableRows | None:
 
 
 def align_summary_rows(results: dict) -> TableRows:
+    """The alignment summary: per source of the compensation and method, the RMS attitude error
+    without and with compensation and the improvement factors (the RMS one, the smallest one,
+    and the heading's at the level positions: median and smallest)."""
     al = results["alignment"]
     head = ["comp.\nfrom", "method", "RMS |φ|\nnone", "RMS |φ|\ncomp.", "×\nRMS", "×\nmin",
             "× φU level\nmedian", "× φU level\nmin"]

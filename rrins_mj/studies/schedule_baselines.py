@@ -53,6 +53,14 @@ from rrins_mj.io.files import write_text_atomic
 from rrins_mj.io.plotting import save_figure, subplots
 from rrins_mj.studies.optimize import ScheduleResult, ScheduleSearch, optimize_schedule
 
+__all__ = [
+    "ProgressKind", "ENV_ID", "CONSTANT_STOP", "env_kwargs", "make_env", "env_config", "Policy",
+    "CyclePolicy", "RandomPolicy", "SB3Policy", "run_episode",
+    "evaluate", "eval_seeds", "optimiser_policy", "baseline_policies", "progress_callback",
+    "tqdm_callback", "train", "comparison_title", "reach_line", "comparison_figure",
+    "comparison_table", "write_results",
+]
+
 _log = logging.getLogger(__name__)
 
 #: A (possibly wrapped) StopSchedule environment, as ``gymnasium.make`` returns it.

@@ -78,11 +78,11 @@ class VerdictCell:
         Runs called untrusted although every error is within ``bad_sigma`` of its stated
         1-sigma (false alarms, where the model holds).
     wrong : int
-        Runs whose largest |error| / stated 1-sigma over the biases exceeds ``bad_sigma``.
+        Runs whose largest ``|error|`` / stated 1-sigma over the biases exceeds ``bad_sigma``.
     wrong_trusted : int
         Of the wrong runs, those called trusted (missed alarms).
     worst_z : float
-        The largest |error| / stated 1-sigma over runs and biases (NaN without runs).
+        The largest ``|error|`` / stated 1-sigma over runs and biases (NaN without runs).
     """
 
     case: str

@@ -62,8 +62,8 @@ def compensation_improvement(positions_deg=None, *, earth=None, axes=None, senso
     dict
         ``positions_deg`` (P, 3); ``uncompensated_arcsec`` and ``compensated_arcsec``
         (P, 3) phi (E, N, U) in arcsec; ``uncompensated_norm_arcsec``,
-        ``compensated_norm_arcsec``, ``ratio`` (P,) = |phi_unc| / |phi_comp|;
-        ``heading_ratio`` (P,) = |phi_U,unc| / |phi_U,comp|; ``sensors``.
+        ``compensated_norm_arcsec``, ``ratio`` (P,) = ``|phi_unc| / |phi_comp|``;
+        ``heading_ratio`` (P,) = ``|phi_U,unc| / |phi_U,comp|``; ``sensors``.
     """
     earth = Earth.paper() if earth is None else earth
     layout = _layout(axes)

@@ -79,6 +79,7 @@ def joint_ml(f, w, std, layout: SensorLayout, earth: Earth, *, max_iter: int, to
 #: stops ambiguous (several bias sets can fit): the joint estimate is then checked by
 #: restarting it from other starting points.
 AMBIGUITY_GYRO_FRACTION = 0.05
+#: Starting points the joint estimate is restarted from when the stops are ambiguous.
 AMBIGUITY_STARTS = 32
 
 

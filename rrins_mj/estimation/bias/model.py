@@ -104,7 +104,7 @@ def stationary_means(C_bn, earth: Earth, axes=None, accel_bias=0.0, gyro_bias=0.
 def coarse_dcm(f, w, earth: Earth, axes=None) -> np.ndarray:
     """TRIAD coarse alignment of each stop from raw means (gravity first), ``C_bn``.
 
-    Up = f_b / |f_b|, East = (f_b x omega_b) normalised with the sign of ``g_b x omega_b``
+    ``Up = f_b / |f_b|``, East = (f_b x omega_b) normalised with the sign of ``g_b x omega_b``
     (paper eq. 25's East row), North = Up x East; body vectors by least squares ``H^+``.
 
     Parameters

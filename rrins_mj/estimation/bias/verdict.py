@@ -90,7 +90,7 @@ class Consistency:
     offset_dof : int
         The degrees of freedom it is tested against: ``min(dof, 2n)``.
     f_norm_dev, w_norm_dev : float
-        Largest | |H^+ (f_k - b_a)| - g | over the stops (m/s^2) and the same for the gyros
+        Largest ``| |H^+ (f_k - b_a)| - g |`` over the stops (m/s^2) and the same for the gyros
         against omega_ie (rad/s): how far the compensated means are from a still IMU.
     reason : str
         Empty when ok; else what failed and its likely causes.

@@ -247,7 +247,9 @@ def _detect_one(m, kind, layout, sigma, bias, N, rate_hz, method, h, valid, n_ba
 
 #: Defaults of :func:`detect_faults` (and of ``rrins-mj detect``).
 DEFAULT_WINDOW_S = 1.0
+#: Default false-alarm probability per test window.
 DEFAULT_FALSE_ALARM = 1e-6
+#: Default length of the fault-free baseline at the start of the log, s.
 DEFAULT_BASELINE_S = 10.0
 
 

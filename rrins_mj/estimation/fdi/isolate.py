@@ -1,7 +1,7 @@
 """Isolation of a faulty sensor by the Earth invariants (any n, needed for n = 4).
 
 A 3-sensor combination c (paper's IDG combination, both kinds) reconstructs the body vectors
-``f_c = H_c^-1 (f - a)_c`` and ``w_c = H_c^-1 (w - eps)_c``. At rest, whatever the attitude,
+``f_c = H_c^-1 (f - a)_c`` and ``w_c = H_c^-1 (w - eps)_c``. At rest, whatever the attitude::
 
     r1 = |f_c|^2 - g^2 = 0,   r2 = |w_c|^2 - omega_ie^2 = 0,   r3 = f_c . w_c - g omega_ie sin L = 0
 

@@ -3,7 +3,7 @@
 Arrays in, arrays out: no MuJoCo here, so the same functions run on a real RRINS log.
 
 Parity (docs/method.md §6.3)
-----------------------
+----------------------------
 For a layout with axis matrix ``H`` (n, 3) and parity matrix ``V`` (d = n - 3, n) with
 orthonormal rows and ``V H = 0``, the parity residual of one kind of sensor (accelerometers
 or gyros) is ``p_k = V (m_k - b_hat)``. The motion ``H x`` cancels, so at any attitude and

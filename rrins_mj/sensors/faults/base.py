@@ -584,7 +584,7 @@ class OffsetFault(SensorFault):
 
 @dataclass(frozen=True)
 class GainFault(SensorFault):
-    """Changes the scale factor of the sensed part ``(1 + s_i) h_true_i . v`` by
+    """Changes the scale factor of the sensed part ``(1 + s_i) h_true_i^T v`` by
     :meth:`scale_change` while active (bias and noise unscaled)."""
 
     def scale_change(self) -> float:

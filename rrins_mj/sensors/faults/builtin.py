@@ -129,8 +129,8 @@ class IntermittentFault(OffsetFault):
 @register_fault
 @dataclass(frozen=True)
 class ScaleFault(GainFault):
-    """``"scale"``: a scale-factor jump: the sensed part ``(1 + s_i) h_true_i . v`` becomes
-    ``(1 + s_i + size) h_true_i . v`` (``size`` dimensionless, 1e-6 = 1 ppm, > -1)."""
+    """``"scale"``: a scale-factor jump: the sensed part ``(1 + s_i) h_true_i^T v`` becomes
+    ``(1 + s_i + size) h_true_i^T v`` (``size`` dimensionless, 1e-6 = 1 ppm, > -1)."""
 
     name: ClassVar[str] = "scale"
     summary: ClassVar[str] = "a scale-factor jump of size"

@@ -33,8 +33,11 @@ __all__ = ["ACTUATOR_NAMES", "BRAKE_SOLREF", "ENCODER_NAMES", "IMBALANCE_MASS_KG
            "route_mujoco_warnings"]
 
 JOINT_NAMES = frames.JOINT_NAMES
+#: The MJCF names of the joints' servo actuators, outer to inner.
 ACTUATOR_NAMES = ("servo_outer", "servo_middle", "servo_inner")
+#: The MJCF names of the joints' encoder sensors, outer to inner.
 ENCODER_NAMES = ("encoder_outer", "encoder_middle", "encoder_inner")
+#: The MJCF name of the IMU body.
 IMU_BODY = "imu"
 #: The MuJoCo state the platform saves and restores (rollouts start from it).
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS

@@ -12,6 +12,10 @@ from __future__ import annotations
 
 from rrins_mj.sim.physics.gl import offscreen_renderer, prefer_egl_if_headless
 
+__all__ = [
+    "DEFAULT_CAMERA", "MAX_GIF_FPS", "render_frames", "GifOptions", "render_schedule",
+]
+
 prefer_egl_if_headless()
 
 import math  # noqa: E402
@@ -29,6 +33,7 @@ from rrins_mj.io.log import SLEW  # noqa: E402
 from rrins_mj.sim.physics.model import JOINT_NAMES  # noqa: E402
 from rrins_mj.sim.physics.platform import Platform  # noqa: E402
 
+#: The model's camera a render uses by default.
 DEFAULT_CAMERA = "gimbal_view"
 #: Highest GIF frame rate: GIF delays are whole centiseconds and viewers slow down shorter ones.
 MAX_GIF_FPS = 50.0

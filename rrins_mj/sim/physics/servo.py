@@ -22,6 +22,7 @@ __all__ = ["MOVING_SETTLE_RATE_TOL", "MOVING_SETTLE_TOL_RAD", "ServoSettings"]
 #: 2e-5 rad at up to 3e-4 rad/s; the brake then holds the settled angles (the encoders read
 #: them).
 MOVING_SETTLE_TOL_RAD = 1e-4
+#: Joint-rate tolerance of settling on a moving base, rad/s.
 MOVING_SETTLE_RATE_TOL = 2e-3
 
 
