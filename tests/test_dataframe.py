@@ -189,3 +189,109 @@ def test_navigation_frame_has_the_errors_in_enu():
                                   sol.vel_n)
     np.testing.assert_array_equal(df["vel_n_N_mps"], sol.vel_n[:, 1])
     assert "pos_err_n_E_m" not in sol.to_dataframe().columns
+
+
+# ------------------------------------------------------------------ notebook HTML of results
+def _cells(out):
+    """The text of every cell of an HTML table (header and body)."""
+    import re
+    return re.findall(r"<t[dh]>(.*?)</t[dh]>", out)
+
+
+def test_alignment_html_shows_each_stop_and_its_predicted_error():
+    from rrins_mj.core.units import ARCSEC
+    from rrins_mj.estimation.align.alignment import Alignment
+    att = np.radians([[1.0, -2.0, 30.0], [5.0, 10.0, 200.0]])
+    dcm = np.stack([attitude_to_dcm(*a) for a in att])
+    P = np.stack([np.diag([4.0, 9.0, 400.0]) * ARCSEC**2] * 2)
+    al = Alignment(dcm=dcm, roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2], dcm_raw=dcm,
+                   predicted_error=P, sensors=(0, 1, 3))
+    out, cells = al._repr_html_(), _cells(al._repr_html_())
+    assert out.count("<tr>") == 3 and "sensors 1, 2, 4" in out and "1σ predicted" in out
+    for k in range(2):
+        assert {f"{np.degrees(att[k, 0]):.4f}", f"{np.degrees(att[k, 2]):.4f}"} <= set(cells)
+    assert {"2", "3", "20"} <= set(cells)
+    bare = Alignment(dcm=dcm[0], roll=att[0, 0], pitch=att[0, 1], heading=att[0, 2],
+                     dcm_raw=dcm[0])._repr_html_()
+    assert "not stated" in bare and bare.count("<td>–</td>") == 4    # no stop, no 1σ
+
+
+def test_moving_alignment_html_shows_the_attitude_and_the_verdict():
+    from rrins_mj.estimation.align.result import AlignmentVerdict, MovingAlignment
+    C = attitude_to_dcm(*np.radians([2.0, -3.0, 45.0]))
+    res = MovingAlignment(method="kf", time_s=120.0, dcm=C, covariance=np.eye(3) * 1e-8,
+                          history_t=np.zeros(1), history_dcm=C[None], history_std=np.zeros((1, 3)),
+                          verdict=AlignmentVerdict(trusted=False), covariance_note="a <note>")
+    out = res._repr_html_()
+    d = res.to_dict()
+    assert "NOT TO BE TRUSTED" in out and "t = 120 s" in out and "a &lt;note&gt;" in out
+    for key in ("roll_deg", "pitch_deg", "heading_deg"):
+        assert f"{d[key]:.4f}" in _cells(out)
+    assert f"{np.degrees(1e-4):.3g}" in _cells(out)
+    ok = dataclasses.replace(res, verdict=AlignmentVerdict(trusted=True))._repr_html_()
+    assert ": trusted" in ok and "NOT" not in ok
+
+
+def test_navigation_html_shows_the_end_state_and_that_it_has_no_covariance():
+    rate, N = 10.0, 100
+    C0 = attitude_to_dcm(0.1, -0.2, 1.0)
+    dth = np.broadcast_to(C0.T @ EARTH.omega_ie_n / rate + 1e-6, (N, 3))
+    dv = np.broadcast_to(C0.T @ EARTH.f_n / rate, (N, 3))
+    sol = navigate(np.arange(1, N + 1) / rate, dth, dv, earth=EARTH, dcm_bn0=C0)
+    out = sol._repr_html_()
+    moved = sol.position_error_n(sol.latitude[0], sol.longitude[0], sol.height_m[0])[-1]
+    assert ", ".join(f"{v:.4g}" for v in moved) in out
+    assert ", ".join(f"{v:.4g}" for v in sol.vel_n[-1]) in out
+    assert f"{np.degrees(sol.latitude[-1]):.7f}" in out and "no covariance" in out
+    assert f"{sol.t.size - 1} blocks" in out
+
+
+def test_campaign_html_shows_the_bias_errors_and_their_spread():
+    s = {"mean": 0.5, "std": 2.0, "rms": 2.06, "crlb": 2.1, "rms_over_crlb": 0.981}
+    res = CampaignResult(scenario=load_scenario(examples_dir() / "six-stop.toml"), runs=50,
+                         records=[{"run": i, "values": {}} for i in range(50)], values={},
+                         summary={"joint.accel_err_ug.1": s, "joint.gyro_err_dph.1":
+                                  {**s, "crlb": None, "rms_over_crlb": None},
+                                  "joint.unobservable": {"mean": 0.04}})
+    out = res._repr_html_()
+    cells = _cells(out)
+    assert ["joint", "accel1", "+0.5000", "2.0000", "2.0600", "2.1000", "0.981"] == cells[7:14]
+    assert cells[14:21] == ["joint", "gyro1", "+5.000e-01", "2.000e+00", "2.060e+00", "–", "–"]
+    assert "4.0 % of the runs" in out and "50 runs" in out and "±10 %" in out
+    text = res.table()              # the text summary reads the same rows
+    assert "accel1" in text and "+0.5000" in text and "0.981" in text
+
+
+def test_fault_report_html_shows_each_kind_and_the_verdict():
+    from rrins_mj.estimation.fdi.detect import FaultReport, KindReport
+    stat = np.array([0.1, 50.0, 3.0])
+    acc = KindReport(kind="accel", detected=True, first_alarm_index=1, first_alarm_time=0.02,
+                     statistic=stat, index=np.arange(3), threshold=24.5, isolated=2,
+                     isolable=True, size=5e-5 * 9.80665, dropout_by_sensor=np.zeros(6, int))
+    gyr = KindReport(kind="gyro", detected=False, first_alarm_index=None, first_alarm_time=None,
+                     statistic=stat / 100, index=np.arange(3), threshold=24.5,
+                     dropout_by_sensor=np.array([0, 0, 0, 0, 7, 0]))
+    rep = FaultReport(accel=acc, gyro=gyr, method="glr", false_alarm=1e-6, window=100,
+                      rate_hz=100.0, layout_name="dodecahedron")
+    out = rep._repr_html_()
+    cells = _cells(out)
+    assert "fault detected: accel sensor 3" in out and "1 s window" in out
+    assert cells[7:14] == ["accel", "yes", "0.020", "3", f"{5e-5 * 9.80665 / UG:+.4g} µg",
+                           "50 / 24.5", "none"]
+    assert cells[14:] == ["gyro", "no", "–", "–", "–", "0.5 / 24.5", "5"]
+    quiet = dataclasses.replace(rep, accel=dataclasses.replace(acc, detected=False))
+    assert "no fault detected" in quiet._repr_html_()
+
+
+def test_log_html_summarises_sensors_rate_duration_and_stops():
+    log = _log()
+    out = log._repr_html_()
+    cells = _cells(out)
+    assert "4 gyros and 4 accelerometers (axes not stated)" in cells
+    assert {"100 Hz", "30", "0.3 s", "2", "still", "none"} <= set(cells)
+    dwell = np.bincount(log.stop_index[log.label == 2], minlength=2) / 100.0
+    stops = cells[cells.index("dwell, s") + 1:]
+    assert stops == ["1", "1.000", "0.500", f"{dwell[0]:.3f}", "2", "2.000", "0.500",
+                     f"{dwell[1]:.3f}"]
+    gap = dataclasses.replace(log, gyro=np.where(np.arange(4) == 2, np.nan, log.gyro))
+    assert "gyro 3" in gap._repr_html_()

@@ -37,7 +37,7 @@ import numpy as np
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import dcm_to_attitude, orthonormalize
-from rrins_mj.core.tables import require_pandas
+from rrins_mj.core.tables import html_table, require_pandas
 from rrins_mj.io.files import PathArg, atomic_path, output_file
 from rrins_mj.io.stopmeans import StopMeans, dwell_statistics
 
@@ -580,6 +580,25 @@ class ImuLog:
                                         and np.array_equal(a, b)):
                 return False
         return True
+
+    def _repr_html_(self) -> str:
+        rate = self.rate_hz
+        layout = self.meta.get("layout") or ("axes stated" if self.axes is not None
+                                              else "axes not stated")
+        missing = self.no_data_sensors()
+        gaps = "; ".join(f"{kind} {', '.join(str(j + 1) for j in js)}"
+                         for kind, js in missing.items() if js) or "none"
+        head = html_table(("quantity", "value"), [
+            ("sensors", f"{self.n_sensors} gyros and {self.n_sensors} accelerometers ({layout})"),
+            ("rate", f"{rate:g} Hz"), ("samples", self.n_samples),
+            ("duration", f"{float(self.t[-1]) if self.n_samples else 0.0:g} s"),
+            ("stops", self.n_stops), ("base", "moving" if self.moving_base else "still"),
+            ("sensors without data at some stop", gaps)], caption="IMU log")
+        dwell = np.bincount(self.stop_index[self.label == DWELL], minlength=self.n_stops)
+        stops = html_table(("stop", "slew, s", "settle, s", "dwell, s"), [
+            (k + 1, f"{self.slew_time_s[k]:.3f}", f"{self.settle_time_s[k]:.3f}",
+             f"{dwell[k] / rate:.3f}") for k in range(self.n_stops)], caption="Stops")
+        return head + "\n" + stops
 
     def summary(self) -> dict[str, Any]:
         """Per-stop summary (attitude, slew, settle, dwell, means) as plain numbers; a sensor

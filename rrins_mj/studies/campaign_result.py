@@ -5,12 +5,14 @@ See :func:`rrins_mj.studies.campaign.run_campaign`, which returns it.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from rrins_mj.core.frames import ENU_AXES
-from rrins_mj.core.tables import require_pandas
+from rrins_mj.core.tables import html_table, require_pandas
 from rrins_mj.core.units import unit_label
 from rrins_mj.estimation import registry
 from rrins_mj.io.resources import package_version
@@ -89,6 +91,26 @@ class CampaignResult:
         df.attrs.update({"scenario": self.scenario.name, "seed": int(self.scenario.seed)})
         return df
 
+    def _repr_html_(self) -> str:
+        n = len(self.records)
+        rows: list[tuple[object, ...]] = []
+        for m, sensor, s, spec in _bias_rows(self.summary):
+            crlb, ratio = s.get("crlb"), s.get("rms_over_crlb")
+            rows.append((m, sensor, format(s["mean"], "+" + spec), format(s["std"], spec),
+                         format(s["rms"], spec), "–" if crlb is None else format(crlb, spec),
+                         "–" if ratio is None else f"{ratio:.3f}"))
+        for m in _methods_in(self.summary):
+            share = self.summary.get(f"{m}.unobservable", {}).get("mean", 0.0)
+            if share:
+                rows.append((m, "unobservable", f"{100 * share:.1f} % of the runs", "", "", "",
+                             ""))
+        spread = (f"each RMS known to ±{100 / math.sqrt(2 * n):.2g} % (1σ of an RMS of {n} "
+                  "draws)") if n else "no completed runs: nothing to trust"
+        return html_table(
+            ("method", "sensor", "mean", "std", "RMS", "CRLB 1σ", "RMS/CRLB"), rows,
+            caption=(f"Monte Carlo {self.scenario.name}: seed {self.scenario.seed}, {n} runs; "
+                     f"bias errors in {unit_label('ug')} and {unit_label('dph')}; {spread}"))
+
     def to_dict(self) -> dict:
         return {"runs": self.runs, "completed": len(self.records), "resumed": self.resumed,
                 "wall_s": self.wall_s, "ideal_s": self.ideal_s, "seed": int(self.scenario.seed),
@@ -102,6 +124,17 @@ def _methods_in(keys) -> list[str]:
              if k.endswith(".accel_err_ug.1") or k.endswith(".unobservable")}
     order = {m: i for i, m in enumerate(registry.names())}
     return sorted(found, key=lambda m: (order.get(m, len(order)), m))
+
+
+def _bias_rows(summary: dict) -> Iterator[tuple[str, str, dict, str]]:
+    """(method, sensor label, its statistics, number format) of every bias-error entry."""
+    for m in _methods_in(summary):
+        for kind, label in (("accel_err_ug", "accel"), ("gyro_err_dph", "gyro")):
+            i = 1
+            while f"{m}.{kind}.{i}" in summary:
+                yield m, f"{label}{i}", summary[f"{m}.{kind}.{i}"], (
+                    ".4f" if kind.startswith("accel") else ".3e")
+                i += 1
 
 
 def format_summary(summary: dict, *, n_runs: int | None = None, scenario=None) -> str:
@@ -119,20 +152,16 @@ def format_summary(summary: dict, *, n_runs: int | None = None, scenario=None) -
                  f"{unit_label('dph')}; CRLB = 1-sigma bound")
     lines.append(f"  {'method':<8} {'sensor':<7} {'mean':>11} {'std':>11} {'RMS':>11} "
                  f"{'CRLB':>11} {'RMS/CRLB':>9}")
+    rows = list(_bias_rows(summary))
     for m in methods:
-        for kind, label in (("accel_err_ug", "accel"), ("gyro_err_dph", "gyro")):
-            i = 1
-            while f"{m}.{kind}.{i}" in summary:
-                s = summary[f"{m}.{kind}.{i}"]
-                spec = ".4f" if kind.startswith("accel") else ".3e"
-                crlb = s.get("crlb")
-                ratio = s.get("rms_over_crlb")
-                lines.append(
-                    f"  {m:<8} {label + str(i):<7} {s['mean']:>+11{spec}} {s['std']:>11{spec}} "
-                    f"{s['rms']:>11{spec}} "
-                    f"{(format(crlb, spec) if crlb is not None else '-'):>11} "
-                    f"{(format(ratio, '.3f') if ratio is not None else '-'):>9}")
-                i += 1
+        for _, sensor, s, spec in (r for r in rows if r[0] == m):
+            crlb = s.get("crlb")
+            ratio = s.get("rms_over_crlb")
+            lines.append(
+                f"  {m:<8} {sensor:<7} {s['mean']:>+11{spec}} {s['std']:>11{spec}} "
+                f"{s['rms']:>11{spec}} "
+                f"{(format(crlb, spec) if crlb is not None else '-'):>11} "
+                f"{(format(ratio, '.3f') if ratio is not None else '-'):>9}")
         if unobs.get(m):
             lines.append(f"  {m:<8} unobservable in {100 * unobs[m]:.1f} % of the runs")
         if m == "encoder" and f"{m}.accel_err_ug.1" in summary:

@@ -54,6 +54,7 @@ from rrins_mj.core.frames import (
     orthonormalize,
 )
 from rrins_mj.core.geometry import SensorLayout, get_layout
+from rrins_mj.core.tables import html_table
 from rrins_mj.core.units import ARCSEC
 
 __all__ = [
@@ -168,6 +169,20 @@ class Alignment:
             "predicted_std_arcsec": None if std is None else (std / ARCSEC).tolist(),
             "dcm_base": None if self.dcm_base is None else self.dcm_base.tolist(),
         }
+
+    def _repr_html_(self) -> str:
+        r, p, h = (np.atleast_1d(np.degrees(a)) for a in (self.roll, self.pitch, self.heading))
+        std = self.predicted_std
+        sd = None if std is None else np.atleast_2d(std) / ARCSEC
+        rows = [(k + 1 if self.n_stops else "–", f"{r[k]:.4f}", f"{p[k]:.4f}", f"{h[k]:.4f}",
+                 *(("–",) * 3 if sd is None else (f"{v:.3g}" for v in sd[k])))
+                for k in range(r.size)]
+        trust = ("1σ predicted from the residual-bias covariance and the noise of the means"
+                 if sd is not None else "no predicted error: its accuracy is not stated")
+        used = ", ".join(str(s + 1) for s in self.sensors) or "all"
+        return html_table(("stop", "roll, °", "pitch, °", "heading, °", "1σ φE, ″", "1σ φN, ″",
+                           "1σ φU, ″"), rows,
+                          caption=f"Alignment ({self.method}, sensors {used}): {trust}")
 
 
 # ---------------------------------------------------------------------------------- helpers

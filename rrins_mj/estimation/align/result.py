@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from rrins_mj.core.frames import attitude_error, dcm_to_attitude
+from rrins_mj.core.tables import html_table
 from rrins_mj.core.units import UG
 from rrins_mj.estimation.nav.strapdown import attitude_std
 
@@ -459,3 +460,17 @@ class MovingAlignment:
         for key, v in self.details().items():
             out[key] = _plain(v)
         return out
+
+    def _repr_html_(self) -> str:
+        d = self.to_dict()
+        rows: list[tuple[object, ...]] = [
+            (name, f"{d[f'{name}_deg']:.4f}", f"{s:.3g}", "°")
+            for name, s in zip(("roll", "pitch", "heading"), d["std_deg"], strict=True)]
+        rows += [(f"φ{a}", "", f"{s:.3g}", "°") for a, s in zip("ENU", d["phi_std_deg"],
+                                                               strict=True)]
+        v = self.verdict
+        notes = [t for t in (v.nis_text(), v.gravity_text(), self.covariance_note) if t]
+        rows += [("note", t, "", "") for t in notes]
+        trust = "trusted" if v.trusted else "NOT TO BE TRUSTED"
+        return html_table(("quantity", "estimate", "1σ", "unit"), rows,
+                          caption=f"Alignment ({self.method}) at t = {self.time_s:g} s: {trust}")

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rrins_mj.core.exceptions import ConfigurationError
+from rrins_mj.core.tables import html_table
+from rrins_mj.core.units import DPH, UG
 from rrins_mj.estimation.fdi.parity import (
     _KINDS,
     _ambiguity,
@@ -183,6 +185,28 @@ class FaultReport:
                 "rate_hz": self.rate_hz, "layout": self.layout_name,
                 "accel": self.accel.to_dict(include_series),
                 "gyro": self.gyro.to_dict(include_series)}
+
+    def _repr_html_(self) -> str:
+        rows = []
+        found = []
+        for r, unit, scale in ((self.accel, "µg", UG), (self.gyro, "°/h", DPH)):
+            who = ("–" if not r.detected else "not isolable" if r.isolated is None
+                   else str(r.isolated + 1))
+            peak = (f"{np.nanmax(r.statistic):.4g}" if np.any(np.isfinite(r.statistic))
+                    else "–")
+            size = "–" if r.size is None else f"{r.size / scale:+.4g} {unit}"
+            alarm = "–" if r.first_alarm_time is None else f"{r.first_alarm_time:.3f}"
+            dropped = ", ".join(str(j + 1) for j in r.dropout_sensors) or "none"
+            rows.append((r.kind, "yes" if r.detected else "no", alarm, who, size,
+                         f"{peak} / {r.threshold:.4g}", dropped))
+            if r.detected:
+                found.append(r.kind + ("" if r.isolated is None else f" sensor {r.isolated + 1}"))
+        verdict = ("fault detected: " + ", ".join(found)) if found else "no fault detected"
+        return html_table(
+            ("kind", "detected", "first alarm, s", "sensor", "size", "peak / threshold",
+             "no data"), rows,
+            caption=(f"Fault detection ({self.method}, false alarm {self.false_alarm:g} per "
+                     f"{self.window / self.rate_hz:g} s window): {verdict}"))
 
 
 def _detect_one(m, kind, layout, sigma, bias, N, rate_hz, method, h, valid, n_base, stride,

@@ -56,7 +56,7 @@ import numpy as np
 from rrins_mj.core.earth import C_en, Earth, normal_gravity, radii
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.core.frames import ENU_AXES, attitude_error, rot_z
-from rrins_mj.core.tables import require_pandas
+from rrins_mj.core.tables import html_table, require_pandas
 from rrins_mj.estimation.increments import Increments
 from rrins_mj.estimation.nav.strapdown import (
     BodyIncrements,
@@ -275,6 +275,23 @@ class NavSolution:
         df = pd.DataFrame(cols)
         df.attrs.update({"frame": "ENU", "vertical": self.vertical, "block": self.block})
         return df
+
+    def _repr_html_(self) -> str:
+        moved = self.position_error_n(self.latitude[0], self.longitude[0], self.height_m[0])[-1]
+        rows = [("time", f"{self.t[0]:g} – {self.t[-1]:g}", "s"),
+                ("latitude, start → end",
+                 f"{math.degrees(self.latitude[0]):.7f} → {math.degrees(self.latitude[-1]):.7f}",
+                 "°"),
+                ("longitude, start → end",
+                 f"{math.degrees(self.longitude[0]):.7f} → "
+                 f"{math.degrees(self.longitude[-1]):.7f}", "°"),
+                ("height, start → end", f"{self.height_m[0]:.3f} → {self.height_m[-1]:.3f}", "m"),
+                ("end − start position (E, N, U)", ", ".join(f"{v:.4g}" for v in moved), "m"),
+                ("end velocity (E, N, U)", ", ".join(f"{v:.4g}" for v in self.vel_n[-1]), "m/s")]
+        return html_table(("quantity", "value", "unit"), rows, caption=(
+            f"Navigation solution ({self.t.size - 1} blocks of {self.block} samples, vertical "
+            f"{self.vertical}): no covariance, its errors are not estimated; position_error_n "
+            "and attitude_error give them against a truth"))
 
 
 def position_error_n(lat, lon, h, lat_true, lon_true, h_true) -> np.ndarray:
