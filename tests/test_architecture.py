@@ -182,6 +182,23 @@ def test_the_document_names_every_registered_plugin():
     assert f"| command ({len(COMMANDS)})" in text
 
 
+def test_the_floor_plan_names_every_module_of_each_layer(graph):
+    # docs/architecture.md's floor plan: each layer's row names its modules and sub-folders
+    tool, _ = graph
+    rows = {line.split("|")[1].strip(): line
+            for line in (ROOT / "docs" / "architecture.md").read_text().splitlines()
+            if line.startswith("| ") and line.split("|")[1].strip() in tool.LAYERS}
+    for layer in tool.LAYERS:
+        if layer == "cli":                       # "one module per command": the COMMANDS
+            continue
+        folder = ROOT / "rrins_mj" / layer
+        names = [f"`{f.stem}" for f in folder.glob("*.py") if not f.stem.startswith("_")]
+        names += [f"{d.name}/" for d in folder.iterdir() if (d / "__init__.py").exists()]
+        missing = [n for n in names if not any(f"{n}{end}" in rows[layer]
+                                               for end in ("`", ".", "/", " ", ":"))]
+        assert not missing, (layer, missing)
+
+
 # ------------------------------------------------------------------------------ extending
 def _toy_fit(data):
     """A registered copy of the joint estimator under another name."""
