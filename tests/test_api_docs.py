@@ -137,6 +137,24 @@ def test_every_public_name_is_documented_once(module):
         assert len(where) == 1, f"{module}.{name} is documented at {where or 'no place'}"
 
 
+def test_every_documented_name_has_text_on_its_page():
+    """autodoc leaves out a name without a docstring (a constant without a ``#:`` comment)."""
+    pycode = pytest.importorskip("sphinx.pycode")
+    attr_docs: dict[str, set[str]] = {}
+    bare = []
+    for module, name, obj in _documented():
+        if inspect.isclass(obj) or inspect.isroutine(obj):
+            if not (obj.__doc__ or "").strip():
+                bare.append(f"{module}.{name}")
+            continue
+        if module not in attr_docs:
+            found = pycode.ModuleAnalyzer.for_module(module).find_attr_docs()
+            attr_docs[module] = {key[1] for key in found if key[0] == ""}
+        if name not in attr_docs[module]:
+            bare.append(f"{module}.{name}")
+    assert not bare, f"public names without a docstring or #: comment: {bare}"
+
+
 def test_documented_names_are_public():
     for module, name, _ in _documented():
         assert name in _module(module).__all__, f"{module}.{name} is not in its __all__"
