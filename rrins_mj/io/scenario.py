@@ -1,6 +1,8 @@
 """Scenarios: the Earth, the sensor errors, the stop schedule and the seed, from Python or TOML.
 
-TOML schema (units at the edge, in the key names; every field optional except ``stops``)::
+TOML schema (units at the edge, in the key names; every field optional except ``stops``; every
+key, its type, unit, default and range: :data:`rrins_mj.io.scenario_fields.FIELDS`, which the
+checks below read)::
 
     name = "paper-group-3"          # label for reports
     seed = 0                        # campaign / run seed (numpy SeedSequence entropy)
@@ -82,14 +84,13 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rrins_mj.core import paper, units
-from rrins_mj.core.earth import NORMAL_GRAVITY_HEIGHTS_M, Earth
+from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError, ScenarioError
 from rrins_mj.core.frames import attitude_to_dcm
 from rrins_mj.core.geometry import LAYOUTS, SensorLayout, get_layout, tetrahedron
@@ -97,41 +98,20 @@ from rrins_mj.core.textfmt import plain
 from rrins_mj.io import toml_writer
 from rrins_mj.io.files import write_text_atomic
 from rrins_mj.io.scenario_errors import errors_from_toml, errors_to_toml
+from rrins_mj.io.scenario_fields import (
+    DWELL_MODES,
+    INTEGRATOR_NAMES,
+    DwellMode,
+    allowed_keys,
+    limits,
+)
+from rrins_mj.io.scenario_fields import MAX_PITCH_DEG as MAX_PITCH_DEG
+from rrins_mj.io.scenario_fields import Integrator as Integrator
 from rrins_mj.io.toml_fields import check_keys, number
 from rrins_mj.io.toml_writer import edge_float
-from rrins_mj.motion.base_motion import BaseMotion, MovingBase, check_resolved
+from rrins_mj.motion.base_motion import TERM_TYPES, BaseMotion, MovingBase, check_resolved
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
-
-#: Largest abs(pitch) a stop may command, deg (the gimbal locks at +-90 deg).
-MAX_PITCH_DEG = 85.0
-
-
-class DwellMode(StrEnum):
-    """How a scenario's dwell samples are made."""
-
-    CLOSED = "closed"     # closed-form stationary samples
-    PHYSICS = "physics"   # MuJoCo stepped through the dwell
-
-
-DWELL_MODES: tuple[str, ...] = tuple(m.value for m in DwellMode)
-
-
-class Integrator(StrEnum):
-    """The MuJoCo integrators a scenario may ask for (``[platform] integrator``; the physics
-    maps them to MuJoCo's in :data:`rrins_mj.sim.physics.model.INTEGRATORS`)."""
-
-    IMPLICITFAST = "implicitfast"
-    EULER = "euler"
-
-
-INTEGRATOR_NAMES: tuple[str, ...] = tuple(m.value for m in Integrator)
-
-_TOP_KEYS = {"name", "seed", "imu_rate_hz", "dwell", "layout", "axes", "start", "earth",
-             "errors", "platform", "stops", "base_motion", "gimbal"}
-_EARTH_KEYS = {"model", "latitude_deg", "height_m", "gravity_mps2", "rate_dph"}
-_PLATFORM_KEYS = {"timestep_s", "max_slew_s", "integrator"}
-_STOP_KEYS = {"roll_deg", "pitch_deg", "heading_deg", "dwell_s", "label"}
 
 
 @dataclass(frozen=True)
@@ -154,13 +134,9 @@ class Stop:
     label: str = ""
 
     def __post_init__(self):
-        for f in ("roll_deg", "heading_deg"):
+        for f in ("roll_deg", "pitch_deg", "heading_deg", "dwell_s"):
             object.__setattr__(self, f, number(getattr(self, f), f"Stop.{f}",
-                                               lo=-720.0, hi=720.0))
-        object.__setattr__(self, "pitch_deg", number(
-            self.pitch_deg, "Stop.pitch_deg", lo=-MAX_PITCH_DEG, hi=MAX_PITCH_DEG))
-        object.__setattr__(self, "dwell_s", number(self.dwell_s, "Stop.dwell_s", lo=0.0,
-                                                   hi=1e6, lo_open=True))
+                                               **limits("stops", f)))
 
     @property
     def attitude_deg(self) -> tuple[float, float, float]:
@@ -254,9 +230,9 @@ class Scenario:
         object.__setattr__(self, "stops", stops)
         if not isinstance(self.earth, Earth):
             raise ScenarioError("earth", "must be an rrins_mj.Earth")
-        rate = number(self.imu_rate_hz, "imu_rate_hz", lo=0.0, hi=1e5, lo_open=True)
+        rate = number(self.imu_rate_hz, "imu_rate_hz", **limits("", "imu_rate_hz"))
         object.__setattr__(self, "imu_rate_hz", rate)
-        ts = number(self.timestep_s, "timestep_s", lo=1e-5, hi=0.01)
+        ts = number(self.timestep_s, "timestep_s", **limits("platform", "timestep_s"))
         ratio = 1.0 / (rate * ts)
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ScenarioError("imu_rate_hz", f"the IMU period 1/{rate:g} s must be a whole "
@@ -265,8 +241,8 @@ class Scenario:
         if self.integrator is not None and self.integrator not in INTEGRATOR_NAMES:
             raise ScenarioError("platform.integrator", f"{self.integrator!r} is not one of "
                                 f"{list(INTEGRATOR_NAMES)}")
-        object.__setattr__(self, "max_slew_s", number(self.max_slew_s, "max_slew_s", lo=0.0,
-                                                      hi=3600.0, lo_open=True))
+        object.__setattr__(self, "max_slew_s", number(self.max_slew_s, "max_slew_s",
+                                                      **limits("platform", "max_slew_s")))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
                 or self.seed < 0:
             raise ScenarioError("seed", f"must be a non-negative integer, got {plain(self.seed)}")
@@ -446,7 +422,7 @@ _EARTH_MODEL_KEYS = {
 
 def _stop_from(s: object, where: str) -> Stop:
     """One ``[[stops]]`` table as a :class:`Stop` (ScenarioError naming ``where.key``)."""
-    check_keys(s, _STOP_KEYS, where)
+    check_keys(s, allowed_keys("stops"), where)
     assert isinstance(s, dict)   # check_keys refuses anything else
     for req in ("roll_deg", "pitch_deg", "heading_deg"):
         if req not in s:
@@ -463,7 +439,7 @@ def _stop_from(s: object, where: str) -> Stop:
 
 
 def _earth_from(d: dict) -> Earth:
-    check_keys(d, _EARTH_KEYS, "earth")
+    check_keys(d, allowed_keys("earth"), "earth")
     model = d.get("model", "paper")
     if not isinstance(model, str):
         raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
@@ -479,22 +455,41 @@ def _earth_from(d: dict) -> Earth:
     if model == "paper":
         base = Earth.paper()
         if "latitude_deg" in d:
-            lat = number(d["latitude_deg"], "earth.latitude_deg", lo=-90, hi=90)
+            lat = number(d["latitude_deg"], "earth.latitude_deg",
+                         **limits("earth", "latitude_deg"))
             return Earth(math.radians(lat), base.gravity, base.rate, name="paper-modified")
         return base
     if model == "wgs84":
-        lat = number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
-        h = number(d.get("height_m", 0.0), "earth.height_m", lo=NORMAL_GRAVITY_HEIGHTS_M[0],
-                   hi=NORMAL_GRAVITY_HEIGHTS_M[1])
+        lat = number(d.get("latitude_deg", 40.0), "earth.latitude_deg",
+                     **limits("earth", "latitude_deg"))
+        h = number(d.get("height_m", 0.0), "earth.height_m", **limits("earth", "height_m"))
         return Earth.wgs84(lat, h)
     if model == "custom":
-        lat = number(d.get("latitude_deg", 40.0), "earth.latitude_deg", lo=-90, hi=90)
-        g = number(d.get("gravity_mps2", paper.GRAVITY_MPS2), "earth.gravity_mps2", lo=0,
-                   hi=100, lo_open=True)
-        r = number(d.get("rate_dph", paper.EARTH_RATE_DPH), "earth.rate_dph", lo=0, hi=1e3,
-                   lo_open=True)
+        lat = number(d.get("latitude_deg", 40.0), "earth.latitude_deg",
+                     **limits("earth", "latitude_deg"))
+        g = number(d.get("gravity_mps2", paper.GRAVITY_MPS2), "earth.gravity_mps2",
+                   **limits("earth", "gravity_mps2"))
+        r = number(d.get("rate_dph", paper.EARTH_RATE_DPH), "earth.rate_dph",
+                   **limits("earth", "rate_dph"))
         return Earth.from_degrees(lat, g, r)
     raise ScenarioError("earth.model", f"{model!r} is not one of 'paper', 'wgs84', 'custom'")
+
+
+def _refuse_unlisted_terms(raw: dict) -> None:
+    """Refuse a key of a ``[[base_motion.<term>]]`` table that has no row in the field table
+    (:mod:`rrins_mj.io.scenario_fields`), worded as :meth:`MovingBase.from_dict` words the
+    keys it does not know; ``raw`` has passed that check. A term type registered without
+    rows there is left to its own check."""
+    for name in TERM_TYPES:
+        known = allowed_keys(f"base_motion.{name}")
+        rows = raw.get(name, [])
+        if not known:
+            continue
+        for i, row in enumerate([rows] if isinstance(rows, dict) else rows):
+            bad = sorted(set(row) - known)
+            if bad:
+                raise ScenarioError("base_motion", f"base_motion.{name}[{i}]: unknown key(s) "
+                                    f"{bad}; allowed: {sorted(known)}")
 
 
 def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
@@ -505,7 +500,7 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
     ScenarioError
         Naming the field (e.g. ``stops[1].pitch_deg``) and what is allowed.
     """
-    check_keys(d, _TOP_KEYS, "")
+    check_keys(d, allowed_keys(""), "")
     if "layout" in d and "axes" in d:
         raise ScenarioError("axes", "give either layout or axes, not both")
     if "axes" in d:
@@ -533,19 +528,19 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
             raise ScenarioError(exc.field, f"{str(exc).split(': ', 1)[1]} (stop {i + 1} of "
                                 "the schedule)") from None
     platform = d.get("platform", {})
-    check_keys(platform, _PLATFORM_KEYS, "platform")
+    check_keys(platform, allowed_keys("platform"), "platform")
     kw: dict[str, Any] = {}
     if "timestep_s" in platform:
-        kw["timestep_s"] = number(platform["timestep_s"], "platform.timestep_s", lo=1e-5,
-                                  hi=0.01)
+        kw["timestep_s"] = number(platform["timestep_s"], "platform.timestep_s",
+                                  **limits("platform", "timestep_s"))
     if "integrator" in platform:
         if platform["integrator"] not in INTEGRATOR_NAMES:
             raise ScenarioError("platform.integrator", f"{platform['integrator']!r} is not one "
                                 f"of {list(INTEGRATOR_NAMES)}")
         kw["integrator"] = platform["integrator"]
     if "max_slew_s" in platform:
-        kw["max_slew_s"] = number(platform["max_slew_s"], "platform.max_slew_s", lo=0,
-                                  hi=3600, lo_open=True)
+        kw["max_slew_s"] = number(platform["max_slew_s"], "platform.max_slew_s",
+                                  **limits("platform", "max_slew_s"))
     seed = d.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError("seed", f"must be a non-negative integer, got {plain(seed)}")
@@ -568,15 +563,20 @@ def scenario_from_dict(d: dict, *, name: str | None = None) -> Scenario:
             base = MovingBase.from_dict(d["base_motion"])
         except ConfigurationError as exc:
             raise ScenarioError("base_motion", str(exc)) from None
+        _refuse_unlisted_terms(d["base_motion"])
         kw["base_motion"] = None if base.still else base
     if "gimbal" in d:
         try:
             kw["gimbal"] = GimbalConfig.from_dict(d["gimbal"])
         except ConfigurationError as exc:
             raise ScenarioError("gimbal", str(exc)) from None
+        bad = sorted(set(d["gimbal"]) - allowed_keys("gimbal"))
+        if bad:   # worded as GimbalConfig.from_dict words the keys it does not know
+            raise ScenarioError("gimbal", f"gimbal: unknown key(s) {bad}; allowed: "
+                                f"{sorted(allowed_keys('gimbal'))}")
     return Scenario(earth=earth, errors=errors, stops=tuple(stops),
-                    imu_rate_hz=number(d.get("imu_rate_hz", 100.0), "imu_rate_hz", lo=0,
-                                       hi=1e5, lo_open=True),
+                    imu_rate_hz=number(d.get("imu_rate_hz", 100.0), "imu_rate_hz",
+                                       **limits("", "imu_rate_hz")),
                     seed=seed, layout=layout, dwell_mode=dwell,
                     start=None if start is None else tuple(start),
                     name=name_value, **kw)

@@ -1,6 +1,7 @@
 """The ``[errors]`` table of a scenario: :class:`SensorErrors` and their faults in edge units.
 
-The keys of ``[errors]`` are listed in :mod:`rrins_mj.io.scenario`; a ``[[errors.faults]]``
+The keys of ``[errors]``, their units and ranges, are rows of the scenario's field table
+(:data:`rrins_mj.io.scenario_fields.FIELDS`); a ``[[errors.faults]]``
 table takes ``kind``, ``sensor`` (1-based), ``type``, ``start_s`` and ``duration_s``, and the
 keys of its fault type (:attr:`~rrins_mj.sensors.faults.SensorFault.toml`, edge units in the
 key names) for its kind, read from the fault registry (:mod:`rrins_mj.sensors.faults`).
@@ -16,6 +17,7 @@ import numpy as np
 from rrins_mj.core import units
 from rrins_mj.core.earth import Earth
 from rrins_mj.core.exceptions import ConfigurationError, ScenarioError
+from rrins_mj.io.scenario_fields import allowed_keys, field_of, limits
 from rrins_mj.io.toml_fields import check_keys, has_bool, number
 from rrins_mj.io.toml_writer import edge_float
 from rrins_mj.sensors.errors import SensorErrors
@@ -66,29 +68,6 @@ _SCALAR_FIELDS = ("accel_time_offset_s",)
 #: scenario without these terms (log metadata, manifests, goldens) stay what they were.
 _ONLY_NONZERO = ("accel_quadratic_ug_per_g2", "gyro_g_sensitivity_dph_per_g",
                  "accel_time_offset_ms")
-# Physically meaningful ranges of the error fields (edge units): anything beyond is a typo or a
-# unit mistake, refused before it reaches the simulation as inf or NaN.
-_ERROR_LIMITS = {
-    "accel_bias_ug": (-1e6, 1e6, "at most 1 g"),
-    "gyro_bias_dph": (-3.6e4, 3.6e4, "at most 10 deg/s"),
-    "accel_noise_ug": (0.0, 1e5, "at most 0.1 g per sample"),
-    "gyro_noise_dph": (0.0, 3.6e5, "at most 100 deg/s per sample"),
-    "accel_bias_instability_ug": (0.0, 1e6, "at most 1 g"),
-    "accel_bias_tau_s": (1e-6, 1e9, "s"),
-    "gyro_bias_instability_dph": (0.0, 3.6e4, "at most 10 deg/s"),
-    "gyro_bias_tau_s": (1e-6, 1e9, "s"),
-    "accel_rrw_ug_per_sqrt_s": (0.0, 1e5, "µg/√s"),
-    "gyro_rrw_dph_per_sqrt_h": (0.0, 1e5, "°/h/√h"),
-    "accel_scale_ppm": (-1e5, 1e5, "at most 10 %"),
-    "gyro_scale_ppm": (-1e5, 1e5, "at most 10 %"),
-    "accel_misalignment_arcsec": (-3.6e4, 3.6e4, "at most 10 deg"),
-    "gyro_misalignment_arcsec": (-3.6e4, 3.6e4, "at most 10 deg"),
-    "accel_quantum_mps": (0.0, 1.0, "m/s"),
-    "gyro_quantum_arcsec": (0.0, 3600.0, "at most 1 deg"),
-    "accel_quadratic_ug_per_g2": (-1e4, 1e4, "µg/g²"),
-    "gyro_g_sensitivity_dph_per_g": (-3.6e4, 3.6e4, "at most 10 deg/s per g"),
-    "accel_time_offset_ms": (-1e3, 1e3, "at most 1 s either way"),
-}
 
 
 def _si_per_unit(factor: float | str, g_unit: float) -> float:
@@ -99,8 +78,6 @@ def _si_per_unit(factor: float | str, g_unit: float) -> float:
 def _shape(fname: str, n: int) -> tuple[int, ...]:
     """The shape a TOML value of field ``fname`` broadcasts to for ``n`` sensors."""
     return (n, 3) if fname in _PER_AXIS_FIELDS else () if fname in _SCALAR_FIELDS else (n,)
-#: The keys every ``[[errors.faults]]`` table may have.
-_FAULT_COMMON_KEYS = ("kind", "sensor", "type", "start_s", "duration_s")
 
 
 def _all_fault_keys() -> dict[str, list[tuple[str, TomlKey]]]:
@@ -147,7 +124,7 @@ def _misplaced(key: str, kind: str, ftype: str, own: tuple[TomlKey, ...],
 
 def _fault_from(t: object, where: str, n: int, g_unit: float,
                 every: dict[str, list[tuple[str, TomlKey]]]) -> SensorFault:
-    check_keys(t, set(_FAULT_COMMON_KEYS) | set(every), where)
+    check_keys(t, allowed_keys("errors.faults") | set(every), where)
     assert isinstance(t, dict)  # check_keys says so
     for req in ("kind", "sensor", "start_s"):
         if req not in t:
@@ -162,10 +139,11 @@ def _fault_from(t: object, where: str, n: int, g_unit: float,
         raise ScenarioError(f"{where}.sensor", f"{sensor!r} is not allowed: give the sensor "
                             f"number 1..{n} (1-based, as in the reports)")
     d: dict[str, Any] = {"kind": kind, "sensor": sensor - 1, "type": ftype,
-                         "start_s": number(t["start_s"], f"{where}.start_s", lo=0.0, hi=1e7)}
+                         "start_s": number(t["start_s"], f"{where}.start_s",
+                                           **limits("errors.faults", "start_s"))}
     if "duration_s" in t:
-        d["duration_s"] = number(t["duration_s"], f"{where}.duration_s", lo=0.0, hi=1e7,
-                                 lo_open=True)
+        d["duration_s"] = number(t["duration_s"], f"{where}.duration_s",
+                                 **limits("errors.faults", "duration_s"))
     cls = fault_class(ftype)
     own = cls.toml_keys(kind)
     for key in t:
@@ -222,7 +200,7 @@ def errors_from_toml(d: dict, n: int, earth: Earth) -> SensorErrors:
     ScenarioError
         Naming the field (``errors.<key>``, ``errors.faults[i].<key>``) and what is allowed.
     """
-    check_keys(d, set(ERROR_KEYS) | {"preset", "g_unit_mps2", "faults"}, "errors")
+    check_keys(d, allowed_keys("errors"), "errors")
     preset = d.get("preset", "paper")
     if preset == "paper":
         base = SensorErrors.paper()          # the paper's biases: 1e-4 g of its g = 9.8
@@ -233,8 +211,8 @@ def errors_from_toml(d: dict, n: int, earth: Earth) -> SensorErrors:
         base = SensorErrors.ideal(n=n)
     else:
         raise ScenarioError("errors.preset", f"{preset!r} is not one of 'paper', 'ideal'")
-    g_unit = number(d.get("g_unit_mps2", units.G_UNIT_MPS2), "errors.g_unit_mps2", lo=0, hi=100,
-                    lo_open=True)
+    g_unit = number(d.get("g_unit_mps2", units.G_UNIT_MPS2), "errors.g_unit_mps2",
+                    **limits("errors", "g_unit_mps2"))
     changes: dict[str, Any] = {}
     for key, (fname, factor) in ERROR_KEYS.items():
         if key not in d:
@@ -256,7 +234,10 @@ def errors_from_toml(d: dict, n: int, earth: Earth) -> SensorErrors:
                                 f"{list(want)} (one per sensor), got {d[key]!r}") from None
         if not np.all(np.isfinite(arr)):
             raise ScenarioError(f"errors.{key}", "must be finite")
-        lo, hi, what = _ERROR_LIMITS[key]
+        # the field's physically meaningful range: anything beyond is a typo or a unit
+        # mistake, refused before it reaches the simulation as inf or NaN
+        row = field_of("errors", key)
+        lo, hi, what = row.limits()["lo"], row.limits()["hi"], row.note
         if np.any(arr < lo) or np.any(arr > hi):
             worst = arr.flat[int(np.argmax(np.maximum(arr - hi, lo - arr)))]
             raise ScenarioError(f"errors.{key}", f"{worst:g} is outside the allowed range "
