@@ -27,6 +27,14 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
 ]
+
+# The scenario TOML reference (docs/guide/simulate.md) is generated at build time from the
+# loader's field table (rrins_mj.io.scenario_fields) by the local extension docs/_ext/.
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
+extensions.append("scenario_reference")
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3

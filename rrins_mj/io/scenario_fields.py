@@ -114,11 +114,18 @@ class Field:
         parts = []
         if self.choices:
             parts.append(" | ".join(f'"{c}"' for c in self.choices))
-        if self.lo is not None and self.hi is not None:
-            parts.append(f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]")
+        if self.range_text:
+            parts.append(self.range_text)
         if self.allowed_text:
             parts.append(self.allowed_text)
         return "; ".join(parts)
+
+    @property
+    def range_text(self) -> str:
+        """The range as an interval, ``"(0, 1e6]"`` (``"("``: the end excluded), or ``""``."""
+        if self.lo is None or self.hi is None:
+            return ""
+        return f"{'(' if self.lo_open else '['}{_short(self.lo)}, {_short(self.hi)}]"
 
     def limits(self) -> Limits:
         """The range as keyword arguments of :func:`rrins_mj.io.toml_fields.number`."""
@@ -126,9 +133,15 @@ class Field:
                 "hi": math.inf if self.hi is None else self.hi, "lo_open": self.lo_open}
 
 
-_N = "number, or one per sensor"
-_N3 = "(n, 3) numbers, or one for all"
+def _short(x: float) -> str:
+    """``x`` in few characters: ``1e6``, ``3.6e4``, ``1e-5``, ``0.01``, ``-720``."""
+    return f"{x:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+
+_N = "per sensor"
+_N3 = "(n, 3) per axis"
 _REQ = "required"
+_PRESET = "the preset's"
 
 #: Every key of the fixed tables of a scenario, table by table, in the order of the reference.
 FIELDS: tuple[Field, ...] = (
@@ -175,39 +188,39 @@ FIELDS: tuple[Field, ...] = (
     Field("[errors]", "g_unit_mps2", "number", 'what "1 g" is in the µg keys',
           unit="m/s²", default=f"{units.G_UNIT_MPS2:g}", lo=0.0, hi=100.0, lo_open=True),
     Field("[errors]", "accel_bias_ug", _N, "constant accelerometer bias", unit="µg",
-          default="preset", lo=-1e6, hi=1e6, note="at most 1 g"),
+          default=_PRESET, lo=-1e6, hi=1e6, note="at most 1 g"),
     Field("[errors]", "gyro_bias_dph", _N, "constant gyro bias", unit="°/h",
-          default="preset", lo=-3.6e4, hi=3.6e4, note="at most 10 deg/s"),
+          default=_PRESET, lo=-3.6e4, hi=3.6e4, note="at most 10 deg/s"),
     Field("[errors]", "accel_noise_ug", _N, "white noise, per-sample std at imu_rate_hz",
-          unit="µg", default="preset", lo=0.0, hi=1e5, note="at most 0.1 g per sample"),
+          unit="µg", default=_PRESET, lo=0.0, hi=1e5, note="at most 0.1 g per sample"),
     Field("[errors]", "gyro_noise_dph", _N, "white noise, per-sample std at imu_rate_hz",
-          unit="°/h", default="preset", lo=0.0, hi=3.6e5, note="at most 100 deg/s per sample"),
+          unit="°/h", default=_PRESET, lo=0.0, hi=3.6e5, note="at most 100 deg/s per sample"),
     Field("[errors]", "accel_bias_instability_ug", _N, "Gauss-Markov bias, steady-state std",
-          unit="µg", default="preset", lo=0.0, hi=1e6, note="at most 1 g"),
+          unit="µg", default=_PRESET, lo=0.0, hi=1e6, note="at most 1 g"),
     Field("[errors]", "accel_bias_tau_s", _N, "Gauss-Markov correlation time", unit="s",
-          default="preset", lo=1e-6, hi=1e9, note="s"),
+          default=_PRESET, lo=1e-6, hi=1e9, note="s"),
     Field("[errors]", "gyro_bias_instability_dph", _N, "Gauss-Markov bias, steady-state std",
-          unit="°/h", default="preset", lo=0.0, hi=3.6e4, note="at most 10 deg/s"),
+          unit="°/h", default=_PRESET, lo=0.0, hi=3.6e4, note="at most 10 deg/s"),
     Field("[errors]", "gyro_bias_tau_s", _N, "Gauss-Markov correlation time", unit="s",
-          default="preset", lo=1e-6, hi=1e9, note="s"),
+          default=_PRESET, lo=1e-6, hi=1e9, note="s"),
     Field("[errors]", "accel_rrw_ug_per_sqrt_s", _N, "acceleration random walk",
-          unit="µg/√s", default="preset", lo=0.0, hi=1e5, note="µg/√s"),
+          unit="µg/√s", default=_PRESET, lo=0.0, hi=1e5, note="µg/√s"),
     Field("[errors]", "gyro_rrw_dph_per_sqrt_h", _N, "rate random walk", unit="°/h/√h",
-          default="preset", lo=0.0, hi=1e5, note="°/h/√h"),
+          default=_PRESET, lo=0.0, hi=1e5, note="°/h/√h"),
     Field("[errors]", "accel_scale_ppm", _N, "scale-factor error", unit="ppm",
-          default="preset", lo=-1e5, hi=1e5, note="at most 10 %"),
+          default=_PRESET, lo=-1e5, hi=1e5, note="at most 10 %"),
     Field("[errors]", "gyro_scale_ppm", _N, "scale-factor error", unit="ppm",
-          default="preset", lo=-1e5, hi=1e5, note="at most 10 %"),
+          default=_PRESET, lo=-1e5, hi=1e5, note="at most 10 %"),
     Field("[errors]", "accel_misalignment_arcsec", _N3, "small rotation of each sensing axis "
-          "off its nominal direction", unit="″", default="preset", lo=-3.6e4, hi=3.6e4,
+          "off its nominal direction", unit="″", default=_PRESET, lo=-3.6e4, hi=3.6e4,
           note="at most 10 deg"),
     Field("[errors]", "gyro_misalignment_arcsec", _N3, "small rotation of each sensing axis "
-          "off its nominal direction", unit="″", default="preset", lo=-3.6e4, hi=3.6e4,
+          "off its nominal direction", unit="″", default=_PRESET, lo=-3.6e4, hi=3.6e4,
           note="at most 10 deg"),
     Field("[errors]", "accel_quantum_mps", _N, "LSB of the velocity increment (0: off)",
-          unit="m/s", default="preset", lo=0.0, hi=1.0, note="m/s"),
+          unit="m/s", default=_PRESET, lo=0.0, hi=1.0, note="m/s"),
     Field("[errors]", "gyro_quantum_arcsec", _N, "LSB of the angle increment (0: off)",
-          unit="″", default="preset", lo=0.0, hi=3600.0, note="at most 1 deg"),
+          unit="″", default=_PRESET, lo=0.0, hi=3600.0, note="at most 1 deg"),
     Field("[errors]", "accel_quadratic_ug_per_g2", _N, "quadratic error, per g² of the "
           "sensed specific force", unit="µg/g²", default="0", lo=-1e4, hi=1e4, note="µg/g²"),
     Field("[errors]", "gyro_g_sensitivity_dph_per_g", _N3, "gyro g-sensitivity, body-frame "
@@ -350,8 +363,8 @@ def fault_type_fields() -> tuple[Field, ...]:
     """The keys of each registered fault type, as ``[[errors.faults]]`` rows.
 
     Read from the fault registry (:data:`rrins_mj.sensors.faults.FAULT_TYPES`), which the
-    loader checks a fault table's type keys against; the ``type`` of a row's meaning names
-    the fault type and the sensor kinds that take the key.
+    loader checks a fault table's type keys against; a row's meaning starts with the fault
+    type and the sensor kinds that take the key.
     """
     out = []
     for name in FAULT_TYPES:
@@ -360,7 +373,7 @@ def fault_type_fields() -> tuple[Field, ...]:
             kinds = "/".join(str(kind) for kind in k.kinds)
             unit = next((u for sfx, u in _FAULT_UNITS if k.key.endswith(sfx)), "")
             out.append(Field("[[errors.faults]]", k.key, "number",
-                             f'type = "{name}" ({kinds}): {cls.summary}', unit=unit,
+                             f"{name} ({kinds}): {cls.summary}", unit=unit,
                              default=_REQ if k.required else "none", lo=k.lo, hi=k.hi,
                              lo_open=k.lo_open))
     return tuple(out)
