@@ -212,15 +212,15 @@ FIELDS: tuple[Field, ...] = (
     Field("[errors]", "gyro_scale_ppm", _N, "scale-factor error", unit="ppm",
           default=_PRESET, lo=-1e5, hi=1e5, note="at most 10 %"),
     Field("[errors]", "accel_misalignment_arcsec", _N3, "small rotation of each sensing axis "
-          "off its nominal direction", unit="″", default=_PRESET, lo=-3.6e4, hi=3.6e4,
+          "off its nominal direction", unit="arcsec", default=_PRESET, lo=-3.6e4, hi=3.6e4,
           note="at most 10 deg"),
     Field("[errors]", "gyro_misalignment_arcsec", _N3, "small rotation of each sensing axis "
-          "off its nominal direction", unit="″", default=_PRESET, lo=-3.6e4, hi=3.6e4,
+          "off its nominal direction", unit="arcsec", default=_PRESET, lo=-3.6e4, hi=3.6e4,
           note="at most 10 deg"),
     Field("[errors]", "accel_quantum_mps", _N, "LSB of the velocity increment (0: off)",
           unit="m/s", default=_PRESET, lo=0.0, hi=1.0, note="m/s"),
     Field("[errors]", "gyro_quantum_arcsec", _N, "LSB of the angle increment (0: off)",
-          unit="″", default=_PRESET, lo=0.0, hi=3600.0, note="at most 1 deg"),
+          unit="arcsec", default=_PRESET, lo=0.0, hi=3600.0, note="at most 1 deg"),
     Field("[errors]", "accel_quadratic_ug_per_g2", _N, "quadratic error, per g² of the "
           "sensed specific force", unit="µg/g²", default="0", lo=-1e4, hi=1e4, note="µg/g²"),
     Field("[errors]", "gyro_g_sensitivity_dph_per_g", _N3, "gyro g-sensitivity, body-frame "
@@ -297,16 +297,16 @@ FIELDS: tuple[Field, ...] = (
           lo=0.0, hi=1e4, lo_open=True),
     # ---------------------------------------------------------------- [gimbal]
     Field("[gimbal]", "middle_tilt_arcsec", "2 numbers", "tilt of the middle axis about the "
-          "outer gimbal's y and z", unit="″", default="[0, 0]", lo=-3600.0, hi=3600.0),
+          "outer gimbal's y and z", unit="arcsec", default="[0, 0]", lo=-3600.0, hi=3600.0),
     Field("[gimbal]", "inner_tilt_arcsec", "2 numbers", "tilt of the inner axis about the "
-          "middle gimbal's x and z", unit="″", default="[0, 0]", lo=-3600.0, hi=3600.0),
+          "middle gimbal's x and z", unit="arcsec", default="[0, 0]", lo=-3600.0, hi=3600.0),
     Field("[gimbal]", "encoder_offset_arcsec", "3 numbers", "constant offset of the outer, "
-          "middle, inner encoder readings", unit="″", default="[0, 0, 0]", lo=-3600.0,
+          "middle, inner encoder readings", unit="arcsec", default="[0, 0, 0]", lo=-3600.0,
           hi=3600.0),
     Field("[gimbal]", "encoder_noise_arcsec", "3 numbers", "white noise of the encoder "
-          "readings, std per sample", unit="″", default="[0, 0, 0]", lo=0.0, hi=3600.0),
+          "readings, std per sample", unit="arcsec", default="[0, 0, 0]", lo=0.0, hi=3600.0),
     Field("[gimbal]", "encoder_quantum_arcsec", "3 numbers", "resolution of the encoder "
-          "readings (0: exact)", unit="″", default="[0, 0, 0]", lo=0.0, hi=3600.0),
+          "readings (0: exact)", unit="arcsec", default="[0, 0, 0]", lo=0.0, hi=3600.0),
     Field("[gimbal]", "imbalance_kgm", "3 numbers", "first moment of mass of the IMU that "
           "gravity compensation leaves, body frame", unit="kg m", default="[0, 0, 0]",
           lo=-0.01, hi=0.01),
