@@ -104,6 +104,7 @@ from rrins_mj.io.scenario_fields import (
     DwellMode,
     allowed_keys,
     limits,
+    ranges,
 )
 from rrins_mj.io.scenario_fields import MAX_PITCH_DEG as MAX_PITCH_DEG
 from rrins_mj.io.scenario_fields import Integrator as Integrator
@@ -112,6 +113,9 @@ from rrins_mj.io.toml_writer import edge_float
 from rrins_mj.motion.base_motion import TERM_TYPES, BaseMotion, MovingBase, check_resolved
 from rrins_mj.sensors.errors import SensorErrors
 from rrins_mj.sensors.gimbal_config import GimbalConfig
+
+#: The numbers of a stop, checked against their ranges in the field table.
+_STOP_NUMBERS = ("roll_deg", "pitch_deg", "heading_deg", "dwell_s")
 
 
 @dataclass(frozen=True)
@@ -134,9 +138,9 @@ class Stop:
     label: str = ""
 
     def __post_init__(self):
-        for f in ("roll_deg", "pitch_deg", "heading_deg", "dwell_s"):
-            object.__setattr__(self, f, number(getattr(self, f), f"Stop.{f}",
-                                               **limits("stops", f)))
+        for f, lo, hi, lo_open in ranges("stops", _STOP_NUMBERS):
+            object.__setattr__(self, f, number(getattr(self, f), f"Stop.{f}", lo=lo, hi=hi,
+                                               lo_open=lo_open))
 
     @property
     def attitude_deg(self) -> tuple[float, float, float]:

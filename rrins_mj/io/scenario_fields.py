@@ -24,7 +24,7 @@ from rrins_mj.sensors.faults import FAULT_KINDS, FAULT_TYPES, fault_class
 
 __all__ = ["DWELL_MODES", "FIELDS", "INTEGRATOR_NAMES", "MAX_PITCH_DEG", "DwellMode", "Field",
            "Integrator", "Limits", "all_fields", "allowed_keys", "fault_type_fields", "field_of",
-           "limits", "table_order"]
+           "limits", "ranges", "table_order"]
 
 #: Largest abs(pitch) a stop may command, deg (the gimbal locks at +-90 deg).
 MAX_PITCH_DEG = 85.0
@@ -325,6 +325,32 @@ def table_order(fields: tuple[Field, ...] | None = None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(f.table for f in (FIELDS if fields is None else fields)))
 
 
+#: A key and its range: (key, lo, hi, lo_open).
+_Range = tuple[str, float, float, bool]
+
+
+class _Index:
+    """The rows of one version of :data:`FIELDS` by (path, key), and each table's keys."""
+
+    def __init__(self, fields: tuple[Field, ...]) -> None:
+        self.fields = fields
+        self.rows = {(f.path, f.key): f for f in fields}
+        self.keys: dict[str, frozenset[str]] = {}
+        self.limits: dict[tuple[str, str], Limits] = {}
+        self.ranges: dict[tuple[str, tuple[str, ...]], tuple[_Range, ...]] = {}
+
+
+_index = _Index(FIELDS)
+
+
+def _current() -> _Index:
+    """The index of :data:`FIELDS` as it is now (rebuilt if the module's table was replaced)."""
+    global _index
+    if _index.fields is not FIELDS:
+        _index = _Index(FIELDS)
+    return _index
+
+
 def allowed_keys(path: str) -> frozenset[str]:
     """The keys a table allows: its rows' keys and the names of its sub-tables.
 
@@ -333,30 +359,48 @@ def allowed_keys(path: str) -> frozenset[str]:
     path : str
         The table's dotted path: ``""`` (the top level), ``"earth"``, ``"errors.faults"``.
     """
-    keys = {f.key for f in FIELDS if f.path == path}
-    prefix = f"{path}." if path else ""
-    for f in FIELDS:
-        if f.path.startswith(prefix) and f.path != path:
-            keys.add(f.path[len(prefix):].split(".")[0])
-    return frozenset(keys)
+    index = _current()
+    if path not in index.keys:
+        keys = {f.key for f in index.fields if f.path == path}
+        prefix = f"{path}." if path else ""
+        for f in index.fields:
+            if f.path.startswith(prefix) and f.path != path:
+                keys.add(f.path[len(prefix):].split(".")[0])
+        index.keys[path] = frozenset(keys)
+    return index.keys[path]
 
 
 def field_of(path: str, key: str) -> Field:
     """The row of key ``key`` of the table at ``path`` (KeyError if it has none)."""
-    for f in FIELDS:
-        if f.path == path and f.key == key:
-            return f
-    raise KeyError(f"{path}.{key}" if path else key)
+    try:
+        return _current().rows[(path, key)]
+    except KeyError:
+        raise KeyError(f"{path}.{key}" if path else key) from None
 
 
 def limits(path: str, key: str) -> Limits:
     """``field_of(path, key).limits()``: the range keywords of :func:`toml_fields.number`."""
-    return field_of(path, key).limits()
+    index = _current()
+    if (path, key) not in index.limits:
+        index.limits[(path, key)] = field_of(path, key).limits()
+    return index.limits[(path, key)]
 
 
 #: The unit of a fault key, from the end of its name (the first match).
 _FAULT_UNITS = (("_ug_per_s", "µg/s"), ("_dph_per_s", "°/h/s"), ("_ug", "µg"), ("_dph", "°/h"),
                 ("_ppm", "ppm"), ("_s", "s"))
+
+
+def ranges(path: str, keys: tuple[str, ...]) -> tuple[_Range, ...]:
+    """``(key, lo, hi, lo_open)`` of each of ``keys`` of the table at ``path``: the ranges of
+    several keys at once, for checks that run often (every :class:`~rrins_mj.io.scenario.Stop`
+    made)."""
+    index = _current()
+    if (path, keys) not in index.ranges:
+        index.ranges[(path, keys)] = tuple(
+            (k, lim["lo"], lim["hi"], lim["lo_open"]) for k in keys
+            for lim in (field_of(path, k).limits(),))
+    return index.ranges[(path, keys)]
 
 
 def fault_type_fields() -> tuple[Field, ...]:
