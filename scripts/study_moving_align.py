@@ -2,7 +2,7 @@
 """Alignment on a moving base: static, inertial-frame and Kalman against the accuracy limit.
 
 The study is :mod:`rrins_mj.studies.moving_align_study` (cases, seeds and what is reported are
-described there); this prints its README table and, with ``--json``, writes its results.
+described there); this prints its results table and, with ``--json``, writes its results.
 
 Usage: ``python3 scripts/study_moving_align.py [--runs 8] [--seed 2024] [--quick]
 [--json out.json]``

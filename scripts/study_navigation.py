@@ -15,7 +15,7 @@ Usage::
     python3 scripts/study_navigation.py --duration-s 3600 --runs 10 --out out/nav1h-sys \\
         --error-sets scale-misalignment --calibrations joint systematic
 
-Writes ``drift.json`` (every figure, the run counts), ``table.md`` (the README table) and
+Writes ``drift.json`` (every figure, the run counts), ``table.md`` (the results table) and
 ``drift.png`` / ``schuler.png`` in ``--out``.
 """
 

@@ -12,7 +12,7 @@ Usage::
 
     python3 scripts/verdict_calibration.py --runs 200 --out out/verdicts
 
-Writes ``verdicts.json`` (every cell, the run counts) and ``table.md`` (the README table) in
+Writes ``verdicts.json`` (every cell, the run counts) and ``table.md`` (the results table) in
 ``--out`` and prints the table.
 """
 

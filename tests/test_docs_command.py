@@ -153,3 +153,20 @@ def test_report_md_says_where_the_cited_method_is(tmp_path, capsys):
     for part in (lines[:8], lines[-3:]):
         pointer = [line for line in part if "`rrins-mj docs method " in line]
         assert pointer and "`rrins-mj docs`" in pointer[0], part
+
+
+def test_scenario_reference_prints_every_key_of_a_table(capsys):
+    """`docs scenario TABLE` prints the loader's own rows; an unknown table is a user error."""
+    from rrins_mj.io.scenario_fields import all_fields
+
+    assert main(["docs", "scenario", "earth"]) == 0
+    out = capsys.readouterr().out
+    keys = [f.key for f in all_fields() if f.table == "[earth]"]
+    assert keys and all(f"  {k} (" in out for k in keys)
+    assert "[[stops]]" not in out
+    assert main(["docs", "scenario"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {f.key} (" in out for f in all_fields())
+    status, out, err = _run(capsys, "scenario", "nope")
+    assert status == 2 and out == "" and "no table 'nope'" in err
+    assert len(err.strip().splitlines()) == 1

@@ -48,10 +48,11 @@ def build_parser() -> ArgumentParser:
         prog="rrins-mj", formatter_class=HelpFormatter,
         description="Redundant rotating INS on a MuJoCo gimbal: simulate the sensors through a "
                     "schedule of stops, estimate the zero biases, align.",
-        epilog="Scenario files are TOML; their schema is in `python -m pydoc "
-               "rrins_mj.io.scenario` and in the README. The method the messages cite as "
-               "docs/method.md §N ships with the package: `rrins-mj docs` prints where it is, "
-               "`rrins-mj docs method 11.3` prints its §11.3.")
+        epilog="Scenario files are TOML; `rrins-mj docs scenario` prints every table and key "
+               "(`rrins-mj examples --copy DIR`: example files, every key commented). The "
+               "method the messages cite as docs/method.md §N ships with the package: "
+               "`rrins-mj docs` prints where it is, `rrins-mj docs method 11.3` prints its "
+               "§11.3.")
     p.add_argument("--version", action="version", version=f"rrins-mj {package_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:

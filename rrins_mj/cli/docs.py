@@ -16,6 +16,10 @@ from rrins_mj.cli.common import SubParsers, print_wrapped
 from rrins_mj.cli.formatting import HelpFormatter
 from rrins_mj.core.exceptions import ConfigurationError
 from rrins_mj.io.resources import DOCUMENTS, document
+from rrins_mj.io.scenario_fields import all_fields, table_order
+
+#: What ``rrins-mj docs scenario`` prints (not a file: the loader's own field table).
+SCENARIO = "scenario"
 
 #: A numbered Markdown heading: ``## 11. Title`` or ``### 11.3 Title``.
 _HEADING = re.compile(r"^(#{1,6})\s+(\d+(?:\.\d+)*)\.?\s", re.MULTILINE)
@@ -65,11 +69,14 @@ def register(sub: SubParsers) -> None:
                "11.3` (or §11.3: the section a message cites); `rrins-mj docs --open` (the "
                "method in the default viewer). An unknown section exits 2 and lists the "
                "document's top-level sections.")
-    d.add_argument("name", nargs="?", choices=tuple(DOCUMENTS), default=None,
-                   help="the document to print: " + "; ".join(f"{k}: {v}"
-                                                              for k, v in DOCUMENTS.items()))
+    d.add_argument("name", nargs="?", choices=(*DOCUMENTS, SCENARIO), default=None,
+                   help="the document to print: " + "; ".join(
+                       f"{k}: {v}" for k, v in DOCUMENTS.items())
+                   + f"; {SCENARIO}: every key of a scenario file, table by table (type, "
+                     "unit, default, allowed values, meaning), from the loader's own table")
     d.add_argument("section", nargs="?", default=None,
-                   help="a section number as cited, e.g. 11.3 or §11.3 (needs NAME)")
+                   help="a section number as cited, e.g. 11.3 or §11.3 (needs NAME); for "
+                        "scenario, one table: earth, stops, errors.faults, gimbal, ...")
     d.add_argument("--path", action="store_true", help="print only the document's file path")
     d.add_argument("--open", action="store_true",
                    help="open the document (default: the method) with the platform's default "
@@ -79,13 +86,20 @@ def register(sub: SubParsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.open and args.name == SCENARIO:
+        raise ConfigurationError("--open opens a document file: method, architecture or "
+                                 "changelog; print the scenario keys with `rrins-mj docs "
+                                 "scenario`")
     if args.open:
         return _open(args.name or "method")
+    if args.name == SCENARIO:
+        return _scenario(args.section)
     if args.name is None:
         for name, what in DOCUMENTS.items():
             print(f"{name}: {document(name)}")
             print_wrapped(what, "  ")
-        print("print one with `rrins-mj docs NAME`, a section with `rrins-mj docs method 11.3`")
+        print_wrapped("print one with `rrins-mj docs NAME`, a section with `rrins-mj docs "
+                      "method 11.3`; the scenario files' keys with `rrins-mj docs scenario`")
         return 0
     path = document(args.name)
     if args.path:
@@ -102,6 +116,31 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"{args.name}.md has no section {args.section!r}; its "
                                  f"top-level sections are {top} (subsections as 11.3)")
     print(found[key], end="")
+    return 0
+
+
+def _scenario(table: str | None) -> int:
+    """Print the scenario keys, every table or one (``"earth"``, ``"[earth]"``, ``"stops"``)."""
+    fields = all_fields()
+    tables = table_order(fields)
+    if table is not None:
+        want = table.strip().strip("[]")
+        tables = tuple(t for t in tables if t.strip("[]") == want)
+        if not tables:
+            names = ", ".join(t.strip("[]") for t in table_order(fields) if t)
+            raise ConfigurationError(f"a scenario file has no table {table!r}; its tables are "
+                                     f"{names} (and the top level: no name)")
+    for header in tables:
+        print(header or "top level (no table header)")
+        for f in (f for f in fields if f.table == header):
+            what = f.type + (f", {f.unit}" if f.unit else "")
+            print_wrapped(f"{f.key} ({what}; default: {f.default or 'none'}"
+                          + (f"; allowed: {f.allowed}" if f.allowed else "") + f"): {f.meaning}",
+                          "  ")
+        print()
+    print_wrapped("the documentation site's 'Simulating a scenario' page has the same "
+                  "reference, and `rrins-mj examples --copy DIR` example files with every key "
+                  "commented")
     return 0
 
 

@@ -109,7 +109,7 @@ class ModulationSchedule:
         return p if p > 0 else math.inf
 
     def table(self) -> list[dict]:
-        """The steps as dicts (JSON, README)."""
+        """The steps as dicts (JSON, reports)."""
         return [s.to_dict() for s in self.steps]
 
     def _phase(self, t):

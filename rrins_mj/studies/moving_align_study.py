@@ -21,7 +21,7 @@ Convergence (a subset of cases): the methods on the first T s of each log, T in
 {30, 60, 90, 120, 180, 240, 300}; a run has converged at the shortest T from which on both
 its tilt and heading errors stay within 1.5x its limit (+1 arcsec); the median over runs.
 
-:func:`study` runs it (the dictionary ``--json`` writes), :func:`table` gives the README table;
+:func:`study` runs it (the dictionary ``--json`` writes), :func:`table` gives the results table;
 the command line is ``scripts/study_moving_align.py [--runs 8] [--seed 2024] [--quick]
 [--json out.json]``.
 """
@@ -205,7 +205,7 @@ def study(runs: int = 8, seed: int = 2024, quick: bool = False, progress: bool =
 
 
 def table(res: dict) -> str:
-    """The README table (Markdown) of a :func:`study` result."""
+    """The results table (Markdown) of a :func:`study` result."""
     lines = ["| base | method | tilt RMS, ″ | limit, ″ | heading RMS, ″ | limit, ″ | "
              "within 1.5× limit | converged (median) |",
              "|---|---|---|---|---|---|---|---|"]

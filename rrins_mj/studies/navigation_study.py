@@ -9,7 +9,7 @@ accelerometer bias started from the true attitude against an alignment from the 
 
 :func:`navigation_study` runs it and returns a :class:`NavigationStudy`;
 :func:`write_navigation_study` writes ``drift.json`` (every figure, the run counts),
-``table.md`` (the README table) and ``drift.png`` / ``schuler.png``. The command line is
+``table.md`` (the results table) and ``drift.png`` / ``schuler.png``. The command line is
 ``scripts/study_navigation.py``.
 """
 
@@ -105,7 +105,7 @@ class NavigationStudy:
         return out
 
     def table_md(self) -> str:
-        """The README table (Markdown): mean / 95th percentile per modulation and calibration."""
+        """The results table (Markdown): mean / 95th percentile per modulation and calibration."""
         lines = [f"Horizontal position error, m: mean / 95th percentile over {self.runs} seeded "
                  f"runs (seed {self.seed}), scenario {self.scenario.name}, init truth, "
                  f"kinematic navigation path; measured by `scripts/study_navigation.py "

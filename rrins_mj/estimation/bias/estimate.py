@@ -230,8 +230,8 @@ class BiasEstimate:
         Method-specific figures. "paper": ``linearisation_gap`` (2n,), the solution of the
         exact equations of the same system (same combinations, same row scaling; for two
         stops the "exact" estimate) minus this one on the same data: an estimate of the
-        paper's deterministic linearisation error (m/s^2, rad/s), large for many pairs (see
-        the README).
+        paper's deterministic linearisation error (m/s^2, rad/s), large for many pairs
+        (docs/method.md §6.6).
     """
     accel: np.ndarray
     gyro: np.ndarray
