@@ -94,7 +94,8 @@ def test_kalman_reaches_the_accuracy_limit_on_sway_of_several_degrees(sway_log):
     lim = _limit(log, C_end)
     tilt, tilt_lim = np.hypot(*err[:2]), np.hypot(*lim[:2])
     noise = 1.0 * ARCSEC       # the white-noise part of the limit over 300 s is below 0.1"
-    static = align_log(log, earth=EARTH, method="static")
+    with pytest.warns(rm.InconsistentEstimateWarning, match="the base moves"):
+        static = align_log(log, earth=EARTH, method="static")    # for the message only
     s_err = static.error(mean_attitude(log.C_bn))
     msg = (f"kf tilt {tilt / ARCSEC:.1f}\" (limit {tilt_lim / ARCSEC:.1f}\"), heading "
            f"{err[2] / ARCSEC:.1f}\" (limit {lim[2] / ARCSEC:.1f}\"); static tilt "
