@@ -45,7 +45,14 @@ autodoc_typehints = "none"
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"rrins-mj {release}"
-html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+html_theme_options = {
+    "navigation_depth": 2, "show_toc_level": 2,
+    # the gallery's pages are code and its output, as wide as the script's lines: they get the
+    # whole width instead of a column of section links beside them
+    "secondary_sidebar_items": {**{d: ["page-toc", "sourcelink"]
+                                   for d in ("*", "guide/*", "results/*", "api/*")},
+                                "auto_examples/*": []},
+}
 autodoc_inherit_docstrings = False
 
 # --- Example gallery (sphinx-gallery) ----------------------------------------------------------
