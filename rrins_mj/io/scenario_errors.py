@@ -237,7 +237,8 @@ def errors_from_toml(d: dict, n: int, earth: Earth) -> SensorErrors:
         # the field's physically meaningful range: anything beyond is a typo or a unit
         # mistake, refused before it reaches the simulation as inf or NaN
         row = field_of("errors", key)
-        lo, hi, what = row.limits()["lo"], row.limits()["hi"], row.note
+        lim = row.limits()
+        lo, hi, what = lim["lo"], lim["hi"], row.note
         if np.any(arr < lo) or np.any(arr > hi):
             worst = arr.flat[int(np.argmax(np.maximum(arr - hi, lo - arr)))]
             raise ScenarioError(f"errors.{key}", f"{worst:g} is outside the allowed range "
